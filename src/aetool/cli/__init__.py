@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="aetool", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"aetool {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, module_name in COMMANDS.items():
+    for module_name in COMMANDS.values():
         try:
             module = importlib.import_module(f"aetool.cli.{module_name}")
         except ModuleNotFoundError as exc:

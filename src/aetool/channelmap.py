@@ -1,0 +1,261 @@
+"""Channel maps (TOML): which channel of a recording plays which role.
+
+The format is fixed in ``interfaces.md``: ``[channels.<name>]`` tables (the table name is the
+role for the standard roles, else a plain channel name), ``[time]``, ``[crank]``, ``[engine]``,
+and, for raw binary files, ``[binary]``. Without a map every source channel is taken under its
+own name, its role guessed from the name when the name makes it obvious.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from aetool.errors import InputError
+from aetool.formats.base import SourceChannel, SourceHeader
+
+ROLES = ("ae", "encoder", "tdc", "cam", "speed", "pressure", "angle")
+
+_ROLE_PATTERNS = {
+    "ae": r"(^|[^a-z])(ae|acoustic)([^a-z]|$)",
+    "encoder": r"encoder|crank_?wheel|teeth|tooth|^enc",
+    "tdc": r"(^|[^a-z])tdc([^a-z]|$)",
+    "cam": r"(^|[^a-z])cam([^a-z]|$)",
+    "speed": r"speed|rpm",
+    "pressure": r"press|cyl_?p|p_?cyl",
+    "angle": r"crank_?angle|angle_?deg",
+}
+
+
+def guess_role(name: str) -> str:
+    """The role a channel name makes obvious, else ``"other"``."""
+    low = name.lower().rsplit("/", 1)[-1]
+    for role, pattern in _ROLE_PATTERNS.items():
+        if re.search(pattern, low):
+            return role
+    return "other"
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """One ``[channels.<name>]`` table."""
+
+    name: str
+    role: str
+    source: str | int
+    unit: str | None = None
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class CrankSpec:
+    """The ``[crank]`` table: wheel geometry and how phase is found."""
+
+    teeth: int = 60
+    missing: int = 2
+    tdc_offset_deg: float = 0.0
+    edge: str = "rising"
+    phase: str = "pressure"
+    threshold: float | str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.teeth < 2:
+            raise InputError(f"[crank] teeth = {self.teeth}: needs at least 2 tooth positions")
+        if not 0 <= self.missing < self.teeth:
+            raise InputError(f"[crank] missing = {self.missing}: expected 0 ≤ missing < teeth")
+        if self.edge not in ("rising", "falling"):
+            raise InputError(f"[crank] edge = {self.edge!r}: expected 'rising' or 'falling'")
+        if self.phase not in ("pressure", "cam", "none"):
+            raise InputError(f"[crank] phase = {self.phase!r}: expected 'pressure', 'cam' or 'none'")
+        if not (self.threshold == "auto" or isinstance(self.threshold, int | float)):
+            raise InputError(f"[crank] threshold = {self.threshold!r}: expected a number or 'auto'")
+
+
+@dataclass(frozen=True)
+class ChannelMap:
+    """A parsed channel map; ``text`` is the TOML as given (stored with the recording)."""
+
+    channels: tuple[ChannelSpec, ...] = ()
+    time: Mapping[str, Any] = field(default_factory=dict)
+    binary: Mapping[str, Any] = field(default_factory=dict)
+    crank: CrankSpec = field(default_factory=CrankSpec)
+    engine: Mapping[str, Any] = field(default_factory=dict)
+    text: str = ""
+    path: Path | None = None
+
+    @property
+    def reader_options(self) -> dict[str, Any]:
+        """What a format reader needs from the map (text and raw formats only)."""
+        options: dict[str, Any] = {}
+        if self.time:
+            options["time"] = dict(self.time)
+        if self.binary:
+            options["binary"] = dict(self.binary)
+        return options
+
+    @property
+    def rpm(self) -> float | None:
+        value = self.engine.get("rpm")
+        return None if value is None else float(value)
+
+    @property
+    def torque_Nm(self) -> float | None:
+        value = self.engine.get("torque_Nm")
+        return None if value is None else float(value)
+
+
+def _number(where: str, key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(f"{where} {key} = {value!r}: expected a number")
+    return float(value)
+
+
+def parse_channel_map(text: str, path: Path | None = None) -> ChannelMap:
+    """Parse channel-map TOML text; :class:`InputError` names the key that is wrong."""
+    where = str(path) if path else "channel map"
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{where}: not valid TOML ({exc})") from exc
+    known = {"channels", "time", "crank", "engine", "binary"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise InputError(f"{where}: unknown table [{unknown[0]}] (expected {sorted(known)})")
+    specs = []
+    for name, table in data.get("channels", {}).items():
+        key = f"[channels.{name}]"
+        if not isinstance(table, dict):
+            raise InputError(f"{where} {key}: expected a table")
+        if "source" not in table:
+            raise InputError(f"{where} {key}: missing key 'source'")
+        source = table["source"]
+        if not isinstance(source, str | int) or isinstance(source, bool):
+            raise InputError(f"{where} {key} source = {source!r}: expected a name or 0-based index")
+        role = table.get("role", name if name in ROLES else "other")
+        specs.append(
+            ChannelSpec(
+                name=name,
+                role=str(role),
+                source=source,
+                unit=table.get("unit"),
+                scale=_number(where, f"{key} scale", table.get("scale", 1.0)),
+                offset=_number(where, f"{key} offset", table.get("offset", 0.0)),
+            )
+        )
+    crank_table = data.get("crank", {})
+    allowed = set(CrankSpec.__dataclass_fields__)
+    extra = sorted(set(crank_table) - allowed)
+    if extra:
+        raise InputError(f"{where} [crank]: unknown key {extra[0]!r} (expected {sorted(allowed)})")
+    try:
+        crank = CrankSpec(**crank_table)
+    except InputError as exc:
+        raise InputError(f"{where} {exc}") from exc
+    time = data.get("time", {})
+    if "fs_hz" in time and _number(where, "[time] fs_hz", time["fs_hz"]) <= 0:
+        raise InputError(f"{where} [time] fs_hz = {time['fs_hz']}: expected > 0 Hz")
+    return ChannelMap(
+        channels=tuple(specs),
+        time=time,
+        binary=data.get("binary", {}),
+        crank=crank,
+        engine=data.get("engine", {}),
+        text=text,
+        path=path,
+    )
+
+
+def load_channel_map(path: str | Path) -> ChannelMap:
+    """Read and parse a channel-map file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read channel map ({exc.strerror})") from exc
+    return parse_channel_map(text, path)
+
+
+@dataclass(frozen=True)
+class ResolvedChannel:
+    """A source channel with the name, role and scaling it gets in the store."""
+
+    source: SourceChannel
+    name: str
+    role: str
+    unit: str
+    scale: float
+    offset: float
+
+
+def _find(header: SourceHeader, source: str | int, key: str) -> SourceChannel:
+    if isinstance(source, int):
+        for ch in header.channels:
+            if ch.index == source:
+                return ch
+        raise InputError(
+            f"{header.path}: channel map {key} source = {source}: no channel at index {source} "
+            f"(file has {len(header.channels)} channels)"
+        )
+    for ch in header.channels:
+        if ch.name == source:
+            return ch
+    # TDMS/MDF names may be given without their group
+    matches = [ch for ch in header.channels if ch.name.rsplit("/", 1)[-1] == source]
+    if len(matches) == 1:
+        return matches[0]
+    names = ", ".join(ch.name for ch in header.channels)
+    raise InputError(
+        f"{header.path}: channel map {key} source = {source!r}: no such channel (file has: {names})"
+    )
+
+
+def resolve(header: SourceHeader, cmap: ChannelMap | None) -> list[ResolvedChannel]:
+    """Match the map against the file's channels; every source channel not named by the map
+    is kept too, under its own name with a guessed role (nothing is silently dropped)."""
+    resolved: list[ResolvedChannel] = []
+    used: set[str] = set()
+    if cmap is not None:
+        for spec in cmap.channels:
+            src = _find(header, spec.source, f"[channels.{spec.name}]")
+            if src.name in used:
+                raise InputError(
+                    f"{header.path}: channel map names source {src.name!r} twice ([channels.{spec.name}])"
+                )
+            used.add(src.name)
+            resolved.append(
+                ResolvedChannel(
+                    source=src,
+                    name=spec.name,
+                    role=spec.role,
+                    unit=spec.unit if spec.unit is not None else src.unit,
+                    # the format's own scaling applies first, then the map's
+                    scale=src.scale * spec.scale,
+                    offset=src.offset * spec.scale + spec.offset,
+                )
+            )
+    taken = {r.name for r in resolved}
+    for src in header.channels:
+        if src.name in used:
+            continue
+        name = sanitize_name(src.name)
+        base, n = name, 1
+        while name in taken:
+            n += 1
+            name = f"{base}_{n}"
+        taken.add(name)
+        role = guess_role(src.name)
+        if cmap is not None and cmap.channels and role in {r.role for r in resolved}:
+            role = "other"  # the map already assigned that role explicitly
+        resolved.append(ResolvedChannel(src, name, role, src.unit, src.scale, src.offset))
+    return resolved
+
+
+def sanitize_name(name: str) -> str:
+    """A store-safe channel name: HDF5 path separators and blanks replaced."""
+    clean = re.sub(r"[/\\\s]+", "_", name.strip()).strip("_.")
+    return clean or "channel"

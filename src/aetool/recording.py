@@ -1,0 +1,255 @@
+"""``Channel`` and ``Recording``: samples plus frozen metadata, lazily backed by HDF5.
+
+Raw samples stay as stored (integer ADC codes stay integers); :meth:`Channel.values` applies
+``physical = raw * scale + offset`` on the fly, block by block. Channels of different rates keep
+their own time bases: nothing is resampled unless a method is asked to.
+
+Processing methods (``crank_angle``, ``highpass``, ``denoise``, ``stft``, ``cycles``) live in
+:mod:`aetool.signal` and are reached from here, so that this module stays about data.
+Methods return new objects; the stored raw data is never overwritten.
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from datetime import datetime
+from typing import Any, Protocol
+
+import numpy as np
+
+from aetool.errors import InputError
+
+
+class ArrayLike(Protocol):
+    """What a channel's samples can be: ``numpy.ndarray``, ``numpy.memmap``, ``h5py.Dataset``."""
+
+    shape: tuple[int, ...]
+    dtype: np.dtype
+
+    def __getitem__(self, key: Any) -> Any: ...
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One channel: raw samples on its own uniform time base.
+
+    Parameters
+    ----------
+    name
+        Name in the store.
+    role
+        ``ae``, ``encoder``, ``tdc``, ``cam``, ``speed``, ``pressure``, ``angle`` or ``other``.
+    data
+        Raw samples (lazy for stored recordings).
+    fs_hz
+        Sample rate in Hz.
+    unit
+        Physical unit of :meth:`values`.
+    scale, offset
+        ``physical = raw * scale + offset``.
+    t0_s
+        Time of sample 0 in seconds after the recording's ``start_time``.
+    source_name
+        The channel's name in the source file.
+    gaps
+        ``(start, stop)`` sample ranges that the source did not cover (zero-filled).
+    invalid
+        ``(start, stop)`` sample ranges holding NaN or Inf in the source.
+    attrs
+        Further metadata from the source.
+    """
+
+    name: str
+    role: str
+    data: ArrayLike
+    fs_hz: float
+    unit: str = ""
+    scale: float = 1.0
+    offset: float = 0.0
+    t0_s: float = 0.0
+    source_name: str = ""
+    gaps: tuple[tuple[int, int], ...] = ()
+    invalid: tuple[tuple[int, int], ...] = ()
+    attrs: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.data.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        return self.n_samples / self.fs_hz
+
+    @property
+    def raw_dtype(self) -> np.dtype:
+        return np.dtype(self.data.dtype)
+
+    def raw(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Raw samples ``start:stop`` as stored."""
+        return np.asarray(self.data[start : self.n_samples if stop is None else stop])
+
+    def values(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Physical values ``start:stop`` as float64 (``raw * scale + offset``)."""
+        raw = self.raw(start, stop)
+        out = raw.astype(np.float64)
+        if self.scale != 1.0:
+            out *= self.scale
+        if self.offset != 0.0:
+            out += self.offset
+        return out
+
+    def iter_values(self, chunk_samples: int = 1 << 22, overlap: int = 0) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield ``(start, values)`` blocks of physical values; consecutive blocks share
+        ``overlap`` samples (for filters that need context)."""
+        if chunk_samples <= overlap:
+            raise ValueError("chunk_samples must exceed overlap")
+        n = self.n_samples
+        start = 0
+        while start < n:
+            stop = min(start + chunk_samples, n)
+            yield start, self.values(start, stop)
+            if stop == n:
+                break
+            start = stop - overlap
+
+    def times(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Sample times in seconds after the recording's start."""
+        stop = self.n_samples if stop is None else stop
+        return self.t0_s + np.arange(start, stop, dtype=np.float64) / self.fs_hz
+
+    def with_data(self, data: ArrayLike, **changes: Any) -> Channel:
+        """A new channel with other samples (and optionally other metadata)."""
+        return replace(self, data=data, **changes)
+
+    def __repr__(self) -> str:
+        return (
+            f"<Channel {self.name!r} role={self.role} {self.n_samples} samples "
+            f"@ {self.fs_hz:g} Hz, {self.raw_dtype}, unit={self.unit!r}>"
+        )
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Channels recorded together, with where they came from.
+
+    Parameters
+    ----------
+    id
+        Recording id in the store (defaults to the source file's stem).
+    channels
+        Channels by name, in source order.
+    start_time
+        Absolute start (timezone-aware where the source says so).
+    rpm, torque_Nm
+        Nominal operating point (from the channel map), or ``None``.
+    source_path, source_sha256, format, reader_version
+        Provenance of the source file.
+    channel_map
+        The channel-map TOML text used at ingest (``""`` if none).
+    crank
+        The ``[crank]`` settings as a mapping.
+    history
+        Processing steps applied, each ``{"step", "parameters", "aetool_version"}``.
+    """
+
+    id: str
+    channels: Mapping[str, Channel]
+    start_time: datetime | None = None
+    rpm: float | None = None
+    torque_Nm: float | None = None
+    source_path: str = ""
+    source_sha256: str = ""
+    format: str = ""
+    reader_version: str = ""
+    channel_map: str = ""
+    crank: Mapping[str, Any] = field(default_factory=dict)
+    attrs: Mapping[str, Any] = field(default_factory=dict)
+    history: tuple[Mapping[str, Any], ...] = ()
+
+    def __getitem__(self, name: str) -> Channel:
+        try:
+            return self.channels[name]
+        except KeyError:
+            raise InputError(
+                f"recording {self.id!r}: no channel {name!r} (channels: {', '.join(self.channels)})"
+            ) from None
+
+    def by_role(self, role: str) -> list[Channel]:
+        """All channels with ``role``."""
+        return [ch for ch in self.channels.values() if ch.role == role]
+
+    def channel(self, role: str) -> Channel:
+        """The one channel with ``role``; :class:`InputError` naming the role if none."""
+        found = self.by_role(role)
+        if not found:
+            have = ", ".join(f"{c.name} ({c.role})" for c in self.channels.values())
+            raise InputError(f"recording {self.id!r}: no {role!r} channel (channels: {have})")
+        return found[0]
+
+    def has_role(self, role: str) -> bool:
+        return bool(self.by_role(role))
+
+    def with_channels(self, channels: Sequence[Channel] | Mapping[str, Channel], step: str | None = None,
+                      parameters: Mapping[str, Any] | None = None) -> Recording:
+        """A new recording with other channels; ``step`` is appended to the history."""
+        if not isinstance(channels, Mapping):
+            channels = {c.name: c for c in channels}
+        history = self.history
+        if step is not None:
+            from aetool.provenance import history_entry
+
+            history = (*history, history_entry(step, parameters or {}))
+        return replace(self, channels=dict(channels), history=history)
+
+    # processing, provided by aetool.signal (imported lazily: keeps `import aetool` light)
+    def crank_angle(self, **kwargs: Any) -> Any:
+        """Crank angle θ(t), cycle index and speed from the encoder; see
+        :func:`aetool.signal.crank.crank_angle`."""
+        from aetool.signal.crank import crank_angle
+
+        return crank_angle(self, **kwargs)
+
+    def highpass(self, **kwargs: Any) -> Recording:
+        """High-pass the AE channel(s); see :func:`aetool.signal.filters.highpass_recording`."""
+        from aetool.signal.filters import highpass_recording
+
+        return highpass_recording(self, **kwargs)
+
+    def denoise(self, **kwargs: Any) -> Recording:
+        """Wavelet-denoise the AE channel(s); see :func:`aetool.signal.denoise.denoise_recording`."""
+        from aetool.signal.denoise import denoise_recording
+
+        return denoise_recording(self, **kwargs)
+
+    def stft(self, **kwargs: Any) -> Any:
+        """Spectrogram of a channel; see :func:`aetool.signal.spectral.stft_recording`."""
+        from aetool.signal.spectral import stft_recording
+
+        return stft_recording(self, **kwargs)
+
+    def cycles(self, **kwargs: Any) -> Any:
+        """Per-cycle crank-angle matrix of AE energy; see :func:`aetool.signal.angle.cycles`."""
+        from aetool.signal.angle import cycles
+
+        return cycles(self, **kwargs)
+
+    def __repr__(self) -> str:
+        chans = ", ".join(f"{c.name}:{c.role}" for c in self.channels.values())
+        return f"<Recording {self.id!r} [{chans}] from {self.format or '?'}>"
+
+    def _repr_html_(self) -> str:
+        rows = "".join(
+            f"<tr><td>{html.escape(c.name)}</td><td>{c.role}</td><td>{html.escape(c.unit)}</td>"
+            f"<td>{c.fs_hz:g}</td><td>{c.n_samples}</td><td>{c.raw_dtype}</td></tr>"
+            for c in self.channels.values()
+        )
+        op = ""
+        if self.rpm is not None:
+            op = f" — {self.rpm:g} rpm" + (f", {self.torque_Nm:g} N·m" if self.torque_Nm is not None else "")
+        return (
+            f"<b>Recording {html.escape(self.id)}</b>{op}<br>source: {html.escape(self.source_path)}"
+            "<table><tr><th>channel</th><th>role</th><th>unit</th><th>fs [Hz]</th>"
+            f"<th>samples</th><th>raw dtype</th></tr>{rows}</table>"
+        )
