@@ -1,0 +1,384 @@
+"""NI TDMS files (LabVIEW, DAQmx, SignalExpress) through npTDMS, read lazily.
+
+Every numeric channel of every group becomes one source channel named ``"group/channel"``.
+The file is opened with :meth:`nptdms.TdmsFile.open` (metadata only) and samples are read with
+``channel.read_data(offset, length, scaled=False)``: a whole file is never loaded.
+
+Scaling
+    The file's own NI scaling is applied. Where the chain of ``NI_Scale[i]`` entries that feeds
+    the final scale is linear (``Linear`` scales and polynomials of degree ≤ 1, fed by the raw
+    data or a DAQmx raw scaler), the stored integers are kept and the composed slope/intercept
+    go into ``scale``/``offset``. Any other scaling (thermocouple, RTD, table, strain, add, ...)
+    is evaluated by npTDMS and the channel is stored as scaled ``float64`` values
+    (``attrs["tdms_scaling"] = "evaluated"``).
+Time
+    ``wf_increment`` gives the sample rate; ``wf_start_time`` (UTC) plus ``wf_start_offset``
+    give the channel's first-sample time. The header's ``start_time`` is the earliest channel
+    start (truncated to whole microseconds); each channel's ``t0_s`` carries the rest, so
+    sub-microsecond TDMS time stamps are not lost. A ``wf_start_time`` of the LabVIEW epoch
+    (1904-01-01, relative-time waveforms) counts as "no absolute time".
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from aetool.errors import FormatError
+from aetool.formats.base import (
+    DEFAULT_CHUNK_SAMPLES,
+    Chunk,
+    FormatReader,
+    Signal,
+    SourceChannel,
+    SourceHeader,
+    require,
+)
+
+_MAGIC = b"TDSm"
+#: LabVIEW's time-stamp epoch: a wf_start_time equal to it means "relative time"
+_LABVIEW_EPOCH = np.datetime64("1904-01-01T00:00:00", "ns")
+#: npTDMS's marker for "this scale reads the raw data"
+_RAW_SOURCE = 0xFFFFFFFF
+#: exceptions npTDMS lets through on damaged files
+_LIB_ERRORS = (OSError, ValueError, KeyError, IndexError, TypeError, EOFError, OverflowError,
+               MemoryError, UnicodeDecodeError, AttributeError, RuntimeError)
+
+
+class _Collect(logging.Handler):
+    """Collects npTDMS's log warnings: it logs (and carries on) where a file is cut off."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+#: npTDMS warnings that mean the file ends before its segments say it does
+_TRUNCATION_HINTS = ("less data than expected", "metadata is incomplete", "not a multiple")
+
+
+def _timestamp_ns(value: Any) -> np.datetime64 | None:
+    """A TDMS time stamp as ``datetime64[ns]``, rounded (not truncated) to the nanosecond.
+
+    npTDMS's own ``as_datetime64`` goes through a float and turns 0.25 s into 0.249999999 s.
+    """
+    if value is None:
+        return None
+    if hasattr(value, "second_fractions"):  # TdmsTimestamp: seconds since 1904 + 2**-64 units
+        ns = int(value.seconds) * 10**9 + ((int(value.second_fractions) * 10**9 + 2**63) >> 64)
+        return _LABVIEW_EPOCH + np.timedelta64(ns, "ns")
+    return np.datetime64(value, "ns")
+
+
+def _linear_chain(scaling: Any, index: int) -> tuple[float, float, int | None] | None:
+    """Compose the linear scales feeding scale ``index``.
+
+    Returns ``(slope, intercept, daqmx_scaler_id)`` (scaler id ``None`` when the chain starts at
+    the raw data), or ``None`` when a non-linear scale is in the chain.
+    """
+    from nptdms import scaling as sc
+
+    slope, intercept = 1.0, 0.0
+    seen = set()
+    while index != _RAW_SOURCE:
+        if index in seen or not 0 <= index < len(scaling.scalings):
+            return None
+        seen.add(index)
+        s = scaling.scalings[index]
+        if isinstance(s, sc.DaqMxScalerScaling):
+            return slope, intercept, s.scale_id
+        if isinstance(s, sc.LinearScaling):
+            a, b = float(s.slope), float(s.intercept)
+        elif isinstance(s, sc.PolynomialScaling) and len(s.coefficients) <= 2:
+            coef = [*list(s.coefficients), 0.0, 0.0]
+            a, b = float(coef[1]), float(coef[0])
+        else:
+            return None
+        # outer(inner(x)) = slope*(a*x + b) + intercept
+        slope, intercept = slope * a, slope * b + intercept
+        index = s.input_source
+    return slope, intercept, None
+
+
+class TdmsReader(FormatReader):
+    """Reader and writer of NI TDMS files (``.tdms``)."""
+
+    name: ClassVar[str] = "tdms"
+    extensions: ClassVar[tuple[str, ...]] = (".tdms",)
+    description: ClassVar[str] = "NI TDMS (LabVIEW / DAQmx), via npTDMS"
+    requires: ClassVar[tuple[str, ...]] = ("nptdms",)
+    writable: ClassVar[bool] = True
+
+    def version(self) -> str:
+        from importlib.metadata import version
+
+        return f"npTDMS {version('npTDMS')}"
+
+    def can_read(self, path: Path) -> bool:
+        try:
+            with open(path, "rb") as fh:
+                return fh.read(4) == _MAGIC
+        except OSError:
+            return False
+
+    # -- header -----------------------------------------------------------------------------
+
+    def _open(self, path: Path) -> Any:
+        from nptdms import TdmsFile
+
+        path = Path(path)
+        require(path, path.is_file(), "no such file")
+        require(path, path.stat().st_size > 0, "file is empty")
+        require(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)")
+        require(path, path.stat().st_size >= 28, "truncated TDMS file (shorter than a lead-in)")
+        logger = logging.getLogger("nptdms")
+        collect = _Collect()
+        logger.addHandler(collect)
+        propagate, logger.propagate = logger.propagate, False
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                tdms = TdmsFile.open(str(path), raw_timestamps=True)
+        except _LIB_ERRORS as exc:
+            raise FormatError(f"{path}: corrupt TDMS file ({type(exc).__name__}: {exc})") from exc
+        except Exception as exc:  # npTDMS raises bare Exception for bad segments
+            raise FormatError(f"{path}: corrupt TDMS file ({exc})") from exc
+        finally:
+            logger.removeHandler(collect)
+            logger.propagate = propagate
+        # npTDMS reads what it can of a cut-off last segment and only logs it: a recording
+        # that silently lost its tail is an error here
+        bad = [m for m in collect.messages if any(h in m for h in _TRUNCATION_HINTS)]
+        if bad:
+            tdms.close()
+            raise FormatError(f"{path}: truncated or corrupt TDMS file ({bad[0]})")
+        return tdms
+
+    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
+        path = Path(path)
+        time_opts = dict((options or {}).get("time", {}))
+        fs_default = time_opts.get("fs_hz")
+        tdms = self._open(path)
+        try:
+            return self._header(path, tdms, fs_default)
+        except FormatError:
+            raise
+        except Exception as exc:
+            raise FormatError(f"{path}: corrupt TDMS file ({type(exc).__name__}: {exc})") from exc
+        finally:
+            tdms.close()
+
+    def _header(self, path: Path, tdms: Any, fs_default: float | None) -> SourceHeader:
+        from nptdms import types
+        from nptdms.scaling import get_scaling
+
+        found: list[dict[str, Any]] = []
+        skipped: list[str] = []
+        for group in tdms.groups():
+            for ch in group.channels():
+                cname = f"{group.name}/{ch.name}"
+                props = dict(ch.properties)
+                if ch.data_type in (types.String, types.TimeStamp) or len(ch) == 0:
+                    skipped.append(cname)
+                    continue
+                scaling = get_scaling(props, group.properties, tdms.properties)
+                chain = None
+                if scaling is not None:
+                    chain = _linear_chain(scaling, len(scaling.scalings) - 1)
+                if scaling is None:
+                    mode, slope, intercept, scaler = "none", 1.0, 0.0, None
+                    dtype = np.dtype(ch._raw_data_dtype())
+                elif chain is not None:
+                    slope, intercept, scaler = chain
+                    mode = "linear"
+                    if scaler is None:
+                        dtype = np.dtype(ch._raw_data_dtype())
+                    else:
+                        dtype = np.dtype(ch.scaler_data_types[scaler].nptype)
+                else:
+                    mode, slope, intercept, scaler = "evaluated", 1.0, 0.0, None
+                    dtype = np.dtype("float64")
+                if dtype.kind not in "biuf":
+                    skipped.append(cname)
+                    continue
+                inc = props.get("wf_increment")
+                if inc is not None and float(inc) > 0:
+                    fs = 1.0 / float(inc)
+                elif fs_default is not None:
+                    fs = float(fs_default)
+                else:
+                    raise FormatError(
+                        f"{path}: channel {cname!r} has no wf_increment; give the sample rate "
+                        "as [time] fs_hz in the channel map"
+                    )
+                start = props.get("wf_start_time")
+                start_ns = _timestamp_ns(start)
+                if start_ns == _LABVIEW_EPOCH:
+                    start_ns = None
+                attrs: dict[str, Any] = {"tdms_scaling": mode, "tdms_group": group.name}
+                if scaler is not None:
+                    attrs["daqmx_scaler"] = int(scaler)
+                if mode == "evaluated":
+                    attrs["note"] = "non-linear NI scaling: stored as scaled float64 values"
+                for key in ("NI_ChannelName", "NI_UnitDescription", "wf_xname", "wf_xunit_string"):
+                    if key in props:
+                        attrs[key] = str(props[key])
+                found.append(
+                    dict(
+                        name=cname, dtype=dtype.name, n=len(ch), fs=fs,
+                        offset_s=float(props.get("wf_start_offset", 0.0) or 0.0),
+                        start_ns=start_ns, unit=str(props.get("unit_string", "") or ""),
+                        scale=float(slope), offset=float(intercept), attrs=attrs,
+                        group=group.name, channel=ch.name, mode=mode, scaler=scaler,
+                    )
+                )
+        require(path, bool(found), "no numeric channels in the TDMS file")
+        starts = [f["start_ns"] for f in found if f["start_ns"] is not None]
+        start_time = None
+        ref_ns = None
+        if starts:
+            ref_ns = min(starts).astype("datetime64[us]").astype("datetime64[ns]")
+            start_time = ref_ns.astype("datetime64[us]").item().replace(tzinfo=UTC)
+        channels = []
+        private: dict[str, Any] = {}
+        for i, f in enumerate(found):
+            t0 = f["offset_s"]
+            if f["start_ns"] is not None and ref_ns is not None:
+                t0 += (f["start_ns"] - ref_ns).astype("int64") * 1e-9
+            channels.append(
+                SourceChannel(
+                    name=f["name"], dtype=f["dtype"], n_samples=f["n"], fs_hz=f["fs"], t0_s=t0,
+                    unit=f["unit"], scale=f["scale"], offset=f["offset"], index=i,
+                    attrs=f["attrs"],
+                )
+            )
+            private[f["name"]] = (f["group"], f["channel"], f["mode"], f["scaler"], f["dtype"])
+        attrs: dict[str, Any] = {}
+        for key, value in tdms.properties.items():
+            if isinstance(value, str | int | float | bool) and not isinstance(value, np.generic):
+                attrs[f"tdms_{key}"] = value
+        if skipped:
+            attrs["skipped_channels"] = ", ".join(skipped)
+        return SourceHeader(
+            path=path, format=self.name, channels=tuple(channels), start_time=start_time,
+            reader_version=self.version(), attrs=attrs, private=private,
+        )
+
+    # -- samples ----------------------------------------------------------------------------
+
+    def _read(self, tdms: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
+        ch = header.channel(name)
+        if not 0 <= start <= stop <= ch.n_samples:
+            raise FormatError(
+                f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}"
+            )
+        group, channel, mode, scaler, dtype = header.private[name]
+        try:
+            obj = tdms[group][channel]
+            if mode == "evaluated":
+                data = obj.read_data(start, stop - start, scaled=True)
+            else:
+                data = obj.read_data(start, stop - start, scaled=False)
+                if isinstance(data, dict):
+                    data = data[scaler]
+        except FormatError:
+            raise
+        except Exception as exc:
+            raise FormatError(
+                f"{header.path}: cannot read channel {name!r} ({type(exc).__name__}: {exc})"
+            ) from exc
+        data = np.asarray(data)
+        if data.shape != (stop - start,):
+            raise FormatError(
+                f"{header.path}: channel {name!r}: got {data.size} samples for {start}:{stop} "
+                "(file truncated?)"
+            )
+        return data.astype(dtype, copy=False)
+
+    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
+        tdms = self._open(header.path)
+        try:
+            return self._read(tdms, header, name, start, stop)
+        finally:
+            tdms.close()
+
+    def iter_chunks(
+        self,
+        header: SourceHeader,
+        names: Sequence[str] | None = None,
+        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
+    ) -> Iterator[Chunk]:
+        wanted = list(names) if names is not None else [c.name for c in header.channels]
+        for name in wanted:
+            header.channel(name)  # unknown names fail before anything is read
+        tdms = self._open(header.path)  # one open (metadata parse) for every block
+        try:
+            for name in wanted:
+                n = header.channel(name).n_samples
+                for start in range(0, n, chunk_samples):
+                    stop = min(start + chunk_samples, n)
+                    yield Chunk(name, start, self._read(tdms, header, name, start, stop))
+        finally:
+            tdms.close()
+
+    # -- writer -----------------------------------------------------------------------------
+
+    def write(
+        self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None
+    ) -> list[Path]:
+        """Write ``signals`` as one TDMS group ``"aetool"`` (a name ``"group/channel"`` picks
+        its own group). Each channel gets its own ``wf_increment`` (multi-rate is fine),
+        ``wf_start_time`` (UTC), ``unit_string`` and, unless the scaling is the identity, an NI
+        linear scale so that integer samples round-trip as integers with their scaling."""
+        from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter, types
+
+        path = Path(path)
+        if not signals:
+            raise ValueError("no signals to write")
+        start64 = None
+        if start_time is not None:
+            if start_time.tzinfo is not None:
+                start_time = start_time.astimezone(UTC).replace(tzinfo=None)
+            start64 = np.datetime64(start_time, "us")
+        objects: list[Any] = [RootObject(properties={"name": path.stem, "writer": "aetool"})]
+        groups: set[str] = set()
+        for sig in signals:
+            group, _, chan = sig.name.rpartition("/")
+            group = group or "aetool"
+            if group not in groups:
+                objects.append(GroupObject(group))
+                groups.add(group)
+            if sig.fs_hz <= 0:
+                raise ValueError(f"signal {sig.name!r}: fs_hz = {sig.fs_hz} must be > 0")
+            props: dict[str, Any] = {
+                "wf_increment": 1.0 / float(sig.fs_hz),
+                "wf_start_offset": 0.0,
+                "wf_samples": len(sig.data),
+                "unit_string": sig.unit,
+            }
+            if start64 is not None:
+                props["wf_start_time"] = start64
+            if sig.scale != 1.0 or sig.offset != 0.0:
+                props.update(
+                    {
+                        "NI_Scaling_Status": "unscaled",
+                        "NI_Number_Of_Scales": 1,
+                        "NI_Scale[0]_Scale_Type": "Linear",
+                        "NI_Scale[0]_Linear_Slope": float(sig.scale),
+                        "NI_Scale[0]_Linear_Y_Intercept": float(sig.offset),
+                        "NI_Scale[0]_Linear_Input_Source": types.Uint32(_RAW_SOURCE),
+                    }
+                )
+            objects.append(ChannelObject(group, chan, np.ascontiguousarray(sig.data), props))
+        with TdmsWriter(str(path)) as writer:
+            writer.write_segment(objects)
+        return [path]
