@@ -152,9 +152,13 @@ def transaction(path: str | Path) -> Iterator[h5py.File]:
             _fsync_path(tmp)
             os.replace(tmp, path)
             _fsync_path(path.parent)
-        except BaseException:
+        except BaseException as exc:
             with contextlib.suppress(OSError):
                 tmp.unlink()
+            if isinstance(exc, OSError) and not isinstance(exc, FileNotFoundError):
+                # disk full, quota, I/O error: say so in one line; the store is as it was
+                reason = exc.strerror or str(exc)
+                raise StoreError(f"{path}: write failed ({reason}); the store is unchanged") from exc
             raise
 
 

@@ -1,0 +1,44 @@
+"""``aetool ingest INPUT... -o STORE.h5``: acquisition files into the HDF5 store."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from aetool.cli._common import add_json_flag, print_json
+from aetool.store import COMPRESSIONS
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("ingest", help="ingest acquisition files into an HDF5 store",
+                       description="Ingest acquisition files into an HDF5 store (atomically: all or nothing).")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="acquisition files")
+    p.add_argument("-o", "--output", required=True, metavar="STORE.h5", help="the store (created if absent)")
+    p.add_argument("--format", help="format name (default: detect by extension, then content)")
+    p.add_argument("--channels", metavar="MAP.toml", help="channel map (roles, scales, crank wheel)")
+    p.add_argument("--id", dest="rec_id", help="recording id (one input only; default: file stem)")
+    p.add_argument("--force", action="store_true", help="replace a recording of the same id from another source")
+    p.add_argument("--compression", choices=COMPRESSIONS, default="none",
+                   help="dataset compression (default none: opens in any HDF5 tool without plugins)")
+    add_json_flag(p)
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from aetool.io import ingest
+
+    result = ingest(args.inputs, args.output, fmt=args.format, channel_map=args.channels,
+                    rec_id=args.rec_id, force=args.force, compression=args.compression)
+    for rec in result["recordings"]:
+        for warning in rec.pop("warnings", []):
+            print(f"aetool: warning: {warning}", file=sys.stderr)
+    for item in result["unchanged"]:
+        print(f"aetool: {item['source']} is already in {args.output} as {item['id']!r} "
+              "(same sha256): nothing to do", file=sys.stderr)
+    if args.json:
+        print_json(result)
+    else:
+        for rec in result["recordings"]:
+            chans = ", ".join(f"{c['name']}({c['role']})" for c in rec["channels"])
+            print(f"{rec['id']}: {rec['format']} {rec['source']} -> {args.output} [{chans}]")
+    return 0

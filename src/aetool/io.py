@@ -1,0 +1,425 @@
+"""Reading acquisition files and ingesting them into the store.
+
+:func:`ingest` streams every channel chunk by chunk from the format reader into the HDF5 store
+inside one :func:`aetool.store.transaction`: all inputs land together or none does. The
+source's sha256 is computed on a second thread while the samples are copied (hashlib releases
+the GIL), so hashing costs no extra wall time on a two-core machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import threading
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from aetool._version import __version__
+from aetool.channelmap import ChannelMap, ResolvedChannel, load_channel_map, resolve
+from aetool.errors import FormatError, InputError, StoreError
+from aetool.formats.base import DEFAULT_CHUNK_SAMPLES, FormatReader, SourceHeader
+from aetool.formats.registry import detect
+from aetool.progress import progress
+from aetool.provenance import history_entry
+from aetool.recording import Channel, Recording
+from aetool.store import (
+    check_store,
+    chunk_length,
+    compression_options,
+    find_runs,
+    merge_runs,
+    transaction,
+    write_attrs,
+)
+
+_HASH_BLOCK = 8 << 20
+
+
+def sha256_of(paths: Sequence[Path]) -> str:
+    """sha256 over the bytes of ``paths`` in order (one file: the file's own sha256)."""
+    digest = hashlib.sha256()
+    for path in paths:
+        with open(path, "rb") as fh:
+            while block := fh.read(_HASH_BLOCK):
+                digest.update(block)
+    return digest.hexdigest()
+
+
+class _Hasher(threading.Thread):
+    """sha256 of the source files on a background thread."""
+
+    def __init__(self, paths: Sequence[Path]):
+        super().__init__(daemon=True)
+        self.paths = list(paths)
+        self.result: str | None = None
+        self.error: BaseException | None = None
+        self.start()
+
+    def run(self) -> None:
+        try:
+            self.result = sha256_of(self.paths)
+        except BaseException as exc:  # reported by value()
+            self.error = exc
+
+    def value(self) -> str:
+        self.join()
+        if self.error is not None:
+            raise InputError(f"{self.paths[0]}: cannot read for hashing ({self.error})")
+        assert self.result is not None
+        return self.result
+
+
+def _as_channel_map(channel_map: str | Path | ChannelMap | None) -> ChannelMap | None:
+    if channel_map is None or isinstance(channel_map, ChannelMap):
+        return channel_map
+    return load_channel_map(channel_map)
+
+
+def source_files(header: SourceHeader) -> list[Path]:
+    """Every file that makes up the source (a Vallen pridb and its tradb)."""
+    files = header.attrs.get("files")
+    return [Path(p) for p in files] if files else [Path(header.path)]
+
+
+@dataclass
+class _Plan:
+    path: Path
+    reader: FormatReader
+    header: SourceHeader
+    resolved: list[ResolvedChannel]
+    rec_id: str
+    hasher: _Hasher
+
+
+def _plan(inputs: Sequence[Path], fmt: str | None, cmap: ChannelMap | None, rec_id: str | None) -> list[_Plan]:
+    if rec_id is not None and len(inputs) > 1:
+        raise InputError(f"--id {rec_id!r} names one recording but {len(inputs)} inputs were given")
+    plans = []
+    ids: set[str] = set()
+    for path in inputs:
+        path = Path(path)
+        reader = detect(path, fmt)
+        options = cmap.reader_options if cmap is not None else {}
+        header = reader.read_header(path, options)
+        if not header.channels:
+            raise FormatError(f"{path}: no channels found")
+        resolved = resolve(header, cmap)
+        this_id = rec_id or path.stem
+        if this_id in ids:
+            raise InputError(f"{path}: recording id {this_id!r} given twice in one ingest; use --id")
+        ids.add(this_id)
+        plans.append(_Plan(path, reader, header, resolved, this_id, _Hasher(source_files(header))))
+    return plans
+
+
+def _existing(store_path: Path) -> dict[str, dict[str, Any]]:
+    if not store_path.exists():
+        return {}
+    check_store(store_path)
+    with h5py.File(store_path, "r") as f:
+        recs = f.get("recordings", {})
+        return {
+            rid: {"sha256": _text(g.attrs.get("source_sha256", "")), "source": _text(g.attrs.get("source_path", ""))}
+            for rid, g in recs.items()
+        }
+
+
+def _text(value: Any) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def _write_recording(
+    f: h5py.File,
+    plan: _Plan,
+    sha: str | None,
+    cmap: ChannelMap | None,
+    compression: str,
+    chunk_samples: int,
+    bar: Any,
+) -> dict[str, Any]:
+    header, reader = plan.header, plan.reader
+    recs = f["recordings"]
+    if plan.rec_id in recs:
+        del recs[plan.rec_id]  # --force: replaced inside the transaction, so still atomic
+    g = recs.create_group(plan.rec_id)
+    cg = g.create_group("channels")
+    by_source: dict[str, tuple[ResolvedChannel, h5py.Dataset]] = {}
+    for rc in plan.resolved:
+        src = rc.source
+        dtype = np.dtype(src.dtype)
+        ds = cg.create_dataset(
+            rc.name,
+            shape=(src.n_samples,),
+            dtype=dtype,
+            chunks=chunk_length(dtype, src.n_samples) if src.n_samples else None,
+            **(compression_options(compression, dtype) if src.n_samples else {}),
+        )
+        write_attrs(
+            ds,
+            {
+                "role": rc.role,
+                "unit": rc.unit,
+                "scale": float(rc.scale),
+                "offset": float(rc.offset),
+                "fs_hz": float(src.fs_hz),
+                "t0_s": float(src.t0_s),
+                "source_name": src.name,
+                "timebase": src.timebase,
+                "source_attrs": dict(src.attrs),
+            },
+        )
+        by_source[src.name] = (rc, ds)
+    written = dict.fromkeys(by_source, 0)
+    gaps: dict[str, list[tuple[int, int]]] = {k: [] for k in by_source}
+    invalid: dict[str, list[tuple[int, int]]] = {k: [] for k in by_source}
+    for chunk in reader.iter_chunks(header, list(by_source), chunk_samples):
+        rc, ds = by_source[chunk.channel]
+        data = np.asarray(chunk.data)
+        stop = chunk.start + data.shape[0]
+        if chunk.start < 0 or stop > ds.shape[0]:
+            raise FormatError(
+                f"{plan.path}: channel {chunk.channel!r}: block {chunk.start}:{stop} outside its "
+                f"{ds.shape[0]} samples"
+            )
+        if data.dtype != ds.dtype:
+            data = data.astype(ds.dtype, casting="same_kind")
+        ds[chunk.start : stop] = data
+        written[chunk.channel] += data.shape[0]
+        gaps[chunk.channel].extend(chunk.gaps)
+        if data.dtype.kind in "fc":
+            bad = ~np.isfinite(data)
+            if bad.any():
+                invalid[chunk.channel].extend(find_runs(bad, chunk.start))
+        bar.update(data.nbytes)
+    warnings = []
+    for name, (_, ds) in by_source.items():
+        if written[name] != ds.shape[0]:
+            raise FormatError(
+                f"{plan.path}: channel {name!r}: file holds {written[name]} of the "
+                f"{ds.shape[0]} samples its header announces (truncated?)"
+            )
+        runs = merge_runs(invalid[name])
+        if runs:
+            n_bad = sum(b - a for a, b in runs)
+            warnings.append(
+                f"{plan.path}: channel {name!r}: {n_bad} NaN/Inf samples in {len(runs)} runs kept and masked"
+            )
+        ds.attrs["gaps"] = json.dumps(merge_runs(gaps[name]))
+        ds.attrs["invalid"] = json.dumps(runs)
+    crank = asdict(cmap.crank) if cmap is not None else {}
+    engine = dict(cmap.engine) if cmap is not None else {}
+    parameters = {"format": reader.name, "compression": compression, "chunk_samples": chunk_samples}
+    write_attrs(
+        g,
+        {
+            "source_path": str(plan.path.resolve()),
+            "source_files": [str(p.resolve()) for p in source_files(header)],
+            "source_sha256": sha,
+            "format": reader.name,
+            "reader_version": header.reader_version or reader.version(),
+            "start_time": header.start_time.isoformat() if header.start_time else None,
+            "rpm": float(engine["rpm"]) if "rpm" in engine else None,
+            "torque_Nm": float(engine["torque_Nm"]) if "torque_Nm" in engine else None,
+            "engine": engine,
+            "channel_map": cmap.text if cmap is not None else "",
+            "crank": crank,
+            "source_attrs": dict(header.attrs),
+            "ingested_at": datetime.now(UTC).isoformat(timespec="seconds"),
+            "aetool_version": __version__,
+            "history": [history_entry("ingest", parameters)],
+        },
+    )
+    return {
+        "id": plan.rec_id,
+        "source": str(plan.path),
+        "format": reader.name,
+        "sha256": sha,
+        "channels": [
+            {
+                "name": rc.name,
+                "role": rc.role,
+                "unit": rc.unit,
+                "fs_hz": float(rc.source.fs_hz),
+                "samples": int(rc.source.n_samples),
+                "dtype": str(np.dtype(rc.source.dtype)),
+            }
+            for rc, _ in by_source.values()
+        ],
+        "warnings": warnings,
+    }
+
+
+def ingest(
+    inputs: Iterable[str | Path],
+    store_path: str | Path,
+    fmt: str | None = None,
+    channel_map: str | Path | ChannelMap | None = None,
+    rec_id: str | None = None,
+    force: bool = False,
+    compression: str = "none",
+    chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
+) -> dict[str, Any]:
+    """Ingest acquisition files into an HDF5 store, all or nothing.
+
+    Parameters
+    ----------
+    inputs
+        Acquisition files (any registered format).
+    store_path
+        The store (created if absent; must be an aetool store if present).
+    fmt
+        Format name; detected from extension and content when ``None``.
+    channel_map
+        Channel-map TOML path or parsed map; without one every channel is kept under its own name.
+    rec_id
+        Recording id (one input only); defaults to the file's stem.
+    force
+        Replace a recording of the same id from another source, and re-ingest identical sources.
+    compression
+        ``none`` (default, readable by any HDF5 tool), ``gzip``, ``lzf`` or ``blosc``.
+    chunk_samples
+        Samples per channel read and written at a time (bounds memory).
+
+    Returns
+    -------
+    dict
+        ``{"store", "recordings": [...], "unchanged": [...]}`` — ``unchanged`` lists inputs that
+        were already in the store with the same sha256 (a no-op, said so).
+    """
+    store_path = Path(store_path)
+    compression_options(compression, np.dtype("int16"))  # validate the name before any work
+    cmap = _as_channel_map(channel_map)
+    plans = _plan([Path(p) for p in inputs], fmt, cmap, rec_id)
+    existing = _existing(store_path)
+    by_sha = {info["sha256"]: rid for rid, info in existing.items()}
+    todo: list[_Plan] = []
+    unchanged: list[dict[str, str]] = []
+    for plan in plans:
+        if plan.rec_id in existing and not force:
+            # a re-ingest of the same file is the common case: settle it before copying anything
+            sha = plan.hasher.value()
+            if existing[plan.rec_id]["sha256"] == sha:
+                unchanged.append({"id": plan.rec_id, "source": str(plan.path), "sha256": sha})
+                continue
+            raise StoreError(
+                f"{store_path}: recording {plan.rec_id!r} already holds another source "
+                f"({existing[plan.rec_id]['source']}); use --force to replace it or --id to add it"
+            )
+        todo.append(plan)
+    results: list[dict[str, Any]] = []
+    if todo:
+        total = sum(rc.source.n_samples * np.dtype(rc.source.dtype).itemsize for p in todo for rc in p.resolved)
+        try:
+            with progress(total=total, desc="ingest", unit="B", unit_scale=True) as bar, transaction(store_path) as f:
+                results, more_unchanged = _write_all(f, todo, cmap, compression, chunk_samples, bar, by_sha, force)
+                if not results:
+                    raise _NothingToDo(more_unchanged)
+        except _NothingToDo as nothing:
+            # every input was in the store already: roll back so the store stays byte-identical
+            more_unchanged = nothing.args[0]
+        unchanged.extend(more_unchanged)
+    return {"store": str(store_path), "recordings": results, "unchanged": unchanged}
+
+
+class _NothingToDo(Exception):
+    """Raised inside a transaction to roll it back when nothing new was written."""
+
+
+def _write_all(
+    f: h5py.File,
+    todo: Sequence[_Plan],
+    cmap: ChannelMap | None,
+    compression: str,
+    chunk_samples: int,
+    bar: Any,
+    known_sha: Mapping[str, str],
+    force: bool,
+) -> tuple[list[dict[str, Any]], list[dict[str, str]]]:
+    """Write every planned recording into the open transaction; a source whose sha256 is
+    already in the store under another id is taken out again (a no-op, reported)."""
+    results: list[dict[str, Any]] = []
+    unchanged: list[dict[str, str]] = []
+    for plan in todo:
+        result = _write_recording(f, plan, None, cmap, compression, chunk_samples, bar)
+        sha = plan.hasher.value()
+        if known_sha.get(sha, plan.rec_id) != plan.rec_id and not force:
+            del f["recordings"][plan.rec_id]
+            unchanged.append({"id": known_sha[sha], "source": str(plan.path), "sha256": sha})
+            continue
+        f["recordings"][plan.rec_id].attrs["source_sha256"] = sha
+        result["sha256"] = sha
+        results.append(result)
+    return results, unchanged
+
+
+class LazySourceArray:
+    """Array-like view of one channel of a source file, read on indexing (``aetool.read``)."""
+
+    def __init__(self, reader: FormatReader, header: SourceHeader, name: str):
+        self._reader, self._header, self._name = reader, header, name
+        src = header.channel(name)
+        self.shape = (src.n_samples,)
+        self.dtype = np.dtype(src.dtype)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        if isinstance(key, slice):
+            start, stop, step = key.indices(self.shape[0])
+            block = self._reader.read_range(self._header, self._name, start, max(start, stop))
+            return block[::step] if step != 1 else block
+        return np.asarray(self[:])[key]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        out = self[:]
+        return out.astype(dtype) if dtype is not None else out
+
+
+def read(
+    path: str | Path,
+    fmt: str | None = None,
+    channel_map: str | Path | ChannelMap | None = None,
+    rec_id: str | None = None,
+) -> Recording:
+    """Open an acquisition file as a lazy :class:`~aetool.recording.Recording` (no ingest).
+
+    Samples are read from the file only when a channel is indexed or iterated.
+    """
+    path = Path(path)
+    cmap = _as_channel_map(channel_map)
+    reader = detect(path, fmt)
+    header = reader.read_header(path, cmap.reader_options if cmap is not None else {})
+    channels = {}
+    for rc in resolve(header, cmap):
+        channels[rc.name] = Channel(
+            name=rc.name,
+            role=rc.role,
+            data=LazySourceArray(reader, header, rc.source.name),
+            fs_hz=rc.source.fs_hz,
+            unit=rc.unit,
+            scale=rc.scale,
+            offset=rc.offset,
+            t0_s=rc.source.t0_s,
+            source_name=rc.source.name,
+            attrs=dict(rc.source.attrs),
+        )
+    return Recording(
+        id=rec_id or path.stem,
+        channels=channels,
+        start_time=header.start_time,
+        rpm=cmap.rpm if cmap else None,
+        torque_Nm=cmap.torque_Nm if cmap else None,
+        source_path=str(path.resolve()),
+        format=reader.name,
+        reader_version=header.reader_version or reader.version(),
+        channel_map=cmap.text if cmap else "",
+        crank=asdict(cmap.crank) if cmap else {},
+        attrs=dict(header.attrs),
+    )
