@@ -1,0 +1,241 @@
+"""Ingest throughput and memory, as ratios against baselines run in the same process.
+
+    python benchmarks/bench_ingest.py            # default sizes (≈ 1 minute)
+    python benchmarks/bench_ingest.py --quick    # small sizes, for a smoke run
+
+Ratios (higher is better for throughput):
+- binary / WAV / TDMS ingest: t(bare h5py write of the same arrays, same chunking) / t(ingest)
+  — target ≥ 0.5
+- CSV ingest: t(pandas.read_csv of the whole file) / t(ingest) — target ≥ 0.8
+- peak RSS of a subprocess ingesting a ≥ 2 GB binary and a ≥ 2 GB WAV recording — target < 500 MB
+- compression: write time and size of none / gzip / lzf / blosc on bench-like AE data
+Each timing is the best of ``--repeat`` runs (noisy machines: the best run is the least
+disturbed one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+os.environ.setdefault("AETOOL_PROGRESS", "0")
+
+from aetool.formats.base import Signal
+from aetool.formats.registry import get_reader
+from aetool.io import ingest
+from aetool.store import chunk_length, compression_options
+
+FS = 1_000_000.0
+
+
+def best_of(repeat: int, func: Callable[[], object], before: Callable[[], object] | None = None) -> float:
+    times = []
+    for _ in range(repeat):
+        if before is not None:
+            before()
+        t0 = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def ae_like(n: int, rng: np.random.Generator) -> np.ndarray:
+    """int16 AE-like samples: noise floor of ~150 LSB with bursts (compressibility as on a bench)."""
+    x = rng.normal(0, 150, n)
+    for start in rng.integers(0, max(1, n - 5000), n // 50_000 + 1):
+        x[start : start + 5000] += rng.normal(0, 4000, 5000) * np.exp(-np.arange(5000) / 1500)
+    return np.clip(x, -32768, 32767).astype(np.int16)
+
+
+def make_signals(n: int, channels: int, rng: np.random.Generator) -> list[Signal]:
+    sigs = [Signal("AE", ae_like(n, rng), FS, unit="V", scale=1 / 32768)]
+    square = np.where((np.arange(n) // 280) % 2 == 0, -12000, 12000).astype(np.int16)
+    for i in range(1, channels):
+        sigs.append(Signal(f"ch{i}", square if i == 1 else ae_like(n, rng), FS))
+    return sigs
+
+
+def bare_h5py(path: Path, arrays: list[np.ndarray]) -> None:
+    with h5py.File(path, "w") as f:
+        for i, a in enumerate(arrays):
+            f.create_dataset(f"c{i}", data=a, chunks=(chunk_length(a.dtype, a.shape[0]),))
+
+
+def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp: Path) -> dict:
+    rng = np.random.default_rng(1)
+    sigs = make_signals(n, channels, rng)
+    src = tmp / f"bench{suffix}"
+    get_reader(fmt).write(src, sigs)
+    arrays = [s.data for s in sigs]
+    store = tmp / f"{fmt}.h5"
+    base = tmp / "bare.h5"
+
+    def clean() -> None:
+        for p in (store, base):
+            p.unlink(missing_ok=True)
+
+    t_base = best_of(repeat, lambda: bare_h5py(base, arrays), clean)
+    t_ingest = best_of(repeat, lambda: ingest([src], store), clean)
+    nbytes = sum(a.nbytes for a in arrays)
+    clean()
+    src.unlink()
+    return {
+        "format": fmt,
+        "MB": nbytes / 1e6,
+        "bare_h5py_MBps": nbytes / 1e6 / t_base,
+        "ingest_MBps": nbytes / 1e6 / t_ingest,
+        "ratio": t_base / t_ingest,
+        "target": 0.5,
+    }
+
+
+def bench_csv(n: int, repeat: int, tmp: Path) -> dict:
+    import pandas as pd
+
+    rng = np.random.default_rng(2)
+    fs = 100_000.0
+    t = np.arange(n) / fs
+    data = {"time_s": t, "AE": rng.normal(0, 0.01, n), "Encoder": (np.sin(2 * np.pi * 1000 * t) > 0) * 5.0,
+            "Pressure": 1 + 60 * np.exp(-(((t * 30) % 1 - 0.5) ** 2) * 200)}
+    src = tmp / "bench.csv"
+    pd.DataFrame(data).to_csv(src, index=False, float_format="%.9g")
+    store = tmp / "csv.h5"
+    t_pandas = best_of(repeat, lambda: pd.read_csv(src, engine="c"))
+    t_ingest = best_of(repeat, lambda: ingest([src], store), lambda: store.unlink(missing_ok=True))
+    size = src.stat().st_size
+    store.unlink(missing_ok=True)
+    src.unlink()
+    return {"format": "csv", "MB": size / 1e6, "pandas_read_csv_MBps": size / 1e6 / t_pandas,
+            "ingest_MBps": size / 1e6 / t_ingest, "ratio": t_pandas / t_ingest, "target": 0.8}
+
+
+PEAK_SCRIPT = """
+import os, resource, sys, json
+os.environ["AETOOL_PROGRESS"] = "0"
+from aetool.io import ingest
+ingest([sys.argv[1]], sys.argv[2])
+print(json.dumps({"maxrss_kB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+"""
+
+
+def write_large(fmt: str, path: Path, gigabytes: float, channels: int = 4) -> int:
+    """Write a large recording block by block (never whole in memory)."""
+    n_total = int(gigabytes * 1e9 / (2 * channels))
+    if fmt == "binary":
+        block = 1 << 22
+        rng = np.random.default_rng(3)
+        with open(path, "wb") as fh:
+            for start in range(0, n_total, block):
+                m = min(block, n_total - start)
+                fh.write(rng.integers(-2000, 2000, (m, channels), dtype=np.int16).tobytes())
+        path.with_name(path.name + ".toml").write_text(
+            f'dtype = "int16"\nchannels = {channels}\nfs_hz = {FS}\nlayout = "interleaved"\n'
+        )
+    else:  # wav: canonical 44-byte header + interleaved int16 PCM
+        import struct
+
+        data_bytes = n_total * channels * 2
+        with open(path, "wb") as fh:
+            fh.write(b"RIFF" + struct.pack("<I", 36 + data_bytes) + b"WAVE")
+            fh.write(b"fmt " + struct.pack("<IHHIIHH", 16, 1, channels, int(FS), int(FS) * channels * 2,
+                                           channels * 2, 16))
+            fh.write(b"data" + struct.pack("<I", data_bytes))
+            rng = np.random.default_rng(3)
+            block = 1 << 22
+            for start in range(0, n_total, block):
+                m = min(block, n_total - start)
+                fh.write(rng.integers(-2000, 2000, (m, channels), dtype=np.int16).tobytes())
+    return path.stat().st_size
+
+
+def bench_memory(fmt: str, gigabytes: float, tmp: Path) -> dict:
+    src = tmp / ("large.bin" if fmt == "binary" else "large.wav")
+    size = write_large(fmt, src, gigabytes)
+    store = tmp / "large.h5"
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", PEAK_SCRIPT, str(src), str(store)],
+                         check=True, capture_output=True, text=True)
+    seconds = time.perf_counter() - t0
+    peak_mb = json.loads(out.stdout.strip().splitlines()[-1])["maxrss_kB"] / 1024
+    src.unlink()
+    src.with_name(src.name + ".toml").unlink(missing_ok=True)
+    store.unlink(missing_ok=True)
+    return {"format": fmt, "GB": size / 1e9, "peak_rss_MB": peak_mb, "seconds": seconds, "target_MB": 500}
+
+
+def bench_compression(n: int, repeat: int, tmp: Path) -> list[dict]:
+    rng = np.random.default_rng(4)
+    a = ae_like(n, rng)
+    rows = []
+    for name in ("none", "gzip", "lzf", "blosc"):
+        path = tmp / f"c_{name}.h5"
+
+        def write(name: str = name, path: Path = path) -> None:
+            with h5py.File(path, "w") as f:
+                f.create_dataset("ae", data=a, chunks=(chunk_length(a.dtype, a.shape[0]),),
+                                 **compression_options(name, a.dtype))
+
+        t = best_of(repeat, write)
+        size = path.stat().st_size
+        t_read = best_of(repeat, lambda path=path: h5py.File(path, "r")["ae"][()])
+        rows.append({"compression": name, "write_MBps": a.nbytes / 1e6 / t, "read_MBps": a.nbytes / 1e6 / t_read,
+                     "size_ratio": a.nbytes / size})
+        path.unlink()
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--memory-gb", type=float, default=2.1)
+    parser.add_argument("--skip-memory", action="store_true")
+    args = parser.parse_args()
+    n = 2_000_000 if args.quick else 25_000_000  # samples per channel (4 channels int16: 200 MB)
+    rows = []
+    with tempfile.TemporaryDirectory(dir=os.environ.get("AETOOL_BENCH_DIR")) as d:
+        tmp = Path(d)
+        for fmt, suffix in (("binary", ".bin"), ("wav", ".wav"), ("tdms", ".tdms")):
+            try:
+                rows.append(bench_format(fmt, suffix, n, 4, args.repeat, tmp))
+            except Exception as exc:  # a format whose reader is missing is reported, not fatal
+                rows.append({"format": fmt, "error": str(exc)})
+        try:
+            rows.append(bench_csv(n // 10 if not args.quick else 200_000, args.repeat, tmp))
+        except Exception as exc:
+            rows.append({"format": "csv", "error": str(exc)})
+        print("ingest throughput (ratio = baseline time / ingest time)")
+        for r in rows:
+            if "error" in r:
+                print(f"  {r['format']:<7} ERROR {r['error']}")
+                continue
+            base = r.get("bare_h5py_MBps", r.get("pandas_read_csv_MBps"))
+            ok = "ok" if r["ratio"] >= r["target"] else "BELOW TARGET"
+            print(f"  {r['format']:<7} {r['MB']:8.1f} MB  baseline {base:8.1f} MB/s  ingest {r['ingest_MBps']:8.1f} MB/s"
+                  f"  ratio {r['ratio']:.2f} (target ≥ {r['target']})  {ok}")
+        print("compression of AE-like int16 (1 MiB chunks)")
+        for r in bench_compression(n, args.repeat, tmp):
+            print(f"  {r['compression']:<6} write {r['write_MBps']:8.1f} MB/s  read {r['read_MBps']:8.1f} MB/s"
+                  f"  size ratio {r['size_ratio']:.2f}")
+        if not args.skip_memory:
+            gb = 0.3 if args.quick else args.memory_gb
+            print(f"peak memory ingesting a {gb:g} GB recording (subprocess ru_maxrss)")
+            for fmt in ("binary", "wav"):
+                r = bench_memory(fmt, gb, tmp)
+                ok = "ok" if r["peak_rss_MB"] < r["target_MB"] else "ABOVE TARGET"
+                print(f"  {fmt:<7} {r['GB']:.2f} GB  peak RSS {r['peak_rss_MB']:.0f} MB  in {r['seconds']:.1f} s"
+                      f"  (target < {r['target_MB']} MB)  {ok}")
+
+
+if __name__ == "__main__":
+    main()
