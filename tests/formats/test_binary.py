@@ -38,9 +38,12 @@ def make_signals(dtype: str, n_channels: int, n: int, fs: float = 50_000.0, seed
         arrays = [rng.standard_normal(n).astype(dt) for _ in range(n_channels)]
     else:
         info = np.iinfo(dt)
-        arrays = [rng.integers(info.min, info.max, n, endpoint=True, dtype=dt) for _ in range(n_channels)]
+        arrays = [
+            rng.integers(info.min, info.max, n, endpoint=True, dtype=dt) for _ in range(n_channels)
+        ]
     return [
-        Signal(f"ch{i}", a, fs, unit="V", scale=0.5 + i, offset=-float(i)) for i, a in enumerate(arrays)
+        Signal(f"ch{i}", a, fs, unit="V", scale=0.5 + i, offset=-float(i))
+        for i, a in enumerate(arrays)
     ]
 
 
@@ -67,10 +70,14 @@ def test_roundtrip_detect_and_chunks(tmp_path: Path):
     ref = np.fromfile(path, dtype="<i2").reshape(-1, 3)
     for j, s in enumerate(signals):
         np.testing.assert_array_equal(ref[:, j], s.data)
-    np.testing.assert_array_equal(reader.read_range(header, "ch1", 100, 250), signals[1].data[100:250])
+    np.testing.assert_array_equal(
+        reader.read_range(header, "ch1", 100, 250), signals[1].data[100:250]
+    )
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(
     dtype=st.sampled_from(DTYPES),
     n_channels=st.integers(1, 5),
@@ -80,7 +87,9 @@ def test_roundtrip_detect_and_chunks(tmp_path: Path):
     header_bytes=st.sampled_from([0, 1, 512]),
     chunk=st.integers(1, 64),
 )
-def test_roundtrip_any_layout(tmp_path_factory, dtype, n_channels, n, layout, order, header_bytes, chunk):
+def test_roundtrip_any_layout(
+    tmp_path_factory, dtype, n_channels, n, layout, order, header_bytes, chunk
+):
     path = tmp_path_factory.mktemp("bin") / "x.raw"
     signals = make_signals(dtype, n_channels, n, seed=n)
     BinaryReader().write(path, signals, layout=layout, byte_order=order, header_bytes=header_bytes)
@@ -99,7 +108,9 @@ def test_roundtrip_any_layout(tmp_path_factory, dtype, n_channels, n, layout, or
 def test_stem_descriptor_and_default_names(tmp_path: Path):
     data = np.arange(24, dtype="<f4")
     (tmp_path / "rec.dat").write_bytes(b"HDR!" + data.tobytes())
-    (tmp_path / "rec.toml").write_text('dtype = "float32"\nchannels = 2\nheader_bytes = 4\nfs_hz = 1e6\n')
+    (tmp_path / "rec.toml").write_text(
+        'dtype = "float32"\nchannels = 2\nheader_bytes = 4\nfs_hz = 1e6\n'
+    )
     reader = registry.detect(tmp_path / "rec.dat")
     assert reader.name == "binary"
     header = reader.read_header(tmp_path / "rec.dat")
@@ -114,7 +125,15 @@ def test_descriptor_from_channel_map_options(tmp_path: Path):
     np.arange(12, dtype=">u2").tofile(path)
     reader = BinaryReader()
     assert not reader.can_read(path)  # no descriptor beside it
-    opts = {"binary": {"dtype": "uint16", "byte_order": "big", "layout": "blocked", "channels": 3, "fs_hz": 10}}
+    opts = {
+        "binary": {
+            "dtype": "uint16",
+            "byte_order": "big",
+            "layout": "blocked",
+            "channels": 3,
+            "fs_hz": 10,
+        }
+    }
     header = reader.read_header(path, opts)
     assert header.channels[2].n_samples == 4
     np.testing.assert_array_equal(reader.read_range(header, "2", 0, 4), [8, 9, 10, 11])
@@ -149,14 +168,14 @@ BASE = 'dtype = "int16"\nchannels = 2\nfs_hz = 1000\n'
         (BASE + "header_bytes = 100\n", bytes(16), "header_bytes"),
         (BASE + "header_bytes = 16\n", bytes(16), "no samples"),
         ('dtype = "int12"\nchannels = 2\nfs_hz = 1000\n', bytes(16), "'dtype'"),
-        ('channels = 2\nfs_hz = 1000\n', bytes(16), "'dtype' missing"),
+        ("channels = 2\nfs_hz = 1000\n", bytes(16), "'dtype' missing"),
         ('dtype = "int16"\nfs_hz = 1000\n', bytes(16), "'channels' missing"),
         ('dtype = "int16"\nchannels = 2\n', bytes(16), "'fs_hz' missing"),
         (BASE + 'byte_order = "middle"\n', bytes(16), "'little' or 'big'"),
         (BASE + 'layout = "planar"\n', bytes(16), "'interleaved' or 'blocked'"),
         (BASE + "gain = 3\n", bytes(16), "unknown descriptor key 'gain'"),
         (BASE + 'names = ["a"]\n', bytes(16), "'names'"),
-        (BASE + "scales = [1, \"x\"]\n", bytes(16), "'scales'"),
+        (BASE + 'scales = [1, "x"]\n', bytes(16), "'scales'"),
         (BASE + 'start_time = "yesterday"\n', bytes(16), "'start_time'"),
         ('dtype = "int16"\nchannels = 0\nfs_hz = 1000\n', bytes(16), "'channels'"),
         ('dtype = "int16"\nchannels = 2\nfs_hz = -5\n', bytes(16), "'fs_hz'"),

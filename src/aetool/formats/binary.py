@@ -89,11 +89,15 @@ def _load_toml(where: str, path: Path) -> dict[str, Any]:
 def _int_key(where: str, table: Mapping[str, Any], key: str, default: int | None, lo: int) -> int:
     value = table.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise FormatError(f"{where}: descriptor key {key!r} = {value!r}: expected an integer ≥ {lo}")
+        raise FormatError(
+            f"{where}: descriptor key {key!r} = {value!r}: expected an integer ≥ {lo}"
+        )
     return value
 
 
-def _list_key(where: str, table: Mapping[str, Any], key: str, n: int, kind: type) -> list[Any] | None:
+def _list_key(
+    where: str, table: Mapping[str, Any], key: str, n: int, kind: type
+) -> list[Any] | None:
     if key not in table:
         return None
     value = table[key]
@@ -121,24 +125,36 @@ def parse_descriptor(path: Path, table: Mapping[str, Any], source: str) -> dict[
     where = f"{path} (descriptor {source})"
     unknown = sorted(set(table) - set(KEYS))
     if unknown:
-        raise FormatError(f"{where}: unknown descriptor key {unknown[0]!r} (expected one of {', '.join(KEYS)})")
+        raise FormatError(
+            f"{where}: unknown descriptor key {unknown[0]!r} (expected one of {', '.join(KEYS)})"
+        )
     for key in REQUIRED:
         if key not in table:
-            raise FormatError(f"{where}: descriptor key {key!r} missing (required: {', '.join(REQUIRED)})")
+            raise FormatError(
+                f"{where}: descriptor key {key!r} missing (required: {', '.join(REQUIRED)})"
+            )
     dtype_name = table["dtype"]
     if dtype_name not in DTYPES:
-        raise FormatError(f"{where}: descriptor key 'dtype' = {dtype_name!r}: expected one of {', '.join(DTYPES)}")
+        raise FormatError(
+            f"{where}: descriptor key 'dtype' = {dtype_name!r}: expected one of {', '.join(DTYPES)}"
+        )
     order = table.get("byte_order", "little")
     if order not in BYTE_ORDERS:
-        raise FormatError(f"{where}: descriptor key 'byte_order' = {order!r}: expected 'little' or 'big'")
+        raise FormatError(
+            f"{where}: descriptor key 'byte_order' = {order!r}: expected 'little' or 'big'"
+        )
     layout = table.get("layout", "interleaved")
     if layout not in LAYOUTS:
-        raise FormatError(f"{where}: descriptor key 'layout' = {layout!r}: expected 'interleaved' or 'blocked'")
+        raise FormatError(
+            f"{where}: descriptor key 'layout' = {layout!r}: expected 'interleaved' or 'blocked'"
+        )
     n_channels = _int_key(where, table, "channels", None, 1)
     header_bytes = _int_key(where, table, "header_bytes", 0, 0)
     fs = table["fs_hz"]
     if isinstance(fs, bool) or not isinstance(fs, int | float) or not math.isfinite(fs) or fs <= 0:
-        raise FormatError(f"{where}: descriptor key 'fs_hz' = {fs!r}: expected a sample rate > 0 Hz")
+        raise FormatError(
+            f"{where}: descriptor key 'fs_hz' = {fs!r}: expected a sample rate > 0 Hz"
+        )
     names = _list_key(where, table, "names", n_channels, str)
     if names is not None and len(set(names)) != len(names):
         raise FormatError(f"{where}: descriptor key 'names' = {names!r}: names must be unique")
@@ -217,6 +233,7 @@ class BinaryReader(FormatReader):
         if not path.is_file():
             raise FormatError(f"{path}: no such file")
         table = (options or {}).get("binary")
+        files = [str(path)]
         if table:
             source = "[binary] table of the channel map"
         else:
@@ -229,6 +246,7 @@ class BinaryReader(FormatReader):
                 )
             table = _load_toml(str(path), desc)
             source = desc.name
+            files = [str(path), str(desc)]  # the descriptor is part of the source (sha256)
         layout = parse_descriptor(path, table, source)
         channels = tuple(
             SourceChannel(
@@ -248,6 +266,7 @@ class BinaryReader(FormatReader):
             "layout": layout["layout"],
             "header_bytes": layout["header_bytes"],
             "descriptor": source,
+            "files": files,
         }
         return SourceHeader(
             path=path,
@@ -264,7 +283,13 @@ class BinaryReader(FormatReader):
         n, c = layout["n_samples"], layout["channels"]
         shape = (n, c) if layout["layout"] == "interleaved" else (c, n)
         try:
-            return np.memmap(header.path, dtype=layout["dtype"], mode="r", offset=layout["header_bytes"], shape=shape)
+            return np.memmap(
+                header.path,
+                dtype=layout["dtype"],
+                mode="r",
+                offset=layout["header_bytes"],
+                shape=shape,
+            )
         except (OSError, ValueError) as exc:
             raise FormatError(f"{header.path}: cannot map the samples ({exc})") from exc
 
@@ -294,7 +319,10 @@ class BinaryReader(FormatReader):
             # each channel is contiguous: the per-channel default reads it sequentially
             yield from super().iter_chunks(header, names, chunk_samples)
             return
-        wanted = [header.channel(n) for n in (names if names is not None else [c.name for c in header.channels])]
+        wanted = [
+            header.channel(n)
+            for n in (names if names is not None else [c.name for c in header.channels])
+        ]
         n = layout["n_samples"]
         frame = layout["channels"] * layout["dtype"].itemsize
         step = max(1, min(chunk_samples, BLOCK_BYTES // frame))
@@ -346,7 +374,9 @@ class BinaryReader(FormatReader):
                 )
         common = np.result_type(*[np.asarray(s.data).dtype for s in signals])
         if common.name not in DTYPES:
-            raise ValueError(f"binary: dtype {common.name} cannot be stored (expected one of {', '.join(DTYPES)})")
+            raise ValueError(
+                f"binary: dtype {common.name} cannot be stored (expected one of {', '.join(DTYPES)})"
+            )
         disk = common.newbyteorder(BYTE_ORDERS[byte_order])
         step = max(1, BLOCK_BYTES // (len(signals) * disk.itemsize))
         with open(path, "wb") as fh:
@@ -362,7 +392,10 @@ class BinaryReader(FormatReader):
                     for start in range(0, n, step):
                         fh.write(np.asarray(s.data[start : start + step], dtype=disk).tobytes())
         desc = path.with_name(path.name + ".toml")
-        desc.write_text(_descriptor_toml(signals, common.name, byte_order, layout, header_bytes, start_time), encoding="utf-8")
+        desc.write_text(
+            _descriptor_toml(signals, common.name, byte_order, layout, header_bytes, start_time),
+            encoding="utf-8",
+        )
         return [path, desc]
 
 
@@ -372,7 +405,11 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, list):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
+        return (
+            repr(value)
+            if math.isfinite(value)
+            else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
+        )
     return str(value)
 
 
