@@ -1,0 +1,63 @@
+"""``aetool demo [--out DIR]``: the main job on the bundled data, end to end.
+
+Ingests the four bundled bench samples (1000/1800 rpm × 10/40 N·m) into one store and prints
+the store summary; the later stages (processing, simulation, validation, report) run on top
+of that store when their modules are installed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+from pathlib import Path
+
+from aetool.cli._common import add_json_flag, print_json
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="run the main job on the bundled samples",
+                       description="Ingest the bundled bench samples and run the analysis chain on them.")
+    p.add_argument("--out", default="aetool-demo", metavar="DIR", help="output folder (default ./aetool-demo)")
+    add_json_flag(p)
+    p.set_defaults(run=run)
+
+
+def bundled_samples() -> list[tuple[Path, Path | None]]:
+    """(recording, channel map) pairs of the bundled samples."""
+    from aetool.resources import samples_dir
+
+    folder = samples_dir()
+    pairs = []
+    for path in sorted(folder.glob("qch1125_*")):
+        if path.name.endswith((".toml", ".json", ".py", ".md")):
+            continue
+        cmap = path.with_name(f"{path.stem}.channels.toml")
+        pairs.append((path, cmap if cmap.exists() else None))
+    return pairs
+
+
+def run(args: argparse.Namespace) -> int:
+    from aetool.cli.info import format_summary
+    from aetool.io import ingest
+    from aetool.store import open_store
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    store = out / "demo.h5"
+    for path, cmap in bundled_samples():
+        ingest([path], store, channel_map=cmap)
+    with open_store(store) as s:
+        summary = s.summary()
+    payload = {"store": str(store), "recordings": summary["recordings"]}
+    if importlib.util.find_spec("aetool.demo_chain") is not None:
+        from aetool.demo_chain import run_chain
+
+        payload.update(run_chain(store, out))
+    if args.json:
+        print_json(payload)
+    else:
+        print(format_summary(summary))
+        for key in ("report",):
+            if key in payload:
+                print(f"{key}: {payload[key]}")
+    return 0
