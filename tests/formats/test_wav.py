@@ -90,7 +90,10 @@ def test_roundtrip_against_scipy(tmp_path: Path, dtype: str, bits: int, rf64: bo
     assert header.start_time == start
     assert header.attrs["wav_container"] == ("RF64" if rf64 else "RIFF")
     for s, ch in zip(signals, header.channels):
-        assert (ch.name, ch.unit, ch.scale, ch.offset) == (s.name, s.unit, s.scale, s.offset)
+        if dtype.startswith("int"):
+            assert (ch.name, ch.unit, ch.scale, ch.offset) == (s.name, "FS", 2.0 ** -(bits - 1), 0)
+        else:
+            assert (ch.name, ch.unit, ch.scale, ch.offset) == (s.name, "FS", 1.0, 0.0)
         assert ch.n_samples == 2047 and ch.fs_hz == 1e6
     for chunk in (1, 100, 1 << 22):
         got = collect(reader, header, chunk)

@@ -10,7 +10,7 @@ Raw samples are kept as stored: integer PCM stays integer (24-bit samples are si
 int32) and the header's ``scale = 1/2**(bits-1)`` turns them into a full-scale fraction in
 [-1, 1) with unit ``"FS"``; the channel map's scale then gives volts. Files written by aetool
 carry an ``aetl`` chunk (unknown chunks are skipped by every RIFF reader) with the channel
-names, units and scaling of the signals they were written from; when it is present those win.
+names and the start time; units and the input range belong in the channel map.
 
 Damaged files: a chunk running past the end of the file, a truncated ``data`` chunk, a data
 size that is not a whole number of frames, a missing ``fmt`` or ``data`` chunk each raise
@@ -48,7 +48,7 @@ _GUID_TAIL = b"\x00\x00\x00\x00\x10\x00\x80\x00\x00\xaa\x00\x38\x9b\x71"
 _U32_MAX = 0xFFFFFFFF
 #: bytes read per block when streaming (all channels of a frame block together)
 BLOCK_BYTES = 32 << 20
-#: private chunk with the names/units/scaling of the signals aetool wrote
+#: private chunk with the channel names and start time of the file aetool wrote
 META_CHUNK = b"aetl"
 
 
@@ -245,17 +245,11 @@ class WavReader(FormatReader):
         else:
             scale, offset = 1.0 / 2 ** (bits - 1), 0.0
         names = [str(i) for i in range(n_ch)]
-        units = ["FS"] * n_ch
-        scales, offsets = [scale] * n_ch, [offset] * n_ch
         meta = info["meta"]
-        if meta and isinstance(meta.get("channels"), list) and len(meta["channels"]) == n_ch:
-            try:
-                names = [str(c["name"]) for c in meta["channels"]]
-                units = [str(c.get("unit", "")) for c in meta["channels"]]
-                scales = [float(c.get("scale", 1.0)) for c in meta["channels"]]
-                offsets = [float(c.get("offset", 0.0)) for c in meta["channels"]]
-            except (KeyError, TypeError, ValueError) as exc:
-                raise FormatError(f"{path}: corrupt aetool metadata chunk ({exc})") from exc
+        if meta and isinstance(meta.get("names"), list) and len(meta["names"]) == n_ch:
+            names = [str(x) for x in meta["names"]]
+            if len(set(names)) != n_ch:
+                raise FormatError(f"{path}: aetool metadata chunk repeats a channel name ({names})")
         raw = _raw_dtype(info)
         channels = tuple(
             SourceChannel(
@@ -263,9 +257,9 @@ class WavReader(FormatReader):
                 dtype=raw.name,
                 n_samples=info["frames"],
                 fs_hz=info["fs_hz"],
-                unit=units[i],
-                scale=scales[i],
-                offset=offsets[i],
+                unit="FS",
+                scale=scale,
+                offset=offset,
                 index=i,
                 attrs={"wav_bits": bits},
             )
@@ -404,11 +398,10 @@ class WavReader(FormatReader):
             fmt += struct.pack("<HHI", 22, bits, 0) + struct.pack("<H", tag) + _GUID_TAIL
         elif is_float:
             fmt += struct.pack("<H", 0)  # cbSize: non-PCM formats carry it
+        # names and start time only: WAVE's physical meaning is a full-scale fraction, the
+        # channel map carries units and the DAQ's input range
         meta = {
-            "channels": [
-                {"name": s.name, "unit": s.unit, "scale": float(s.scale), "offset": float(s.offset)}
-                for s in signals
-            ],
+            "names": [s.name for s in signals],
             "start_time": start_time.isoformat() if start_time else None,
         }
         meta_body = json.dumps(meta).encode("utf-8")
