@@ -294,7 +294,7 @@ class _Synth:
         mains_rng = np.random.default_rng([cfg.seed, _S_MAINS])
         mains = [(h, cfg.mains_V * a, float(mains_rng.uniform(0, 2 * np.pi)))
                  for h, a in ((1, 1.0), (3, 0.3), (5, 0.15))]
-        lsb = cfg.adc_full_scale_V / 32767.0
+        lsb = cfg.adc_full_scale_V / 32768.0
         starts = np.array([tr.t0_s for tr in transients])
         ends = np.array([tr.t0_s + tr.duration_s for tr in transients])
         clipped = 0
@@ -415,7 +415,7 @@ class _Synth:
         fs = cfg.fs_hz
         p_fs = fs if self.single_rate else cfg.pressure_fs_hz
         s_fs = fs if self.single_rate else cfg.speed_fs_hz
-        lsb_ae = cfg.adc_full_scale_V / 32767.0
+        lsb_ae = cfg.adc_full_scale_V / 32768.0
         signals = [
             Signal("AE", ae, fs, "V", lsb_ae),
             Signal("Encoder", self._marker("Encoder", _S_ENCODER, teeth, bar, spikes=True), fs,

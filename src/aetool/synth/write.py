@@ -30,11 +30,21 @@ _PROBE = 4096
 START_TIME = datetime(2017, 6, 1, 9, 0, 0, tzinfo=UTC)
 
 
+def _current_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _current_umask()
+
+
 def _atomic_text(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the user's usual mode
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -76,13 +86,20 @@ def _measure_scaling(
     """The map's (scale, offset) that turn the reader's values into the signal's physical
     values, fitted on the first samples and checked to half an ADC step."""
     n = min(_PROBE, len(sig.data))
-    got = _first_samples(reader, header, ch.name, n).astype(float) * ch.scale + ch.offset
+    raw = _first_samples(reader, header, ch.name, n)
+    if raw.size != n:
+        raise FormatError(f"{header.path}: channel {ch.name!r} read back {raw.size} samples, "
+                          f"expected {n}")
+    got = raw.astype(float) * ch.scale + ch.offset
     want = np.asarray(sig.data[:n], dtype=float) * sig.scale + sig.offset
-    if got.size != want.size:
-        raise FormatError(f"{header.path}: channel {ch.name!r} read back {got.size} samples, "
-                          f"expected {want.size}")
-    if np.ptp(got) > 0:
-        scale, offset = np.polyfit(got, want, 1)
+    if np.array_equal(raw, np.asarray(sig.data[:n])):
+        # the ADC codes survived: the map's scaling follows exactly from the two scalings
+        scale = sig.scale / ch.scale
+        offset = sig.offset - ch.offset * scale
+    elif np.ptp(got) > 0:
+        # the format stores something else (floats, normalised values): fit, then snap the
+        # last digits of fitting noise away
+        scale, offset = (float(f"{c:.12g}") for c in np.polyfit(got, want, 1))
     else:
         scale, offset = 1.0, float(want[0] - got[0])
     if abs(scale - 1.0) < 1e-9 and abs(offset) < 1e-9 * max(1.0, float(np.abs(want).max())):

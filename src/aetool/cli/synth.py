@@ -1,0 +1,105 @@
+"""``aetool synth -o FILE --format NAME``: a simulated bench recording with its ground truth."""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from aetool.cli._common import add_json_flag, print_json
+
+#: above this many bytes of samples the channels are generated into memory maps on disk
+_RAM_LIMIT_BYTES = 256 * 1024**2
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "synth",
+        help="simulate a bench recording with known ground truth",
+        description="Simulate a QCH1125 bench recording (AE, crank wheel, cam, pressure, speed) "
+        "and write it with its channel map (<stem>.channels.toml) and ground truth "
+        "(<stem>.truth.json) beside it.",
+    )
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="recording to write")
+    p.add_argument("--format", help="format name (default: from the file's extension)")
+    p.add_argument("--rpm", type=float, default=1800.0, help="mean engine speed, rpm (1800)")
+    p.add_argument("--torque", type=float, default=40.0, help="brake torque, N·m (40)")
+    p.add_argument("--cycles", type=int, default=6, help="complete 720° cycles (6)")
+    p.add_argument("--fs", type=float, default=1e6, help="AE sample rate, Hz (1e6)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    p.add_argument("--teeth", type=int, default=60, help="tooth positions on the wheel (60)")
+    p.add_argument("--missing", type=int, default=2,
+                   help="missing teeth (2; 0 = N-ppr encoder plus a TDC marker channel)")
+    p.add_argument("--tdc-offset", type=float, default=None, metavar="DEG",
+                   help="crank ° from the first tooth after the gap to TDC (86.5)")
+    p.add_argument("--start-angle", type=float, default=None, metavar="DEG",
+                   help="crank angle at t = 0 in the 0–720° cycle (default: random)")
+    p.add_argument("--ramp", type=float, default=0.0, metavar="RPM_PER_S",
+                   help="linear run-up (>0) or run-down (<0) of the speed, rpm/s (0)")
+    add_json_flag(p)
+    p.set_defaults(run=run)
+
+
+def _format_for(path: Path, fmt: str | None) -> str:
+    from aetool.errors import InputError
+    from aetool.formats.registry import format_names, get_reader
+
+    if fmt is not None:
+        return fmt
+    suffix = path.suffix.lower()
+    for name in format_names():
+        try:
+            reader = get_reader(name)
+        except InputError:
+            continue
+        if reader.writable and suffix in reader.extensions:
+            return name
+    raise InputError(f"{path}: cannot tell the format from the extension {suffix!r}; use --format")
+
+
+def run(args: argparse.Namespace) -> int:
+    from aetool.errors import InputError
+    from aetool.formats.registry import get_reader
+    from aetool.synth import SynthConfig, synthesize, write_recording
+
+    out = Path(args.output)
+    fmt = _format_for(out, args.format)
+    reader = get_reader(fmt)
+    if not reader.writable:
+        raise InputError(f"--format {fmt}: this format cannot be written")
+    if not out.parent.is_dir():
+        raise InputError(f"{out.parent}: output folder does not exist")
+    fields = dict(rpm=args.rpm, torque_Nm=args.torque, cycles=args.cycles, fs_hz=args.fs,
+                  seed=args.seed, wheel_teeth=args.teeth, wheel_missing=args.missing,
+                  start_angle_deg=args.start_angle, ramp_rpm_per_s=args.ramp)
+    if args.tdc_offset is not None:
+        fields["tdc_offset_deg"] = args.tdc_offset
+    config = SynthConfig(**fields)
+    approx_bytes = 2 * 5 * config.fs_hz * (config.cycles + 1) * 120.0 / config.rpm
+    with tempfile.TemporaryDirectory(prefix=".aetool-synth-", dir=out.parent) as scratch:
+        result = synthesize(
+            config,
+            single_rate=reader.single_rate,
+            scratch_dir=Path(scratch) if approx_bytes > _RAM_LIMIT_BYTES else None,
+            progress=True,
+        )
+        files = write_recording(result, out, fmt)
+    recording = [f for f in files if not f.name.endswith((".channels.toml", ".truth.json"))]
+    truth = next(f for f in files if f.name.endswith(".truth.json"))
+    cmap = next(f for f in files if f.name.endswith(".channels.toml"))
+    if args.json:
+        print_json({
+            "files": [str(f) for f in recording],
+            "truth": str(truth),
+            "channel_map": str(cmap),
+            "format": fmt,
+            "rpm_mean": result.truth["rpm_mean"],
+            "cycles": result.truth["complete_cycles"],
+            "duration_s": result.truth["duration_s"],
+            "events": [{"name": e["name"], "nominal_deg": e["nominal_deg"],
+                        "mean_deg": e["mean_deg"]} for e in result.truth["events"]],
+        })
+    else:
+        print(f"{', '.join(str(f) for f in recording)}: {fmt}, {result.truth['duration_s']:.3f} s, "
+              f"{len(result.truth['complete_cycles'])} cycles; map {cmap}, truth {truth}")
+    return 0
