@@ -1,0 +1,101 @@
+"""Greenwood–Tripp asperity contact (paper eqs. 5–7).
+
+``P_a(h) = K F_5/2(h/σ)`` with ``K = (16√2/15) π (σβμ)² E' sqrt(σ/β)``. The Gaussian integrals
+
+    F_n(λ) = 1/sqrt(2π) ∫_λ^∞ (s − λ)^n exp(−s²/2) ds = Γ(n+1)/sqrt(2π) exp(−λ²/4) D_{−n−1}(λ)
+
+are evaluated exactly through the parabolic cylinder function D_ν (scipy ``pbdv``); the solver's
+kernels interpolate ``ln F_5/2`` from a table of the exact values (cubic Hermite with the exact
+derivative ``dF_n/dλ = −n F_{n−1}``). The common fit ``F_5/2 ≈ 4.4068e-5 (4 − λ)^6.804`` is kept as
+an option (``contact.f52 = "fit"``); it is 11 % low at λ = 0 and 74 % low at λ = 3.
+
+Modulus convention: with ``modulus = "1/E"`` (default, paper eq. 7) the composite modulus is
+``1/E' = (1 − ν1²)/E1 + (1 − ν2²)/E2``; with ``"2/E"`` it is ``2/E' = …`` (E' twice as large), as
+in several ring-pack codes.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aetool.errors import InputError
+
+TABLE_X0 = 0.0
+TABLE_DX = 0.01
+TABLE_X1 = 12.0  # F_5/2(12) ≈ 1e-34: contact is nil beyond
+
+
+def gaussian_integral(n: float, lam: ArrayLike) -> NDArray:
+    """Exact ``F_n(λ)`` for n > −1 via parabolic cylinder functions.
+
+    Parameters
+    ----------
+    n : float
+        Order (2 and 2.5 in the Greenwood–Tripp model).
+    lam : array_like
+        Separation ratio h/σ, −.
+    """
+    from scipy.special import gamma, pbdv
+
+    lam = np.asarray(lam, dtype=float)
+    d, _ = pbdv(-n - 1.0, lam)
+    return gamma(n + 1.0) / math.sqrt(2.0 * math.pi) * np.exp(-lam * lam / 4.0) * d
+
+
+def f52_fit(lam: ArrayLike) -> NDArray:
+    """The fit ``4.4068e-5 (4 − λ)^6.804`` for λ < 4, else 0."""
+    lam = np.asarray(lam, dtype=float)
+    return np.where(lam < 4.0, 4.4068e-5 * np.clip(4.0 - lam, 0.0, None) ** 6.804, 0.0)
+
+
+@lru_cache(maxsize=1)
+def f52_table() -> tuple[float, float, NDArray, NDArray]:
+    """(x0, dx, ln F_5/2, d ln F_5/2/dλ) on λ = 0 … 12 for the kernels' interpolation."""
+    x = np.arange(TABLE_X0, TABLE_X1 + 0.5 * TABLE_DX, TABLE_DX)
+    f52 = gaussian_integral(2.5, x)
+    f32 = gaussian_integral(1.5, x)
+    return TABLE_X0, TABLE_DX, np.log(f52), -2.5 * f32 / f52
+
+
+def composite_modulus(
+    e1: float, nu1: float, e2: float, nu2: float, convention: str = "1/E"
+) -> float:
+    """Composite modulus E' in Pa (see the module docstring for the two conventions)."""
+    inv = (1.0 - nu1**2) / e1 + (1.0 - nu2**2) / e2
+    if convention == "1/E":
+        return 1.0 / inv
+    if convention == "2/E":
+        return 2.0 / inv
+    raise InputError(f"contact.modulus = {convention!r}; expected '1/E' or '2/E'")
+
+
+def gt_constant(sigma_beta_mu: float, sigma_over_beta: float, e_composite: float) -> float:
+    """``K = (16√2/15) π (σβμ)² E' sqrt(σ/β)`` in Pa, so that ``P_a = K F_5/2(h/σ)``."""
+    return (
+        16.0
+        * math.sqrt(2.0)
+        / 15.0
+        * math.pi
+        * sigma_beta_mu**2
+        * e_composite
+        * math.sqrt(sigma_over_beta)
+    )
+
+
+def asperity_pressure(h: ArrayLike, sigma: float, k_gt: float, exact: bool = True) -> NDArray:
+    """Greenwood–Tripp mean asperity pressure in Pa at nominal separation h (m)."""
+    lam = np.asarray(h, dtype=float) / sigma
+    f = gaussian_integral(2.5, lam) if exact else f52_fit(lam)
+    return k_gt * f
+
+
+def f52_kernel(lam: ArrayLike, exact: bool = True) -> NDArray:
+    """F_5/2 as the solver's kernels evaluate it (table interpolation or the fit), for checks."""
+    from aetool.lubrication import _kernels as K
+
+    x0, dx, lnf, dlnf = f52_table()
+    return K.f52_array(np.ascontiguousarray(lam, dtype=float).ravel(), x0, dx, lnf, dlnf, not exact)
