@@ -65,10 +65,20 @@ def make_signals(n: int, channels: int, rng: np.random.Generator) -> list[Signal
     return sigs
 
 
-def bare_h5py(path: Path, arrays: list[np.ndarray]) -> None:
+def bare_h5py(path: Path, arrays: list[np.ndarray], durable: bool = True) -> None:
+    """The baseline: h5py writes the arrays (already in memory) with the store's chunking.
+
+    ``durable`` adds the fsync that the store's transaction does before its atomic rename: a
+    store write that could vanish on power loss is not the same job, so the headline ratio
+    compares like with like; the figure without it is printed too.
+    """
     with h5py.File(path, "w") as f:
         for i, a in enumerate(arrays):
             f.create_dataset(f"c{i}", data=a, chunks=(chunk_length(a.dtype, a.shape[0]),))
+    if durable:
+        fd = os.open(path, os.O_RDONLY)
+        os.fsync(fd)
+        os.close(fd)
 
 
 def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp: Path) -> dict:
@@ -85,6 +95,7 @@ def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp:
             p.unlink(missing_ok=True)
 
     t_base = best_of(repeat, lambda: bare_h5py(base, arrays), clean)
+    t_nosync = best_of(repeat, lambda: bare_h5py(base, arrays, durable=False), clean)
     t_ingest = best_of(repeat, lambda: ingest([src], store), clean)
     nbytes = sum(a.nbytes for a in arrays)
     clean()
@@ -95,6 +106,7 @@ def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp:
         "bare_h5py_MBps": nbytes / 1e6 / t_base,
         "ingest_MBps": nbytes / 1e6 / t_ingest,
         "ratio": t_base / t_ingest,
+        "ratio_vs_no_fsync": t_nosync / t_ingest,
         "target": 0.5,
     }
 
@@ -221,8 +233,9 @@ def main() -> None:
                 continue
             base = r.get("bare_h5py_MBps", r.get("pandas_read_csv_MBps"))
             ok = "ok" if r["ratio"] >= r["target"] else "BELOW TARGET"
+            extra = f"  (vs h5py without fsync {r['ratio_vs_no_fsync']:.2f})" if "ratio_vs_no_fsync" in r else ""
             print(f"  {r['format']:<7} {r['MB']:8.1f} MB  baseline {base:8.1f} MB/s  ingest {r['ingest_MBps']:8.1f} MB/s"
-                  f"  ratio {r['ratio']:.2f} (target ≥ {r['target']})  {ok}")
+                  f"  ratio {r['ratio']:.2f} (target ≥ {r['target']})  {ok}{extra}")
         print("compression of AE-like int16 (1 MiB chunks)")
         for r in bench_compression(n, args.repeat, tmp):
             print(f"  {r['compression']:<6} write {r['write_MBps']:8.1f} MB/s  read {r['read_MBps']:8.1f} MB/s"
