@@ -204,7 +204,8 @@ class _Synth:
         for ie, ev in enumerate(cfg.events):
             factor = self._event_amplitude_factor(ev.scaling, ev.angle_deg)
             nominal_amp = ev.amplitude_V * factor
-            rows = {"cycle": [], "per_cycle_deg": [], "t_s": [], "amplitude_V": []}
+            rows = {"cycles": [], "per_cycle_deg": [], "per_cycle_t_s": [],
+                    "per_cycle_amplitude_V": []}
             for k in self._cycle_range():
                 jitter = float(rng.normal(0.0, ev.jitter_deg)) if ev.jitter_deg > 0 else 0.0
                 amp = nominal_amp * max(0.1, 1.0 + ev.amplitude_jitter * float(rng.normal()))
@@ -215,10 +216,10 @@ class _Synth:
                 t0 = t_peak - burst_envelope_peak(ev.rise_s, ev.decay_s)
                 transients.append(Transient(t0, 12.0 * ev.decay_s, "burst", amp, t_peak,
                                             ev.rise_s, ev.decay_s, (_S_BURST, ie, k)))
-                rows["cycle"].append(k)
+                rows["cycles"].append(k)
                 rows["per_cycle_deg"].append(round(theta - CYCLE * k, 6))
-                rows["t_s"].append(round(t_peak, 10))
-                rows["amplitude_V"].append(round(amp, 6))
+                rows["per_cycle_t_s"].append(round(t_peak, 10))
+                rows["per_cycle_amplitude_V"].append(round(amp, 6))
             per = rows["per_cycle_deg"]
             truth.append({
                 "name": ev.name,
@@ -492,7 +493,7 @@ class _Synth:
             "pressure": {
                 "model": "aetool.engine.pressure.SingleZoneModel, heat release from torque",
                 "peak_bar": trace.peak_Pa / 1e5,
-                "peak_deg": trace.peak_deg,
+                "peak_deg": round(trace.peak_deg, 6),
                 "heat_release_J": self.heat_J,
                 "friction_torque_Nm": engine.friction_torque_Nm(cfg.rpm),
             },

@@ -119,9 +119,9 @@ def burst_waveform(tr: Transient, t_s: NDArray, fs_hz: float, base_seed: int) ->
     """A burst's samples at times ``t_s`` (inside its span): envelope × 100–400 kHz carrier.
 
     The carrier is two tones in 100–400 kHz, at least 90 kHz apart (the resonances a
-    wide-band AE sensor on a cast-iron liner rings at), plus 10 % band-limited noise, at unit
-    RMS. Their beat is faster than 10 µs, so the envelope — whose peak is the event's true
-    angle — is a property of the burst and not of one noise draw.
+    wide-band AE sensor on a cast-iron liner rings at), plus 10 % band-limited noise. Their
+    beat is faster than 10 µs, so the envelope — whose peak is the event's true angle — is a
+    property of the burst and not of one noise draw.
     """
     rng = np.random.default_rng([base_seed, *tr.seed])
     hi = min(390e3, 0.45 * fs_hz)
@@ -131,7 +131,9 @@ def burst_waveform(tr: Transient, t_s: NDArray, fs_hz: float, base_seed: int) ->
     w = np.array([1.0, 0.6])
     tau = t_s - tr.t0_s
     tones = np.sum(w[:, None] * np.sin(2 * np.pi * f[:, None] * tau[None, :] + ph[:, None]), axis=0)
-    tones /= math.sqrt(0.5 * float(np.sum(w * w)))
+    # unit beat-averaged instantaneous amplitude, so that ``amplitude_V`` is the height of the
+    # burst's (Hilbert) envelope at its peak
+    tones /= float(np.mean(np.abs(w[0] + w[1] * np.exp(1j * np.linspace(0, 2 * np.pi, 720)))))
     # noise part: drawn on the burst's own full sample grid, so blocks agree sample by sample
     n_full = math.ceil(tr.duration_s * fs_hz) + 2
     band = BandNoise(rng, fs_hz, 100e3, 400e3)
