@@ -1,0 +1,93 @@
+"""Block streams: the common currency of the signal path.
+
+A *block stream* is an iterator of ``(start, block)`` pairs: consecutive, non-overlapping 1-D
+float arrays covering samples ``0..n`` of one channel in order. Every stage of the pipeline
+(high-pass, denoising) takes a block stream and yields one, holding at most a block plus its
+margins in memory; consumers (angle binning, STFT, clipping check) take one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+BlockStream = Iterator[tuple[int, np.ndarray]]
+
+
+def channel_blocks(channel, chunk_samples: int, dtype: np.dtype | type = np.float64) -> BlockStream:
+    """Physical values of ``channel`` in blocks of ``chunk_samples``."""
+    for start, block in channel.iter_values(chunk_samples):
+        yield start, block.astype(dtype, copy=False)
+
+
+def array_blocks(x: np.ndarray, chunk_samples: int) -> BlockStream:
+    """Blocks of an in-memory (or memory-mapped) array."""
+    for start in range(0, x.shape[0], chunk_samples):
+        yield start, np.asarray(x[start : start + chunk_samples])
+
+
+def collect(stream: BlockStream, n: int | None = None, dtype: np.dtype | type = np.float64) -> np.ndarray:
+    """Concatenate a block stream into one array (for small signals and tests)."""
+    parts = [b for _, b in stream]
+    out = np.concatenate(parts) if parts else np.empty(0, dtype=dtype)
+    if n is not None and out.size != n:
+        raise RuntimeError(f"block stream gave {out.size} samples, expected {n}")
+    return out
+
+
+def overlap_map(stream: BlockStream, n_total: int, func: Callable[[np.ndarray, int, int], np.ndarray],
+                core: int, margin: int, align: int = 1) -> BlockStream:
+    """Apply ``func`` on overlapping windows and keep each window's core.
+
+    Output block ``k`` covers ``[k·core, (k+1)·core)`` and equals
+    ``func(x[a:b], a, n_total)[c0 - a : c1 - a]`` with ``a = max(0, c0 - margin)``,
+    ``b = min(n_total, c1 + margin)``. ``core`` and ``margin`` are rounded up to multiples of
+    ``align`` so that every window starts on the ``align`` grid (the DWT's decimation grid).
+    """
+    core = -(-core // align) * align
+    margin = -(-margin // align) * align
+    buf = np.empty(0)
+    buf0 = 0  # absolute index of buf[0]
+    c0 = 0
+    exhausted = False
+    it = iter(stream)
+    while c0 < n_total:
+        c1 = min(c0 + core, n_total)
+        need = min(n_total, c1 + margin)
+        while buf0 + buf.size < need and not exhausted:
+            try:
+                _, block = next(it)
+            except StopIteration:
+                exhausted = True
+                break
+            buf = np.concatenate((buf, block)) if buf.size else np.asarray(block)
+        a = max(0, c0 - margin)
+        b = min(need, buf0 + buf.size)
+        window = buf[a - buf0 : b - buf0]
+        y = func(window, a, n_total)
+        yield c0, y[c0 - a : c1 - a]
+        c0 = c1
+        keep_from = max(0, c0 - margin)
+        if keep_from > buf0:
+            buf = buf[keep_from - buf0 :]
+            buf0 = keep_from
+
+
+def rechunk(stream: BlockStream, size: int) -> BlockStream:
+    """Blocks of exactly ``size`` samples (the last may be shorter)."""
+    buf: list[np.ndarray] = []
+    have = 0
+    start = 0
+    for _, block in stream:
+        buf.append(block)
+        have += block.size
+        while have >= size:
+            cat = np.concatenate(buf)
+            yield start, cat[:size]
+            start += size
+            rest = cat[size:]
+            buf = [rest] if rest.size else []
+            have = rest.size
+    if have:
+        yield start, np.concatenate(buf)

@@ -1,0 +1,284 @@
+"""Crank-angle-domain products: per-cycle matrices (cycles × angle bins) and their statistics.
+
+The AE envelope in crank-angle bins is computed from the **full-rate** signal: every sample
+is assigned to the bin its crank angle falls in and the bin's RMS is sqrt(mean of x²) over
+its samples, so no waveform is decimated (the energy is binned, not resampled; nothing
+aliases). Bin boundaries are mapped to times through θ(t) (:meth:`CrankAngle.time_at`) and
+to sample indices, and the sums are differences of a cumulative sum of x² over each block, so
+the cost is one pass over the samples whatever the bin width.
+
+Default bin: 0.1° (at 1800 rpm ≈ 9.3 µs ≈ 19 samples at 2 MS/s).
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aetool.errors import InputError
+from aetool.recording import Channel, Recording
+from aetool.signal._stream import BlockStream, channel_blocks
+
+DEFAULT_BIN_DEG = 0.1
+PERCENTILES = (5, 25, 75, 95)
+#: crank-angle windows marked on plots (deg): combustion TDC and the Li et al. 2017 window
+MARK_TDC_DEG = 360.0
+MARK_WINDOW_DEG = (375.0, 385.0)
+
+
+def bins_per_cycle(bin_deg: float) -> int:
+    """Bins in 720° (``bin_deg`` must divide 720 to 1e-9)."""
+    if not bin_deg > 0:
+        raise InputError(f"bin_deg = {bin_deg!r}: expected > 0 deg")
+    nb = round(720.0 / bin_deg)
+    if nb < 1 or abs(nb * bin_deg - 720.0) > 1e-9 * 720.0:
+        raise InputError(f"bin_deg = {bin_deg!r} deg: must divide 720° into a whole number of bins")
+    return int(nb)
+
+
+@dataclass(frozen=True)
+class CycleMatrix:
+    """A quantity per cycle and crank-angle bin.
+
+    Attributes
+    ----------
+    values
+        ``(n_cycles, n_bins)``; NaN where a bin got no sample.
+    angle_deg
+        Bin centres, deg (0–720).
+    cycles
+        Cycle numbers (cycle c spans θ ∈ [720c, 720(c+1))).
+    quantity, unit
+        What ``values`` holds (``"AE RMS"``, ``"pressure"``, ...) and its unit.
+    bin_deg
+        Bin width, deg.
+    """
+
+    values: np.ndarray
+    angle_deg: np.ndarray
+    cycles: np.ndarray
+    quantity: str
+    unit: str
+    bin_deg: float
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_cycles(self) -> int:
+        return int(self.values.shape[0])
+
+    def ensemble(self, stat: str = "mean") -> np.ndarray:
+        """Statistic over cycles per bin: ``"mean"``, ``"median"``, ``"std"`` or ``"p<q>"``."""
+        v = self.values
+        if v.shape[0] == 0:
+            return np.full(v.shape[1], np.nan)
+        if stat == "mean":
+            return np.nanmean(v, axis=0)
+        if stat == "median":
+            return np.nanmedian(v, axis=0)
+        if stat == "std":
+            return np.nanstd(v, axis=0, ddof=1) if v.shape[0] > 1 else np.zeros(v.shape[1])
+        if stat.startswith("p"):
+            return np.nanpercentile(v, float(stat[1:]), axis=0)
+        raise InputError(f"ensemble statistic {stat!r}: expected mean, median, std or p<q>")
+
+    def stats(self) -> dict[str, np.ndarray]:
+        """Mean, median, std and the percentiles in :data:`PERCENTILES`, per bin."""
+        out = {"mean": self.ensemble("mean"), "median": self.ensemble("median"), "std": self.ensemble("std")}
+        if self.n_cycles:
+            pct = np.nanpercentile(self.values, PERCENTILES, axis=0)
+            out.update({f"p{q}": row for q, row in zip(PERCENTILES, pct)})
+        return out
+
+    def window(self, lo_deg: float, hi_deg: float) -> slice:
+        """Bins whose centres lie in [lo, hi]."""
+        i0 = int(np.searchsorted(self.angle_deg, lo_deg, side="left"))
+        i1 = int(np.searchsorted(self.angle_deg, hi_deg, side="right"))
+        return slice(i0, i1)
+
+    def to_dataframe(self) -> Any:
+        """Ensemble statistics per bin (index ``angle_deg``)."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.stats(), index=pd.Index(self.angle_deg, name="angle_deg"))
+        df.attrs.update({"quantity": self.quantity, "unit": self.unit, "cycles": self.n_cycles})
+        return df
+
+    def cycles_dataframe(self) -> Any:
+        """The matrix itself: rows cycles, columns bin centres."""
+        import pandas as pd
+
+        return pd.DataFrame(self.values, index=pd.Index(self.cycles, name="cycle"),
+                            columns=pd.Index(np.round(self.angle_deg, 6), name="angle_deg"))
+
+    def to_tree(self) -> dict[str, Any]:
+        tree: dict[str, Any] = {
+            "values": self.values.astype(np.float32), "angle_deg": self.angle_deg, "cycles": self.cycles,
+            "quantity": self.quantity, "unit": self.unit, "bin_deg": self.bin_deg,
+        }
+        tree.update({f"ensemble_{k}": v for k, v in self.stats().items()})
+        tree.update({k: v for k, v in self.attrs.items() if not isinstance(v, np.ndarray)})
+        return tree
+
+    def plot(self, ax: Any = None, xlim: tuple[float, float] | None = None, show_cycles: int = 5) -> Any:
+        """Ensemble mean, median and 5–95 % band versus crank angle, with 360° and the
+        375–385° window marked; returns the Figure."""
+        import matplotlib.pyplot as plt
+
+        fig, ax = (plt.subplots(figsize=(9, 4)) if ax is None else (ax.figure, ax))
+        st = self.stats()
+        a = self.angle_deg
+        for i in range(min(show_cycles, self.n_cycles)):
+            ax.plot(a, self.values[i], color="0.75", lw=0.4, label="single cycles" if i == 0 else None)
+        if "p5" in st:
+            ax.fill_between(a, st["p5"], st["p95"], color="C0", alpha=0.2, lw=0, label="5–95 % of cycles")
+        ax.plot(a, st["mean"], color="C0", lw=1.0, label=f"mean of {self.n_cycles} cycles")
+        ax.plot(a, st["median"], color="C1", lw=0.8, label="median")
+        ax.axvline(MARK_TDC_DEG, color="k", ls="--", lw=0.8, label="combustion TDC (360°)")
+        ax.axvspan(*MARK_WINDOW_DEG, color="C3", alpha=0.15, label="375–385° window")
+        ax.set_xlabel("crank angle [deg]")
+        ax.set_ylabel(f"{self.quantity} [{self.unit}]" if self.unit else self.quantity)
+        ax.set_xlim(*(xlim or (0.0, 720.0)))
+        ax.set_title(f"{self.quantity} per {self.bin_deg:g}° bin")
+        ax.legend(loc="upper right", fontsize=8)
+        return fig
+
+    def _repr_html_(self) -> str:
+        m = self.ensemble("mean")
+        peak = int(np.nanargmax(m)) if np.isfinite(m).any() else 0
+        rows = [("quantity", f"{self.quantity} [{self.unit}]"), ("cycles", self.n_cycles),
+                ("bins", f"{self.values.shape[1]} × {self.bin_deg:g}°"),
+                ("ensemble-mean peak", f"{m[peak]:.4g} at {self.angle_deg[peak]:.2f}°")]
+        body = "".join(f"<tr><th>{k}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        return f"<b>CycleMatrix</b><table>{body}</table>"
+
+
+class EnergyBinner:
+    """Streaming consumer: sums of x² and sample counts per (cycle, angle bin).
+
+    Feed ``(start, block)`` of a channel sampled at ``fs_hz`` from ``t0_s``; only complete
+    cycles of ``crank`` are kept.
+    """
+
+    def __init__(self, crank: Any, fs_hz: float, t0_s: float = 0.0, bin_deg: float = DEFAULT_BIN_DEG):
+        self.crank = crank
+        self.fs = float(fs_hz)
+        self.t0 = float(t0_s)
+        self.bin_deg = float(bin_deg)
+        self.nb = bins_per_cycle(bin_deg)
+        self.c0 = crank.first_cycle
+        self.nc = crank.n_cycles
+        self.sum = np.zeros((self.nc, self.nb))
+        self.count = np.zeros((self.nc, self.nb), dtype=np.int64)
+        self.theta_lo = 720.0 * self.c0
+        self.theta_hi = 720.0 * (self.c0 + self.nc)
+
+    def add(self, start: int, block: np.ndarray) -> None:
+        n = block.size
+        if n == 0 or self.nc == 0:
+            return
+        ta = self.t0 + start / self.fs
+        tb = self.t0 + (start + n - 1) / self.fs
+        ca = self.crank
+        ta_c = min(max(ta, ca.t_start_s), ca.t_stop_s)
+        tb_c = min(max(tb, ca.t_start_s), ca.t_stop_s)
+        th = ca.angle_at(np.array([ta_c, tb_c]))
+        lo = max(float(th[0]), self.theta_lo)
+        hi = min(float(th[1]), self.theta_hi)
+        if not hi > lo:
+            return
+        g0 = math.floor(lo / self.bin_deg + 1e-9)
+        g1 = min(math.ceil(hi / self.bin_deg - 1e-9), round(self.theta_hi / self.bin_deg))
+        g0 = max(g0, round(self.theta_lo / self.bin_deg))
+        if g1 <= g0:
+            return
+        edges_t = ca.time_at(np.arange(g0, g1 + 1) * self.bin_deg)
+        # sample i belongs to bin b when T_b <= t_i < T_{b+1}
+        s = np.ceil((edges_t - self.t0) * self.fs - 1e-9) - start
+        s = np.clip(np.nan_to_num(s, nan=0.0), 0, n).astype(np.int64)
+        x2 = np.square(block, dtype=np.float64)
+        cs = np.empty(n + 1)
+        cs[0] = 0.0
+        np.cumsum(x2, out=cs[1:])
+        sums = cs[s[1:]] - cs[s[:-1]]
+        counts = s[1:] - s[:-1]
+        # bins g0..g1-1 are contiguous in the row-major (cycle, bin) layout
+        f0 = g0 - self.c0 * self.nb
+        self.sum.reshape(-1)[f0 : f0 + sums.size] += sums
+        self.count.reshape(-1)[f0 : f0 + counts.size] += counts
+
+    def result(self, quantity: str = "AE RMS", unit: str = "") -> CycleMatrix:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms = np.sqrt(self.sum / self.count)
+        centres = (np.arange(self.nb) + 0.5) * self.bin_deg
+        return CycleMatrix(rms, centres, np.arange(self.c0, self.c0 + self.nc), quantity, unit, self.bin_deg,
+                           attrs={"samples_per_bin_min": int(self.count.min()) if self.count.size else 0})
+
+
+def bin_energy(stream: BlockStream, crank: Any, fs_hz: float, t0_s: float = 0.0,
+               bin_deg: float = DEFAULT_BIN_DEG, unit: str = "") -> CycleMatrix:
+    """AE RMS per cycle and crank-angle bin from a block stream."""
+    binner = EnergyBinner(crank, fs_hz, t0_s, bin_deg)
+    for start, block in stream:
+        binner.add(start, block)
+    return binner.result(unit=unit)
+
+
+def speed_matrix(crank: Any, bin_deg: float = 1.0) -> CycleMatrix:
+    """Instantaneous speed (rpm) at bin centres, per complete cycle."""
+    nb = bins_per_cycle(bin_deg)
+    centres = (np.arange(nb) + 0.5) * bin_deg
+    cyc = crank.cycle_indices
+    theta = 720.0 * cyc[:, None] + centres[None, :]
+    rpm = crank.speed_rpm(crank.time_at(theta))
+    return CycleMatrix(rpm, centres, cyc, "speed", "rpm", bin_deg)
+
+
+def cycles(recording: Recording, channel: str | None = None, bin_deg: float | None = None, crank: Any = None,
+           chunk_samples: int = 1 << 22, **crank_settings: Any) -> CycleMatrix:
+    """Per-cycle crank-angle matrix of a channel.
+
+    For an ``ae`` channel (the default) the RMS of the full-rate signal in each bin (default
+    0.1°); for any other channel (pressure, speed, ...) its value at the bin centres after
+    anti-alias low-pass filtering (default 1°; :func:`aetool.signal.resample.angle_grid`).
+
+    Parameters
+    ----------
+    recording
+        The recording (filter it first with :meth:`Recording.highpass` / ``.denoise``).
+    channel
+        Channel name; default the first ``ae`` channel.
+    bin_deg
+        Bin width in degrees (must divide 720).
+    crank
+        A :class:`~aetool.signal.crank.CrankAngle`; computed from the recording if ``None``.
+    chunk_samples
+        Block length when streaming.
+    **crank_settings
+        Passed to :func:`aetool.signal.crank.crank_angle` when ``crank`` is ``None``.
+    """
+    from aetool.signal.crank import crank_angle
+
+    ch: Channel = recording[channel] if channel is not None else recording.channel("ae")
+    ca = crank if crank is not None else crank_angle(recording, **crank_settings)
+    if ch.role == "ae":
+        m = bin_energy(channel_blocks(ch, chunk_samples), ca, ch.fs_hz, ch.t0_s,
+                       DEFAULT_BIN_DEG if bin_deg is None else bin_deg, unit=ch.unit)
+        return CycleMatrix(m.values, m.angle_deg, m.cycles, f"AE RMS ({ch.name})", ch.unit, m.bin_deg, m.attrs)
+    from aetool.signal.resample import angle_grid
+
+    return angle_grid(ch, ca, 1.0 if bin_deg is None else bin_deg, chunk_samples)
+
+
+def stack(matrices: Sequence[CycleMatrix]) -> CycleMatrix:
+    """Concatenate cycle matrices of the same grid (e.g. several recordings)."""
+    first = matrices[0]
+    for m in matrices[1:]:
+        if m.values.shape[1] != first.values.shape[1]:
+            raise InputError("stack: cycle matrices have different angle grids")
+    return CycleMatrix(np.vstack([m.values for m in matrices]), first.angle_deg,
+                       np.concatenate([m.cycles for m in matrices]), first.quantity, first.unit, first.bin_deg)

@@ -1,0 +1,743 @@
+"""Crank angle θ(t) from the recording: toothed wheel, N-ppr encoder, angle or speed channel.
+
+Conventions (``shared/design/lubrication-model.md``): θ in degrees, unwrapped (continuous over
+the recording); within a cycle ``θ mod 720`` runs 0–720 with **combustion (firing) TDC at
+360°**. ``tdc_offset_deg`` (``[crank]`` table) is the crank angle from the reference edge (the
+first tooth after the gap, or the TDC marker's edge) to TDC.
+
+Sources, most accurate first:
+
+1. ``encoder`` channel. With ``missing > 0`` a toothed wheel (``teeth``-``missing``, e.g.
+   60-2, 36-1; ``gaps=2`` for 36-2-2 style wheels with two gaps); with ``missing = 0`` an
+   N-ppr encoder plus a once-per-revolution ``tdc`` marker. Edges are found by
+   :func:`aetool.signal.edges.find_edges` (streamed, sub-sample); each tooth edge gets its
+   exact angle; between edges θ(t) is PCHIP-interpolated (monotone, C¹), so firing speed
+   fluctuations within a cycle and run-up/down are followed tooth by tooth.
+2. ``angle`` channel (precomputed crank angle in degrees, wrapping at 360 or 720).
+3. ``speed`` channel (rpm): integrated, with a ``tdc`` marker to re-anchor every revolution if
+   there is one; flagged ``accuracy = "low"``.
+
+The 0°/360° ambiguity of one revolution is resolved by ``phase``: ``"pressure"`` (the TDC
+with the higher cylinder pressure is the firing TDC = 360°), ``"cam"`` (the cam marker's edge
+lies at ``cam_angle_deg``, default 90°, i.e. in the gas-exchange revolution 0–360°) or
+``"none"`` (the first reference revolution is taken as 0–360°, with a warning).
+
+Missed and extra teeth are found by period-ratio tests against the median of the neighbouring
+periods and by counting teeth between references; a revolution with exactly one missed or one
+extra tooth is repaired (midpoint insertion / removal of the spurious edge) and reported; any
+other anomaly, or more repairs than ``max_repairs``, raises :class:`InputError` with the
+count and the times.
+"""
+
+from __future__ import annotations
+
+import html
+import itertools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+from scipy.ndimage import median_filter
+
+from aetool.errors import InputError
+from aetool.recording import Channel, Recording
+from aetool.signal.edges import find_edges
+
+#: default plausible speed range, rpm
+RPM_RANGE = (100.0, 10000.0)
+#: knot rate kept from a dense angle or speed channel (knots per second)
+_KNOTS_PER_S = 20000.0
+
+
+@dataclass(frozen=True)
+class CrankSettings:
+    """Settings of crank decoding: the ``[crank]`` table plus decoding limits.
+
+    Parameters
+    ----------
+    teeth, missing, gaps
+        Tooth positions per revolution (including the missing ones), missing teeth per gap,
+        gaps per revolution (1, or 2 for 36-2-2 style wheels). ``missing = 0``: plain encoder
+        with ``teeth`` pulses per revolution plus a ``tdc`` marker.
+    tdc_offset_deg
+        Crank degrees from the reference edge to TDC.
+    edge
+        ``"rising"`` or ``"falling"``: which edge marks a tooth.
+    phase
+        ``"pressure"``, ``"cam"`` or ``"none"``.
+    threshold
+        Mid threshold in the encoder's unit, or ``"auto"``.
+    rpm_min, rpm_max
+        Plausible speed range in rpm; a revolution outside it is an error.
+    max_repairs
+        Missed/extra teeth that may be repaired before the recording is refused.
+    min_period_fraction
+        Edges closer than this fraction of the shortest plausible tooth period (at ``rpm_max``)
+        are bounce and dropped.
+    cam_angle_deg
+        Nominal crank angle (0–720°) of the cam marker's edge.
+    pressure_window_deg
+        Half-width of the window around each candidate TDC searched for the pressure peak.
+    min_cycles
+        Complete 720° cycles required.
+    chunk_samples
+        Samples per block when streaming a channel.
+    source
+        ``"auto"`` (encoder, else angle, else speed), or one of those roles.
+    """
+
+    teeth: int = 60
+    missing: int = 2
+    gaps: int = 1
+    tdc_offset_deg: float = 0.0
+    edge: str = "rising"
+    phase: str = "pressure"
+    threshold: float | str = "auto"
+    rpm_min: float = RPM_RANGE[0]
+    rpm_max: float = RPM_RANGE[1]
+    max_repairs: int = 10
+    min_period_fraction: float = 0.3
+    cam_angle_deg: float = 90.0
+    pressure_window_deg: float = 40.0
+    min_cycles: int = 2
+    chunk_samples: int = 1 << 22
+    source: str = "auto"
+
+    def __post_init__(self) -> None:
+        def bad(key: str, value: Any, why: str) -> InputError:
+            return InputError(f"crank {key} = {value!r}: {why}")
+
+        if int(self.teeth) < 2:
+            raise bad("teeth", self.teeth, "needs at least 2 tooth positions")
+        if self.gaps not in (1, 2):
+            raise bad("gaps", self.gaps, "expected 1 or 2 gaps per revolution")
+        if self.teeth % self.gaps:
+            raise bad("gaps", self.gaps, f"teeth = {self.teeth} is not divisible by the number of gaps")
+        if not 0 <= self.missing < self.teeth // self.gaps - 1:
+            raise bad("missing", self.missing, f"expected 0 ≤ missing < {self.teeth // self.gaps - 1}")
+        if self.edge not in ("rising", "falling"):
+            raise bad("edge", self.edge, "expected 'rising' or 'falling'")
+        if self.phase not in ("pressure", "cam", "none"):
+            raise bad("phase", self.phase, "expected 'pressure', 'cam' or 'none'")
+        if not (self.threshold == "auto" or isinstance(self.threshold, int | float)):
+            raise bad("threshold", self.threshold, "expected a number (channel unit) or 'auto'")
+        if not 0 < self.rpm_min < self.rpm_max:
+            raise bad("rpm_min", self.rpm_min, f"expected 0 < rpm_min < rpm_max = {self.rpm_max} rpm")
+        if self.max_repairs < 0:
+            raise bad("max_repairs", self.max_repairs, "expected ≥ 0")
+        if not 0 <= self.min_period_fraction < 1:
+            raise bad("min_period_fraction", self.min_period_fraction, "expected 0 ≤ value < 1")
+        if self.min_cycles < 1:
+            raise bad("min_cycles", self.min_cycles, "expected ≥ 1")
+        if self.chunk_samples < 1024:
+            raise bad("chunk_samples", self.chunk_samples, "expected ≥ 1024 samples")
+        if self.source not in ("auto", "encoder", "angle", "speed"):
+            raise bad("source", self.source, "expected 'auto', 'encoder', 'angle' or 'speed'")
+
+    @classmethod
+    def from_recording(cls, recording: Recording, **overrides: Any) -> CrankSettings:
+        """The recording's ``[crank]`` table with ``overrides`` (``None`` values ignored)."""
+        known = set(cls.__dataclass_fields__)
+        table = {k: v for k, v in dict(recording.crank or {}).items() if k in known}
+        table.update({k: v for k, v in overrides.items() if v is not None})
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise InputError(f"crank_angle: unknown setting {unknown[0]!r} (expected {sorted(known)})")
+        return cls(**table)
+
+
+@dataclass(frozen=True)
+class CrankAngle:
+    """Crank angle θ(t) of a recording, with its diagnostics.
+
+    θ is known exactly at the knots (tooth edges for an encoder) and interpolated in between
+    by PCHIP (monotone). Outside the knots it is undefined (NaN).
+
+    Attributes
+    ----------
+    knot_times_s, knot_angles_deg
+        Knots: tooth-edge times (s) and their unwrapped crank angles (deg).
+    source
+        ``"encoder"``, ``"angle"`` or ``"speed"``.
+    accuracy
+        ``"high"`` (tooth edges or an angle channel) or ``"low"`` (integrated speed).
+    phase_method
+        How 0° was told from 360° (``"pressure"``, ``"cam"``, ``"none"`` or ``"channel"``).
+    diagnostics
+        Repaired missed/extra teeth (times), thresholds, phase confidence, warnings.
+    """
+
+    knot_times_s: np.ndarray
+    knot_angles_deg: np.ndarray
+    source: str
+    accuracy: str
+    phase_method: str
+    settings: Mapping[str, Any] = field(default_factory=dict)
+    diagnostics: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.knot_times_s, dtype=np.float64)
+        a = np.asarray(self.knot_angles_deg, dtype=np.float64)
+        if t.size < 2 or not (np.all(np.diff(t) > 0) and np.all(np.diff(a) > 0)):
+            raise InputError("crank angle: knots must be strictly increasing in time and angle")
+        object.__setattr__(self, "knot_times_s", t)
+        object.__setattr__(self, "knot_angles_deg", a)
+        object.__setattr__(self, "_theta", PchipInterpolator(t, a, extrapolate=False))
+        object.__setattr__(self, "_time", PchipInterpolator(a, t, extrapolate=False))
+
+    # ------------------------------------------------------------------ evaluation
+    def angle_at(self, t_s: Any) -> np.ndarray:
+        """Unwrapped crank angle (deg) at times ``t_s`` (s); NaN outside the knots."""
+        return self._theta(np.asarray(t_s, dtype=np.float64))
+
+    def time_at(self, angle_deg: Any) -> np.ndarray:
+        """Time (s) at unwrapped crank angles ``angle_deg``; NaN outside the knots.
+
+        PCHIP of t(θ) through the same knots: the inverse of :meth:`angle_at` to second order
+        in the speed change across one tooth (far below 0.01° for an engine's firing ripple).
+        """
+        return self._time(np.asarray(angle_deg, dtype=np.float64))
+
+    def speed_rpm(self, t_s: Any) -> np.ndarray:
+        """Instantaneous speed (rpm) at ``t_s``: dθ/dt of the interpolant / 6."""
+        return self._theta.derivative()(np.asarray(t_s, dtype=np.float64)) / 6.0
+
+    def cycle_angle(self, t_s: Any) -> np.ndarray:
+        """Angle within the cycle, 0–720°."""
+        return np.mod(self.angle_at(t_s), 720.0)
+
+    # ------------------------------------------------------------------ summary
+    @property
+    def t_start_s(self) -> float:
+        return float(self.knot_times_s[0])
+
+    @property
+    def t_stop_s(self) -> float:
+        return float(self.knot_times_s[-1])
+
+    @property
+    def rpm_mean(self) -> float:
+        """Mean speed over the knots (rpm)."""
+        span = self.knot_angles_deg[-1] - self.knot_angles_deg[0]
+        return float(span / (self.t_stop_s - self.t_start_s) / 6.0)
+
+    @property
+    def first_cycle(self) -> int:
+        """Index of the first complete cycle (cycle c spans θ ∈ [720c, 720(c+1)))."""
+        return math.ceil(self.knot_angles_deg[0] / 720.0 - 1e-12)
+
+    @property
+    def n_cycles(self) -> int:
+        """Number of complete 720° cycles."""
+        last = math.floor(self.knot_angles_deg[-1] / 720.0 + 1e-12)
+        return max(0, last - self.first_cycle)
+
+    @property
+    def cycle_indices(self) -> np.ndarray:
+        return np.arange(self.first_cycle, self.first_cycle + self.n_cycles)
+
+    @property
+    def cycle_start_times_s(self) -> np.ndarray:
+        """Start times (θ = 720c) of the complete cycles, s."""
+        return self.time_at(720.0 * self.cycle_indices)
+
+    def revolution_rpm(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean speed of each complete revolution: (mid times s, rpm)."""
+        k0 = math.ceil(self.knot_angles_deg[0] / 360.0)
+        k1 = math.floor(self.knot_angles_deg[-1] / 360.0)
+        if k1 - k0 < 1:
+            t = self.knot_times_s[[0, -1]]
+            return np.array([t.mean()]), np.array([self.rpm_mean])
+        times = self.time_at(360.0 * np.arange(k0, k1 + 1))
+        return 0.5 * (times[1:] + times[:-1]), 60.0 / np.diff(times)
+
+    def to_tree(self) -> dict[str, Any]:
+        """What the store keeps (knots and diagnostics)."""
+        return {
+            "knot_times_s": self.knot_times_s,
+            "knot_angles_deg": self.knot_angles_deg,
+            "source": self.source,
+            "accuracy": self.accuracy,
+            "phase_method": self.phase_method,
+            "rpm_mean": self.rpm_mean,
+            "cycles": self.n_cycles,
+            "first_cycle": self.first_cycle,
+            "settings": dict(self.settings),
+            "diagnostics": dict(self.diagnostics),
+        }
+
+    def to_dataframe(self) -> Any:
+        """Knots with the interpolated speed: columns ``t_s``, ``theta_deg``, ``cycle``,
+        ``cycle_angle_deg``, ``rpm``."""
+        import pandas as pd
+
+        t = self.knot_times_s
+        a = self.knot_angles_deg
+        return pd.DataFrame({
+            "t_s": t, "theta_deg": a, "cycle": np.floor(a / 720.0).astype(int),
+            "cycle_angle_deg": np.mod(a, 720.0), "rpm": self.speed_rpm(t),
+        })
+
+    def plot(self, ax: Any = None) -> Any:
+        """Instantaneous speed versus time with cycle starts marked; returns the Figure."""
+        import matplotlib.pyplot as plt
+
+        fig, ax = (plt.subplots(figsize=(8, 3.5)) if ax is None else (ax.figure, ax))
+        t = self.knot_times_s
+        ax.plot(t, self.speed_rpm(t), lw=0.8, label=f"speed ({self.source})")
+        for i, ts in enumerate(self.cycle_start_times_s):
+            ax.axvline(ts, color="0.7", lw=0.5, label="cycle start (0°)" if i == 0 else None)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("speed [rpm]")
+        ax.set_title(f"crank speed, mean {self.rpm_mean:.1f} rpm, {self.n_cycles} cycles")
+        ax.legend(loc="best")
+        return fig
+
+    def _repr_html_(self) -> str:
+        d = self.diagnostics
+        rows = [
+            ("source", self.source), ("accuracy", self.accuracy), ("phase", self.phase_method),
+            ("mean speed", f"{self.rpm_mean:.2f} rpm"), ("complete cycles", self.n_cycles),
+            ("time span", f"{self.t_start_s:.4f}–{self.t_stop_s:.4f} s"),
+            ("repaired missed teeth", len(d.get("repaired_missed_s", []))),
+            ("repaired extra teeth", len(d.get("repaired_extra_s", []))),
+            ("warnings", "; ".join(d.get("warnings", [])) or "none"),
+        ]
+        body = "".join(f"<tr><th>{k}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        return f"<b>CrankAngle</b><table>{body}</table>"
+
+
+# ====================================================================== public entry point
+
+
+def crank_angle(recording: Recording, **settings: Any) -> CrankAngle:
+    """Crank angle θ(t) of a recording.
+
+    Parameters
+    ----------
+    recording
+        The recording; its ``crank`` mapping (the channel map's ``[crank]`` table) gives the
+        wheel geometry.
+    **settings
+        Overrides of :class:`CrankSettings` fields (``teeth``, ``missing``, ``gaps``,
+        ``tdc_offset_deg``, ``edge``, ``phase``, ``threshold``, ``rpm_min``, ``rpm_max``, ...).
+
+    Returns
+    -------
+    CrankAngle
+
+    Raises
+    ------
+    InputError
+        No usable channel (naming the missing role), no gap where one is configured, too many
+        tooth errors (count and times), fewer than ``min_cycles`` complete cycles, or a speed
+        outside ``rpm_min``–``rpm_max``.
+    """
+    cfg = CrankSettings.from_recording(recording, **settings)
+    source = cfg.source
+    if source == "auto":
+        for role in ("encoder", "angle", "speed"):
+            if recording.has_role(role):
+                source = role
+                break
+        else:
+            have = ", ".join(f"{c.name} ({c.role})" for c in recording.channels.values()) or "none"
+            raise InputError(
+                f"recording {recording.id!r}: no 'encoder' or 'angle' channel to derive the crank "
+                f"angle from (a 'speed' channel would do at lower accuracy); channels: {have}"
+            )
+    warnings: list[str] = []
+    diag: dict[str, Any] = {"warnings": warnings}
+    if source == "encoder":
+        t, theta_p, period, phase_fixed = _from_encoder(recording, cfg, diag)
+    elif source == "angle":
+        t, theta_p, period, phase_fixed = _from_angle_channel(recording, cfg, diag)
+    else:
+        t, theta_p, period, phase_fixed = _from_speed(recording, cfg, diag)
+
+    phase_method = "channel" if phase_fixed else cfg.phase
+    if not phase_fixed:
+        shift = _resolve_phase(recording, cfg, t, theta_p, period, diag)
+        theta_p = theta_p + shift
+    theta = theta_p - 720.0 * math.floor(theta_p[0] / 720.0)
+    result = CrankAngle(
+        knot_times_s=t, knot_angles_deg=theta, source=source,
+        accuracy="low" if source == "speed" else "high", phase_method=phase_method,
+        settings={k: getattr(cfg, k) for k in cfg.__dataclass_fields__}, diagnostics=diag,
+    )
+    _check_speed(recording, result, cfg)
+    if result.n_cycles < cfg.min_cycles:
+        raise InputError(
+            f"recording {recording.id!r}: {result.n_cycles} complete 720° cycle(s) between "
+            f"{result.t_start_s:.4f} s and {result.t_stop_s:.4f} s; needs at least {cfg.min_cycles}"
+        )
+    return result
+
+
+# ====================================================================== encoder
+
+
+def _from_encoder(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    enc = rec.channel("encoder")
+    n_pos = int(cfg.teeth)
+    min_period = cfg.min_period_fraction * 60.0 / (cfg.rpm_max * n_pos)
+    edges, th = find_edges(enc, cfg.edge, cfg.threshold, min_period, cfg.chunk_samples)
+    diag["thresholds"] = {"lo": th.lo, "hi": th.hi, "mid": th.mid, "auto": th.auto, "unit": enc.unit}
+    diag["edges"] = int(edges.size)
+    pitch = 360.0 / n_pos
+    if cfg.missing > 0:
+        seg = n_pos // cfg.gaps - cfg.missing  # teeth present per segment
+        if edges.size < 2 * seg + 2:
+            raise InputError(
+                f"encoder channel {enc.name!r}: {edges.size} edges found, fewer than two "
+                f"revolutions of a {n_pos}-{cfg.missing} wheel"
+            )
+        refs = _find_gaps(enc, edges, seg, cfg.missing)
+        theta0 = -cfg.tdc_offset_deg
+        t, k = _assign_teeth(enc, edges, refs, seg, cfg, diag, gap_period=cfg.missing + 1)
+        seg_deg = 360.0 / cfg.gaps
+        theta = theta0 + k[:, 0] * seg_deg + k[:, 1] * pitch
+        return t, theta, seg_deg, False
+    # N-ppr encoder + once-per-revolution TDC marker
+    if not rec.has_role("tdc"):
+        raise InputError(
+            f"recording {rec.id!r}: [crank] missing = 0 (plain {n_pos}-ppr encoder) needs a 'tdc' "
+            "marker channel, and there is none"
+        )
+    marker = rec.channel("tdc")
+    tm, _ = find_edges(marker, "rising", "auto", 0.5 * 60.0 / cfg.rpm_max, cfg.chunk_samples)
+    tm = tm[(tm > edges[0]) & (tm < edges[-1])]
+    if tm.size < 2:
+        raise InputError(f"tdc channel {marker.name!r}: {tm.size} marker edge(s) within the encoder's span; needs ≥ 2")
+    # marker position in edge-index space; its fractional part is fixed by the mounting
+    j = np.searchsorted(edges, tm)
+    u = (j - 1) + (tm - edges[j - 1]) / (edges[j] - edges[j - 1])
+    frac = np.angle(np.mean(np.exp(2j * np.pi * u))) / (2 * np.pi) % 1.0
+    first_after = np.rint(u - frac).astype(np.int64) + 1
+    refs = first_after - 1  # period index before the first tooth after the marker
+    t, k = _assign_teeth(enc, edges, refs, n_pos, cfg, diag, gap_period=None)
+    theta0 = -cfg.tdc_offset_deg + (1.0 - frac) * pitch
+    theta = theta0 + k[:, 0] * 360.0 + k[:, 1] * pitch
+    diag["marker_fraction"] = float(frac)
+    return t, theta, 360.0, False
+
+
+def _period_ratios(edges: np.ndarray) -> np.ndarray:
+    d = np.diff(edges)
+    ref = median_filter(d, size=9, mode="nearest")
+    return d / ref
+
+
+def _find_gaps(enc: Channel, edges: np.ndarray, seg: int, missing: int) -> np.ndarray:
+    """Period indices of the gaps (period ``g`` spans edges ``g`` → ``g+1``).
+
+    Candidates are periods longer than 1.5 neighbours' median. The gaps form a lattice with
+    ``seg`` periods between them (``seg ± 1`` across a missed or extra tooth); walking the
+    lattice from the most gap-like candidate tells a real gap from a missed tooth even when
+    both have the same ratio (36-1 wheels).
+    """
+    r = _period_ratios(edges)
+    cand = np.flatnonzero(r > 1.5)
+    expected = missing + 1
+    if cand.size == 0:
+        raise InputError(
+            f"encoder channel {enc.name!r}: no gap of {missing} missing teeth found "
+            f"(longest tooth period is {r.max():.2f}× its neighbours, a gap would be ≈{expected}×); "
+            "check [crank] teeth/missing"
+        )
+    order = cand[np.argsort(np.abs(r[cand] - expected), kind="stable")]
+    best: list[int] = []
+    for anchor in order[:8]:
+        gaps = _walk_lattice(r, int(anchor), seg, expected)
+        if len(gaps) > len(best):
+            best = gaps
+        if len(gaps) >= 0.9 * (r.size / seg) - 2:
+            break
+    n_expected = r.size // seg
+    if len(best) < max(2, 0.5 * n_expected):
+        raise InputError(
+            f"encoder channel {enc.name!r}: no regular gap of {missing} missing teeth "
+            f"(found {len(best)} gap(s) where about {n_expected} were expected); check [crank] teeth/missing"
+        )
+    return np.asarray(best, dtype=np.int64)
+
+
+def _walk_lattice(r: np.ndarray, anchor: int, seg: int, expected: float) -> list[int]:
+    gaps = [anchor]
+    for direction in (1, -1):
+        g = anchor
+        while True:
+            lo, hi = g + direction * (seg - 1), g + direction * (seg + 1)
+            lo, hi = min(lo, hi), max(lo, hi)
+            if lo < 0 or hi >= r.size:
+                # near the ends the window may be partly outside: accept an in-range gap
+                window = [j for j in range(max(lo, 0), min(hi, r.size - 1) + 1)]
+            else:
+                window = list(range(lo, hi + 1))
+            window = [j for j in window if r[j] > 1.5]
+            if not window:
+                break
+            g = min(window, key=lambda j: (abs(r[j] - expected), abs(j - (g + direction * seg))))
+            gaps.append(g)
+    return sorted(gaps)
+
+
+def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, cfg: CrankSettings,
+                  diag: dict[str, Any], gap_period: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Give every edge a (segment, tooth) index; repair single missed/extra teeth.
+
+    ``refs`` are period indices just before each segment's tooth 0. Returns edge times and an
+    ``(n, 2)`` int array of (segment number, tooth index).
+    """
+    r = _period_ratios(edges)
+    d = np.diff(edges)
+    normal = (r > 0.5) & (r < 1.5)
+    times: list[np.ndarray] = []
+    index: list[np.ndarray] = []
+    missed: list[float] = []
+    extra: list[float] = []
+    errors: list[str] = []
+
+    def emit(seg_no: int, tt: np.ndarray, k0: int = 0) -> None:
+        times.append(tt)
+        index.append(np.column_stack([np.full(tt.size, seg_no), k0 + np.arange(tt.size)]))
+
+    if gap_period is not None:
+        for g in refs:
+            if not 0.6 * gap_period < r[g] < 1.25 * gap_period + 0.25:
+                errors.append(f"{edges[g]:.6f} s (gap period {r[g]:.2f}× its neighbours)")
+    # leading partial segment: teeth before the first reference, counted backwards
+    g0 = int(refs[0])
+    j = g0
+    while j > 0 and g0 - j < seg - 1 and normal[j - 1]:
+        j -= 1
+    emit(-1, edges[j : g0 + 1], seg - (g0 + 1 - j))
+    # complete segments
+    for q, (ga, gb) in enumerate(itertools.pairwise(refs)):
+        seg_edges = edges[ga + 1 : gb + 1]
+        inner = slice(ga + 1, gb)
+        count = gb - ga
+        ok = normal[inner]
+        if count == seg and ok.all():
+            emit(q, seg_edges)
+        elif count == seg - 1 and (~ok).sum() == 1 and 1.6 < r[inner][~ok][0] < 2.5:
+            i = ga + 1 + int(np.flatnonzero(~ok)[0])
+            mid = edges[i] + 0.5 * d[i]
+            missed.append(float(mid))
+            emit(q, np.insert(seg_edges, i - ga, mid))
+        elif count == seg + 1 and (~ok).sum() == 2:
+            bad = ga + 1 + np.flatnonzero(~ok)
+            if bad[1] == bad[0] + 1 and 0.75 < r[bad[0]] + r[bad[1]] < 1.25:
+                extra.append(float(edges[bad[1]]))
+                emit(q, np.delete(seg_edges, bad[1] - ga - 1))
+            else:
+                errors.append(f"{edges[ga + 1]:.6f} s ({count} teeth where {seg} expected)")
+        else:
+            errors.append(f"{edges[ga + 1]:.6f} s ({count} teeth where {seg} expected)")
+    # trailing partial segment
+    gl = int(refs[-1])
+    j = gl + 1
+    stop = j
+    while stop < edges.size - 1 and stop - j < seg - 1 and normal[stop]:
+        stop += 1
+    emit(len(refs) - 1, edges[j : stop + 1])
+    n_err = len(errors) + max(0, len(missed) + len(extra) - cfg.max_repairs)
+    if errors or len(missed) + len(extra) > cfg.max_repairs:
+        where = errors[:5] or [f"{x:.6f} s" for x in sorted(missed + extra)[:5]]
+        raise InputError(
+            f"encoder channel {enc.name!r}: too many tooth errors: {len(errors)} unrepairable, "
+            f"{len(missed)} missed and {len(extra)} extra teeth (max_repairs = {cfg.max_repairs}; "
+            f"{n_err} over the limit) at " + ", ".join(where)
+        )
+    diag["repaired_missed_s"] = missed
+    diag["repaired_extra_s"] = extra
+    t = np.concatenate(times)
+    k = np.concatenate(index)
+    return t, k
+
+
+# ====================================================================== angle channel
+
+
+def _from_angle_channel(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    ch = rec.channel("angle")
+    step = max(1, int(ch.fs_hz // _KNOTS_PER_S))
+    n = ch.n_samples
+    probe_max = max(float(np.nanmax(ch.values(s, min(n, s + 4096)))) for s in range(0, n, max(1, n // 16)))
+    period = 720.0 if probe_max > 400.0 else 360.0
+    knots_t: list[np.ndarray] = []
+    knots_a: list[np.ndarray] = []
+    prev_raw = prev_unw = None
+    chunk = cfg.chunk_samples - cfg.chunk_samples % step
+    for start, block in ch.iter_values(chunk):
+        if prev_raw is None:
+            unwrapped = np.unwrap(block, period=period)
+        else:
+            # unwrap keeps its first element: prepend the previous block's last raw sample and
+            # shift by the offset accumulated so far
+            unwrapped = np.unwrap(np.concatenate(([prev_raw], block)), period=period)[1:]
+            unwrapped += prev_unw - prev_raw
+        prev_raw, prev_unw = float(block[-1]), float(unwrapped[-1])
+        sel = slice(0, None, step)
+        knots_t.append(ch.t0_s + (start + np.arange(block.size)[sel]) / ch.fs_hz)
+        knots_a.append(unwrapped[sel])
+    t = np.concatenate(knots_t)
+    a = np.concatenate(knots_a)
+    if not np.all(np.diff(a) > 0):
+        bad = int(np.flatnonzero(np.diff(a) <= 0)[0])
+        raise InputError(f"angle channel {ch.name!r}: crank angle does not increase at t = {t[bad]:.6f} s")
+    diag["angle_period_deg"] = period
+    return t, a, period, period == 720.0
+
+
+# ====================================================================== speed channel
+
+_SPEED_UNITS = {"rpm": 1.0, "1/min": 1.0, "r/min": 1.0, "min-1": 1.0, "": 1.0,
+                "hz": 60.0, "rev/s": 60.0, "1/s": 60.0, "rad/s": 60.0 / (2 * math.pi)}
+
+
+def _from_speed(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    ch = rec.channel("speed")
+    unit = ch.unit.strip().lower()
+    if unit not in _SPEED_UNITS:
+        raise InputError(f"speed channel {ch.name!r}: unit {ch.unit!r} not understood (expected rpm, Hz or rad/s)")
+    to_rpm = _SPEED_UNITS[unit]
+    step = max(1, int(ch.fs_hz // _KNOTS_PER_S))
+    dt = 1.0 / ch.fs_hz
+    acc = 0.0
+    prev = None
+    kt: list[np.ndarray] = []
+    ka: list[np.ndarray] = []
+    chunk = cfg.chunk_samples - cfg.chunk_samples % step
+    for start, block in ch.iter_values(chunk):
+        deg_s = 6.0 * to_rpm * block
+        seq = deg_s if prev is None else np.concatenate(([prev], deg_s))
+        cum = np.concatenate(([0.0], np.cumsum(0.5 * (seq[1:] + seq[:-1]) * dt)))
+        if prev is not None:
+            cum = cum[1:]
+        cum += acc
+        acc = float(cum[-1])
+        prev = float(deg_s[-1])
+        sel = slice(0, None, step)
+        kt.append(ch.t0_s + (start + np.arange(block.size)[sel]) / ch.fs_hz)
+        ka.append(cum[sel])
+    t = np.concatenate(kt)
+    a = np.concatenate(ka)
+    ok = np.concatenate(([True], np.diff(a) > 0))
+    t, a = t[ok], a[ok]
+    diag["warnings"].append("crank angle integrated from the speed channel: lower accuracy")
+    if rec.has_role("tdc"):
+        marker = rec.channel("tdc")
+        tm, _ = find_edges(marker, "rising", "auto", 0.5 * 60.0 / cfg.rpm_max, cfg.chunk_samples)
+        tm = tm[(tm >= t[0]) & (tm <= t[-1])]
+        if tm.size >= 2:
+            # re-anchor each revolution at the marker: removes the drift of integration
+            am = np.interp(tm, t, a)
+            inside = (t >= tm[0]) & (t <= tm[-1])
+            t, a = t[inside], a[inside]
+            q = np.clip(np.searchsorted(tm, t, side="right") - 1, 0, tm.size - 2)
+            frac = (a - am[q]) / (am[q + 1] - am[q])
+            a = 360.0 * (q + frac) - cfg.tdc_offset_deg
+            keep = np.concatenate(([True], np.diff(a) > 0))
+            return t[keep], a[keep], 360.0, False
+    # no marker: the pressure peak is taken as firing TDC
+    if not rec.has_role("pressure"):
+        raise InputError(
+            f"recording {rec.id!r}: a 'speed' channel alone fixes no angle origin; needs a 'tdc' "
+            "marker or a 'pressure' channel"
+        )
+    peak = _pressure_peak_phase(rec.channel("pressure"), t, a, cfg.chunk_samples)
+    diag["warnings"].append("angle origin from the pressure peak (taken as firing TDC)")
+    return t, a - peak + 360.0, 720.0, True
+
+
+def _pressure_peak_phase(p: Channel, t: np.ndarray, a: np.ndarray, chunk: int) -> float:
+    """Circular mean of ``a mod 720`` at the per-cycle pressure maxima."""
+    best: dict[int, tuple[float, float]] = {}
+    for start, block in p.iter_values(chunk):
+        tt = p.t0_s + (start + np.arange(block.size)) / p.fs_hz
+        aa = np.interp(tt, t, a, left=np.nan, right=np.nan)
+        ok = np.isfinite(aa)
+        for cyc in np.unique(np.floor(aa[ok] / 720.0)).astype(int):
+            m = ok & (np.floor(aa / 720.0) == cyc)
+            i = int(np.argmax(np.where(m, block, -np.inf)))
+            if cyc not in best or block[i] > best[cyc][0]:
+                best[cyc] = (float(block[i]), float(aa[i]))
+    angles = np.array([v[1] for v in best.values()]) * (2 * np.pi / 720.0)
+    return float(np.angle(np.mean(np.exp(1j * angles))) * 720.0 / (2 * np.pi)) % 720.0
+
+
+# ====================================================================== phase
+
+
+def _resolve_phase(rec: Recording, cfg: CrankSettings, t: np.ndarray, theta_p: np.ndarray, period: float,
+                   diag: dict[str, Any]) -> float:
+    """The shift (a multiple of ``period``) that puts firing TDC at 360° mod 720°."""
+    candidates = period * np.arange(round(720.0 / period))
+    if cfg.phase == "none":
+        if candidates.size > 1:
+            diag["warnings"].append("phase = 'none': 0° and 360° not told apart; first revolution taken as 0–360°")
+        return 0.0
+    interp = PchipInterpolator(t, theta_p, extrapolate=False)
+    if cfg.phase == "cam":
+        cam = rec.channel("cam")
+        tc, _ = find_edges(cam, "rising", "auto", 0.5 * 120.0 / cfg.rpm_max, cfg.chunk_samples)
+        ac = interp(tc[(tc >= t[0]) & (tc <= t[-1])])
+        if ac.size == 0:
+            raise InputError(f"cam channel {cam.name!r}: no cam edge within the encoder's span")
+        # circular distance of each cam edge to its nominal angle, for each candidate shift
+        dist = [np.median(np.abs((ac + c - cfg.cam_angle_deg + 360.0) % 720.0 - 360.0)) for c in candidates]
+        best = int(np.argmin(dist))
+        diag["phase_cam_distance_deg"] = float(dist[best])
+        return float(candidates[best])
+    # pressure: per candidate, median over cycles of the max pressure near its firing TDC
+    p = rec.channel("pressure")
+    w = cfg.pressure_window_deg
+    peaks = [dict() for _ in candidates]
+    for start, block in p.iter_values(cfg.chunk_samples):
+        tt = p.t0_s + (start + np.arange(block.size)) / p.fs_hz
+        inside = (tt >= t[0]) & (tt <= t[-1])
+        if not inside.any():
+            continue
+        aa = interp(tt[inside])
+        vv = block[inside]
+        for c, store in zip(candidates, peaks):
+            phi = aa + c
+            near = np.abs(np.mod(phi, 720.0) - 360.0) <= w
+            if not near.any():
+                continue
+            cyc = np.floor(phi[near] / 720.0).astype(np.int64)
+            for k in np.unique(cyc):
+                v = float(vv[near][cyc == k].max())
+                store[int(k)] = max(v, store.get(int(k), -np.inf))
+    scores = np.array([np.median(list(s.values())) if s else -np.inf for s in peaks])
+    if not np.isfinite(scores).any():
+        raise InputError(f"pressure channel {p.name!r}: no samples within the encoder's span")
+    best = int(np.argmax(scores))
+    others = np.delete(scores, best)
+    diag["phase_pressure_scores"] = [float(s) for s in scores]
+    if others.size and np.isfinite(others).any():
+        ratio = scores[best] / max(np.max(others), 1e-300) if np.max(others) > 0 else np.inf
+        if ratio < 1.05:
+            diag["warnings"].append(
+                f"pressure at the candidate firing TDCs differs by only {100 * (ratio - 1):.1f} %: phase uncertain"
+            )
+    return float(candidates[best])
+
+
+# ====================================================================== checks
+
+
+def _check_speed(rec: Recording, ca: CrankAngle, cfg: CrankSettings) -> None:
+    tm, rpm = ca.revolution_rpm()
+    bad = (rpm < cfg.rpm_min) | (rpm > cfg.rpm_max)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(
+            f"recording {rec.id!r}: speed {rpm[i]:.1f} rpm at t = {tm[i]:.4f} s is outside the plausible "
+            f"range {cfg.rpm_min:g}–{cfg.rpm_max:g} rpm (crank rpm_min/rpm_max); {int(bad.sum())} revolution(s) affected"
+        )
+

@@ -1,0 +1,317 @@
+"""AE events in crank-angle windows: peak angle, amplitude, prominence, SNR and a bootstrap CI.
+
+For each window (default ``[350, 370]`` around combustion TDC and ``[375, 385]``, where Li et
+al. 2017 predict and observe the asperity-friction burst) on the AE RMS cycle matrix:
+
+* **peak**: the maximum bin of the curve in the window, refined by a parabola through it and
+  its two neighbours (sub-bin angle and amplitude);
+* **baseline**: the median of the curve over the surrounding region — ``baseline_deg`` each side
+  of the window, excluding every configured window;
+* **noise**: the robust standard deviation (1.4826 · MAD) of the curve about a straight-line
+  fit over the same region — the bin-to-bin scatter a peak must rise above;
+* **prominence** = amplitude − baseline; **SNR** = 20·log10(prominence / noise) dB.
+
+**Detection rule.** An event is reported only if ``snr_db ≥ min_snr_db`` (default 16 dB:
+prominence ≥ 6.3 × noise) and the peak is an interior maximum of the window (not on its first
+or last bin, which would mean the curve is still rising into a neighbour). Over a window of
+W independent noise-only bins the largest excursion is ≈ sqrt(2 ln W) noise (3.3 for W = 200,
+10 dB), so 16 dB leaves a margin of ≈ 2× for non-Gaussian bins. When the rule fails, the
+event's ``peak_deg``, ``peak_ci_deg``, ``amplitude`` and ``prominence`` are ``None`` and
+``detected`` is false; ``snr_db`` stays as the statistic the decision was made on.
+
+The same is done per cycle (each row of the matrix, against its own baseline and noise), and
+on the ensemble (mean over cycles). The **confidence interval** of the ensemble peak angle is a
+percentile bootstrap over cycles: resample cycles with replacement ``n_boot`` times (fixed
+``seed``), recompute the ensemble and its parabolic peak in the window, take the central
+``ci`` interval.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aetool.errors import InputError
+from aetool.signal.angle import CycleMatrix
+
+DEFAULT_WINDOWS: tuple[tuple[float, float], ...] = ((350.0, 370.0), (375.0, 385.0))
+_MAD_TO_STD = 1.4826
+
+
+@dataclass(frozen=True)
+class EventSettings:
+    """Event detection settings (see the module notes).
+
+    Parameters
+    ----------
+    windows
+        Crank-angle windows ``(lo, hi)`` in degrees, 0 ≤ lo < hi ≤ 720.
+    baseline_deg
+        Width of the baseline region each side of a window, deg.
+    min_snr_db
+        Detection threshold, dB.
+    n_boot
+        Bootstrap resamples for the peak-angle CI.
+    ci
+        Confidence level of the interval (0–1).
+    seed
+        Bootstrap seed.
+    statistic
+        Ensemble statistic: ``"mean"`` or ``"median"``.
+    """
+
+    windows: tuple[tuple[float, float], ...] = DEFAULT_WINDOWS
+    baseline_deg: float = 30.0
+    min_snr_db: float = 16.0
+    n_boot: int = 200
+    ci: float = 0.95
+    seed: int = 0
+    statistic: str = "mean"
+
+    def __post_init__(self) -> None:
+        wins = tuple((float(lo), float(hi)) for lo, hi in self.windows)
+        for lo, hi in wins:
+            if not 0.0 <= lo < hi <= 720.0:
+                raise InputError(f"events window = [{lo:g}, {hi:g}] deg: expected 0 ≤ lo < hi ≤ 720")
+        object.__setattr__(self, "windows", wins)
+        if not self.baseline_deg > 0:
+            raise InputError(f"events baseline_deg = {self.baseline_deg!r}: expected > 0 deg")
+        if self.n_boot < 10:
+            raise InputError(f"events n_boot = {self.n_boot!r}: expected ≥ 10 resamples")
+        if not 0 < self.ci < 1:
+            raise InputError(f"events ci = {self.ci!r}: expected a level between 0 and 1")
+        if self.statistic not in ("mean", "median"):
+            raise InputError(f"events statistic = {self.statistic!r}: expected 'mean' or 'median'")
+
+
+@dataclass(frozen=True)
+class Event:
+    """The result for one window (ensemble fields; per-cycle arrays in ``per_cycle``)."""
+
+    window_deg: tuple[float, float]
+    detected: bool
+    peak_deg: float | None
+    peak_ci_deg: tuple[float, float] | None
+    amplitude: float | None
+    prominence: float | None
+    snr_db: float | None
+    baseline: float
+    noise: float
+    n_cycles: int
+    cycles_detected: int
+    per_cycle: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def to_json(self) -> dict[str, Any]:
+        pc = self.per_cycle
+        ang = pc.get("peak_deg", np.empty(0))
+        det = pc.get("detected", np.zeros(0, dtype=bool))
+        sel = ang[det] if ang.size else ang
+        return {
+            "window_deg": [self.window_deg[0], self.window_deg[1]],
+            "peak_deg": _num(self.peak_deg),
+            "peak_ci_deg": None if self.peak_ci_deg is None else [_num(self.peak_ci_deg[0]), _num(self.peak_ci_deg[1])],
+            "amplitude": _num(self.amplitude),
+            "prominence": _num(self.prominence),
+            "snr_db": _num(self.snr_db),
+            "detected": bool(self.detected),
+            "baseline": _num(self.baseline),
+            "noise": _num(self.noise),
+            "cycles": self.n_cycles,
+            "cycles_detected": self.cycles_detected,
+            "cycle_peak_std_deg": _num(float(np.std(sel, ddof=1))) if sel.size > 1 else None,
+        }
+
+
+def _num(v: Any) -> float | None:
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class EventResult:
+    """Events of every window, with the settings used."""
+
+    events: tuple[Event, ...]
+    settings: EventSettings
+    quantity: str = "AE RMS"
+    unit: str = ""
+
+    def to_json(self) -> list[dict[str, Any]]:
+        return [e.to_json() for e in self.events]
+
+    def to_dataframe(self) -> Any:
+        import pandas as pd
+
+        rows = []
+        for e in self.to_json():
+            ci = e.pop("peak_ci_deg") or [None, None]
+            lo, hi = e.pop("window_deg")
+            rows.append({"window_lo_deg": lo, "window_hi_deg": hi, **e, "ci_lo_deg": ci[0], "ci_hi_deg": ci[1]})
+        return pd.DataFrame(rows)
+
+    def to_tree(self) -> dict[str, Any]:
+        tree: dict[str, Any] = {}
+        for i, e in enumerate(self.events):
+            sub: dict[str, Any] = {k: v for k, v in e.to_json().items() if v is not None}
+            sub.update({f"cycle_{k}": np.asarray(v) for k, v in e.per_cycle.items()})
+            tree[f"window_{i}"] = sub
+        tree["settings"] = {"windows": [list(w) for w in self.settings.windows],
+                            "baseline_deg": self.settings.baseline_deg, "min_snr_db": self.settings.min_snr_db,
+                            "n_boot": self.settings.n_boot, "ci": self.settings.ci, "seed": self.settings.seed,
+                            "statistic": self.settings.statistic}
+        return tree
+
+    def plot(self, matrix: CycleMatrix, ax: Any = None) -> Any:
+        """The ensemble curve around the windows with each detected peak and its CI."""
+        lo = min(w[0] for w in self.settings.windows) - self.settings.baseline_deg
+        hi = max(w[1] for w in self.settings.windows) + self.settings.baseline_deg
+        fig = matrix.plot(ax=ax, xlim=(max(0.0, lo), min(720.0, hi)))
+        ax = fig.axes[0]
+        for e in self.events:
+            ax.axvspan(*e.window_deg, color="0.5", alpha=0.08)
+            if e.detected:
+                ax.plot([e.peak_deg], [e.amplitude], "v", color="C3", ms=7)
+                ax.errorbar([e.peak_deg], [e.amplitude], xerr=[[e.peak_deg - e.peak_ci_deg[0]],
+                            [e.peak_ci_deg[1] - e.peak_deg]], color="C3", capsize=3,
+                            label=f"peak {e.peak_deg:.2f}° ({e.snr_db:.1f} dB)")
+        ax.legend(loc="upper right", fontsize=8)
+        return fig
+
+    def _repr_html_(self) -> str:
+        return f"<b>Events ({html.escape(self.quantity)})</b>" + self.to_dataframe().to_html(index=False)
+
+
+# ---------------------------------------------------------------------- peak geometry
+
+
+def parabolic_peak(y: np.ndarray, i: int) -> tuple[float, float]:
+    """Sub-bin offset (bins, in [−0.5, 0.5]) and height of the parabola through y[i−1..i+1]."""
+    if i <= 0 or i >= y.size - 1:
+        return 0.0, float(y[i])
+    a, b, c = float(y[i - 1]), float(y[i]), float(y[i + 1])
+    den = a - 2.0 * b + c
+    if not den < 0:  # flat or not a maximum: no refinement
+        return 0.0, b
+    delta = 0.5 * (a - c) / den
+    delta = min(0.5, max(-0.5, delta))
+    return delta, b - 0.25 * (a - c) * delta
+
+
+def _regions(angle: np.ndarray, lo: float, hi: float, settings: EventSettings) -> tuple[np.ndarray, np.ndarray]:
+    win = (angle >= lo) & (angle <= hi)
+    b = settings.baseline_deg
+    base = ((angle >= lo - b) & (angle < lo)) | ((angle > hi) & (angle <= hi + b))
+    for wlo, whi in settings.windows:
+        base &= ~((angle >= wlo) & (angle <= whi))
+    if base.sum() < 5:
+        raise InputError(
+            f"events window [{lo:g}, {hi:g}] deg: fewer than 5 baseline bins within {b:g}° outside the windows; "
+            "widen baseline_deg"
+        )
+    return np.flatnonzero(win), np.flatnonzero(base)
+
+
+def _baseline_noise(y: np.ndarray, base: np.ndarray, angle: np.ndarray) -> tuple[float, float]:
+    yb = y[base]
+    ok = np.isfinite(yb)
+    yb, ab = yb[ok], angle[base][ok]
+    if yb.size < 3:
+        return float("nan"), float("nan")
+    level = float(np.median(yb))
+    coef = np.polyfit(ab, yb, 1)
+    resid = yb - np.polyval(coef, ab)
+    noise = _MAD_TO_STD * float(np.median(np.abs(resid - np.median(resid))))
+    return level, noise
+
+
+def _measure(y: np.ndarray, win: np.ndarray, base: np.ndarray, angle: np.ndarray, bin_deg: float,
+             min_snr_db: float) -> tuple[bool, float, float, float, float, float, float]:
+    """(detected, peak_deg, amplitude, prominence, snr_db, baseline, noise) of one curve."""
+    level, noise = _baseline_noise(y, base, angle)
+    yw = np.where(np.isfinite(y[win]), y[win], -np.inf)
+    j = int(np.argmax(yw))
+    i = int(win[j])
+    delta, amp = parabolic_peak(y, i)
+    peak = float(angle[i] + delta * bin_deg)
+    prom = amp - level
+    if noise > 0 and prom > 0:
+        snr = 20.0 * math.log10(prom / noise)
+    elif prom > 0:
+        snr = math.inf
+    else:
+        snr = -math.inf
+    interior = 0 < j < win.size - 1
+    detected = bool(interior and snr >= min_snr_db and math.isfinite(amp))
+    return detected, peak, amp, prom, snr, level, noise
+
+
+def _boot_peaks(values: np.ndarray, win: np.ndarray, angle: np.ndarray, bin_deg: float,
+                settings: EventSettings) -> np.ndarray:
+    nc = values.shape[0]
+    rng = np.random.default_rng(settings.seed)
+    idx = rng.integers(0, nc, size=(settings.n_boot, nc))
+    lo = max(int(win[0]) - 1, 0)
+    hi = min(int(win[-1]) + 2, values.shape[1])
+    sub = np.nan_to_num(values[:, lo:hi])
+    if settings.statistic == "mean":
+        weights = np.zeros((settings.n_boot, nc))
+        np.add.at(weights, (np.arange(settings.n_boot)[:, None], idx), 1.0 / nc)
+        ens = weights @ sub
+    else:
+        ens = np.median(sub[idx], axis=1)
+    offset = win - lo
+    peaks = np.empty(settings.n_boot)
+    for b in range(settings.n_boot):
+        row = ens[b]
+        j = int(offset[np.argmax(row[offset])])
+        delta, _ = parabolic_peak(row, j)
+        peaks[b] = angle[lo + j] + delta * bin_deg
+    return peaks
+
+
+def detect_events(matrix: CycleMatrix, settings: EventSettings | None = None,
+                  windows: Sequence[Sequence[float]] | None = None) -> EventResult:
+    """Events in each window of ``settings`` (or ``windows``) on an AE RMS cycle matrix."""
+    s = settings if settings is not None else EventSettings()
+    if windows is not None:
+        s = EventSettings(**{**s.__dict__, "windows": tuple(tuple(w) for w in windows)})
+    if matrix.n_cycles < 1:
+        raise InputError("events: the cycle matrix has no complete cycle")
+    angle = matrix.angle_deg
+    v = matrix.values
+    ens = matrix.ensemble(s.statistic)
+    out = []
+    for lo, hi in s.windows:
+        win, base = _regions(angle, lo, hi, s)
+        if win.size < 3:
+            raise InputError(f"events window [{lo:g}, {hi:g}] deg: narrower than 3 bins of {matrix.bin_deg:g}°")
+        det, peak, amp, prom, snr, level, noise = _measure(ens, win, base, angle, matrix.bin_deg, s.min_snr_db)
+        per = [_measure(row, win, base, angle, matrix.bin_deg, s.min_snr_db) for row in v]
+        per_cycle = {
+            "cycle": matrix.cycles.astype(np.int64),
+            "detected": np.array([p[0] for p in per], dtype=bool),
+            "peak_deg": np.array([p[1] for p in per]),
+            "amplitude": np.array([p[2] for p in per]),
+            "prominence": np.array([p[3] for p in per]),
+            "snr_db": np.array([p[4] for p in per]),
+        }
+        ci = None
+        if det:
+            boots = _boot_peaks(v, win, angle, matrix.bin_deg, s)
+            a = 100.0 * (1.0 - s.ci) / 2.0
+            ci = (float(np.percentile(boots, a)), float(np.percentile(boots, 100.0 - a)))
+        out.append(Event(
+            window_deg=(lo, hi), detected=det,
+            peak_deg=peak if det else None, peak_ci_deg=ci,
+            amplitude=amp if det else None, prominence=prom if det else None,
+            snr_db=snr, baseline=level, noise=noise, n_cycles=matrix.n_cycles,
+            cycles_detected=int(per_cycle["detected"].sum()), per_cycle=per_cycle,
+        ))
+    return EventResult(tuple(out), s, matrix.quantity, matrix.unit)
