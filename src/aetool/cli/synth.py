@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
             "channel_map": str(cmap),
             "format": fmt,
             "rpm_mean": result.truth["rpm_mean"],
-            "cycles": result.truth["complete_cycles"],
+            "complete_cycles": len(result.truth["complete_cycles"]),
             "duration_s": result.truth["duration_s"],
             "events": [{"name": e["name"], "nominal_deg": e["nominal_deg"],
                         "mean_deg": e["mean_deg"]} for e in result.truth["events"]],

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,15 +52,20 @@ def smooth_step(distance_deg: NDArray, speed_deg_s: NDArray, rise_s: float) -> N
     return 0.5 * (1.0 + np.tanh(distance_deg / speed_deg_s * (_TANH_RISE / rise_s)))
 
 
+@lru_cache(maxsize=16)
+def _bandpass(fs_hz: float, lo_hz: float, hi_hz: float, order: int) -> tuple[NDArray, float]:
+    sos = sps.butter(order, [lo_hz, min(hi_hz, 0.45 * fs_hz)], btype="bandpass", fs=fs_hz,
+                     output="sos")
+    return sos, _noise_gain(None, sos=sos)  # type: ignore[arg-type]
+
+
 class BandNoise:
     """Gaussian noise band-passed by a Butterworth filter, unit RMS, continuous over blocks."""
 
     def __init__(self, rng: np.random.Generator, fs_hz: float, lo_hz: float, hi_hz: float,
                  order: int = 4) -> None:
         self.rng = rng
-        self.sos = sps.butter(order, [lo_hz, min(hi_hz, 0.45 * fs_hz)], btype="bandpass",
-                              fs=fs_hz, output="sos")
-        self.gain = _noise_gain(None, sos=self.sos)  # type: ignore[arg-type]
+        self.sos, self.gain = _bandpass(float(fs_hz), float(lo_hz), float(hi_hz), order)
         self.zi = np.zeros((self.sos.shape[0], 2))
 
     def __call__(self, n: int) -> NDArray:
