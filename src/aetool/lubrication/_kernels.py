@@ -378,24 +378,24 @@ def solve_strip(
                     ga[i] = 1.0
                     ep[i] = 0.0
             else:
-                # Swift–Stieber: φ(P/ps, w/ps) with w = R/dR0 (Pa); δr ≡ 0
+                # Swift–Stieber: the NCP min(P, w) with w = R/dR0 (Pa), i.e. a semismooth
+                # Newton step in primal-dual active-set form (the FB function creeps here: the
+                # rupture point moved one node per iteration from a cold start); δr ≡ 0
                 d0 = dR0[i]
-                a_ = P[i] / ps
-                b_ = Rr[i] / (d0 * ps)
-                nr = math.sqrt(a_ * a_ + b_ * b_)
-                phi = a_ + b_ - nr
-                if nr > 1e-300:
-                    da = 1.0 - a_ / nr
-                    db = 1.0 - b_ / nr
-                else:
-                    da = 1.0 - 1.0 / SQRT2
-                    db = da
-                # row: da δP_i + (db/d0) (J δP)_i = −φ ps
+                w = Rr[i] / d0
                 j = i - 1
-                ta[j] = (db / d0) * dRm[i] if i > 1 else 0.0
-                tb[j] = da + (db / d0) * dR0[i]
-                tc[j] = (db / d0) * dRp[i] if i < n - 2 else 0.0
-                work[12, j] = -phi * ps  # rhs (ep row is unused in this mode)
+                if P[i] <= w:  # constraint active: P_i → 0
+                    phi = P[i] / ps
+                    ta[j] = 0.0
+                    tb[j] = 1.0
+                    tc[j] = 0.0
+                    work[12, j] = -P[i]
+                else:  # Reynolds row, scaled by 1/d0
+                    phi = w / ps
+                    ta[j] = dRm[i] / d0 if i > 1 else 0.0
+                    tb[j] = 1.0
+                    tc[j] = dRp[i] / d0 if i < n - 2 else 0.0
+                    work[12, j] = -w
             if abs(phi) > fb_max:
                 fb_max = abs(phi)
         if jfo:
@@ -522,27 +522,17 @@ def solve_all_strips(
     ok_all = True
     its = 0
     for s in range(ns):
-        ok, it = solve_strip(
-            P[s],
-            r[s],
-            hT[s],
-            hc[s],
-            kf0[s],
-            m_old[s],
-            dx,
-            U,
-            dt_inv,
-            P0,
-            PN,
-            p_cav,
-            ln_eta0,
-            Z,
-            tf,
-            jfo,
-            tol,
-            max_iter,
-            work,
-        )
+        args = (hT[s], hc[s], kf0[s], m_old[s], dx, U, dt_inv, P0, PN, p_cav, ln_eta0, Z, tf)
+        first = max_iter if jfo else min(max_iter, 25)
+        ok, it = solve_strip(P[s], r[s], *args, jfo, tol, first, work)
+        if not ok and not jfo:
+            # Swift–Stieber from a poor start: the active set moves one node per iteration.
+            # A JFO solve gives the same full-film region (no reformation in one solve) and a
+            # start from which the active-set iteration finishes in a few steps.
+            _, it_j = solve_strip(P[s], r[s], *args, True, tol, max_iter, work)
+            r[s, :] = 0.0
+            ok, it2 = solve_strip(P[s], r[s], *args, False, tol, max_iter, work)
+            it += it_j + it2
         ok_all = ok_all and ok
         if it > its:
             its = it
@@ -656,6 +646,7 @@ def step(
     kf0: np.ndarray,
     pa: np.ndarray,
     work: np.ndarray,
+    slope_io: np.ndarray,
 ) -> tuple[float, int, int, int, float]:
     """One time step: find h_min such that hydrodynamic + asperity load = applied load (N).
 
@@ -716,7 +707,17 @@ def step(
         return math.exp(u_a), OK if ok else INNER_FAILED, n_eval, n_newton, g_a
     best_u = u_a
     best_g = g_a
-    u_b = min(max(u_a + (0.01 if g_a > 0 else -0.01), ulo), uhi)
+    # first move: a Newton step with the previous step's secant slope (g falls with u), else a
+    # 1 % probe in the direction of the root
+    toward = 1.0 if g_a > 0.0 else -1.0
+    s0 = 0.01 * toward
+    if slope_io[0] < 0.0:
+        s0 = -g_a / slope_io[0]
+        if abs(s0) > 0.5:
+            s0 = 0.5 * toward
+        elif abs(s0) < 1e-7:
+            s0 = 1e-7 * toward
+    u_b = min(max(u_a + s0, ulo), uhi)
     if u_b == u_a:
         return math.exp(u_a), BRACKET_FAILED, n_eval, n_newton, g_a
     g_b, ok, it = _evaluate(
@@ -770,6 +771,8 @@ def step(
             break
         d = u_b - u_a
         slope = (g_b - g_a) / d
+        if slope < 0.0:
+            slope_io[0] = slope
         toward = 1.0 if g_b > 0.0 else -1.0
         if slope < 0.0:
             s = -g_b / slope
@@ -873,6 +876,8 @@ def step(
                 best_g = g_c
             if abs(g_c) <= tol_f or abs(u_c - u_b) <= tol_h:
                 return math.exp(u_c), OK if ok else INNER_FAILED, n_eval, n_newton, g_c
+            if u_c != u_b and (g_c - g_b) / (u_c - u_b) < 0.0:
+                slope_io[0] = (g_c - g_b) / (u_c - u_b)
             if (g_c > 0.0) != (g_b > 0.0):
                 u_a = u_b
                 g_a = g_b
@@ -1110,8 +1115,8 @@ def run_steps(
 ) -> None:
     """March steps k0 … k1−1 of the cycle, carrying the state (P, r, m_old, u_hist) in place.
 
-    ``u_hist`` = [ln h_min of the last step, of the one before] (warm start by linear
-    extrapolation). ``deform`` has shape (n_d, n_strips, n_nodes) and is indexed at
+    ``u_hist`` = [ln h_min of the last step, of the one before, the last force-balance slope
+    dg/d ln h] (warm start by linear extrapolation and a first Newton move). ``deform`` has shape (n_d, n_strips, n_nodes) and is indexed at
     step % n_d (n_d = 1 for a static film). With ``record`` the per-step results go to ``out``
     (columns C_*), ``status_out`` and, at the steps listed in ``field_idx``, ``fields``
     (field, quantity [p, h, fill, p_asperity], strip, node).
@@ -1173,6 +1178,7 @@ def run_steps(
             kf0,
             pa,
             work,
+            u_hist[2:3],
         )
         u_hist[1] = u_prev
         u_hist[0] = math.log(hm)

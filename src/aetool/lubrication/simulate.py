@@ -299,7 +299,7 @@ def simulate(
         r,
         m_old,
     )
-    u_hist = np.array([math.log(num.initial_h)] * 2)
+    u_hist = np.array([math.log(num.initial_h)] * 2 + [0.0])
     x0, tdx, lnf, dlnf = c["tab"]
     chunk = max(1, n_steps // 48)
     total = (num.warmup_cycles + 1) * n_steps

@@ -1,0 +1,155 @@
+"""Solve the average Reynolds equation for a given film (no force balance).
+
+This is the solver's inner problem on its own, for analytic benchmarks and notebooks: the same
+compiled kernels as :func:`aetool.lubrication.simulate.simulate`, with the film, speed and
+edge pressures given.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aetool.errors import ConvergenceError
+from aetool.lubrication import _kernels as K
+from aetool.lubrication.contact import f52_table
+
+
+@dataclass(frozen=True)
+class FilmSolution:
+    """Pressure (gauge, Pa), fill fraction, average gap (m) and boundary flows of one solve.
+
+    ``flow_top`` / ``flow_bottom`` are volume flows per unit circumference (m²/s, + along x)
+    across the first and last faces of the solved domain; ``content`` is the oil volume per unit
+    circumference (m²) in the interior control volumes (``(1 − r) hT dx`` summed).
+    """
+
+    x: NDArray
+    p: NDArray
+    fill: NDArray
+    hT: NDArray
+    flow_top: float
+    flow_bottom: float
+    content: float
+    iterations: int
+    cavitation: str = "jfo"
+    p_cav: float = 0.0
+
+    @property
+    def load(self) -> float:
+        """∫ p dx in N/m (trapezoid)."""
+        dx = self.x[1] - self.x[0]
+        return float(dx * (self.p.sum() - 0.5 * (self.p[0] + self.p[-1])))
+
+    def rupture_x(self, threshold: float = 1e-9) -> float:
+        """First x (m) downstream of the pressure peak where the film is cavitated (nan if none).
+
+        JFO: the first node with a void fraction above ``threshold``; Reynolds: the first node
+        at the cavitation pressure. Returned as the midpoint to the previous node.
+        """
+        i0 = int(np.argmax(self.p))
+        if self.cavitation == "jfo":
+            cav = (1.0 - self.fill[i0:]) > threshold
+        else:
+            cav = (self.p[i0:] - self.p_cav) <= threshold * max(float(self.p.max()), 1.0)
+        idx = np.nonzero(cav[:-1])[0]  # the last node is the (flooded) edge
+        if idx.size == 0:
+            return float("nan")
+        j = i0 + int(idx[0])
+        return float(0.5 * (self.x[j - 1] + self.x[j]))
+
+
+def solve_film(
+    x: ArrayLike,
+    h: ArrayLike,
+    U: float,
+    eta: float,
+    *,
+    p_top: float = 0.0,
+    p_bottom: float = 0.0,
+    p_cav: float = 0.0,
+    sigma: float = 1e-12,
+    vr: float = 0.0,
+    dt: float | None = None,
+    content_old: ArrayLike | None = None,
+    cavitation: str = "jfo",
+    ln_eta_args: tuple[float, float] | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 500,
+) -> FilmSolution:
+    """Film pressure for a given gap.
+
+    Parameters
+    ----------
+    x : array_like
+        Uniform nodes across the face, m.
+    h : array_like
+        Nominal gap at the nodes, m.
+    U : float
+        Liner velocity in the ring frame along +x, m/s (the sliding speed; Couette flux U h/2).
+    eta : float
+        Viscosity, Pa·s (constant unless ``ln_eta_args = (Z, tf)`` switches Roelands on).
+    p_top, p_bottom, p_cav : float
+        Edge and cavitation pressures, Pa gauge.
+    sigma, vr : float
+        Composite roughness (m; the default makes the surfaces smooth) and σ-ratio factor.
+    dt : float, optional
+        Time step, s; with ``content_old`` (``(1 − r) hT`` per node, m) the squeeze term is
+        included, without it the problem is steady.
+    cavitation : {"jfo", "reynolds"}
+    """
+    x = np.ascontiguousarray(x, dtype=float)
+    h2 = np.ascontiguousarray(np.atleast_2d(np.asarray(h, dtype=float)))
+    n = x.size
+    dx = float(x[1] - x[0])
+    x0, tdx, lnf, dlnf = f52_table()
+    hT = np.empty_like(h2)
+    hc = np.empty_like(h2)
+    kf0 = np.empty_like(h2)
+    pa = np.empty_like(h2)
+    K.node_properties(h2, sigma, vr, 0.0, x0, tdx, lnf, dlnf, False, hT, hc, kf0, pa)
+    if ln_eta_args is None:
+        Z, tf, ln_eta0 = 0.0, 1.0, math.log(eta)
+    else:
+        Z, tf = ln_eta_args
+        ln_eta0 = math.log(eta)
+    P0 = max(p_top, p_cav) - p_cav
+    PN = max(p_bottom, p_cav) - p_cav
+    P = np.linspace(P0, PN, n)[None, :].copy()
+    r = np.zeros_like(P)
+    if dt is None or content_old is None:
+        dt_inv = 0.0
+        m_old = np.zeros_like(P)
+    else:
+        dt_inv = 1.0 / dt
+        m_old = np.ascontiguousarray(np.atleast_2d(np.asarray(content_old, dtype=float)))
+    work = np.empty((16, n))
+    ok, it = K.solve_all_strips(
+        P,
+        r,
+        hT,
+        hc,
+        kf0,
+        m_old,
+        dx,
+        U,
+        dt_inv,
+        P0,
+        PN,
+        p_cav,
+        ln_eta0,
+        Z,
+        tf,
+        cavitation == "jfo",
+        tol,
+        max_iter,
+        work,
+    )
+    if not ok:
+        raise ConvergenceError(f"film pressure did not converge in {it} FB-Newton iterations")
+    weights = np.ones(1)
+    _, qt, qb, vol = K.diagnostics(P, r, hT, hc, kf0, weights, dx, U, p_cav, ln_eta0, Z, tf)
+    return FilmSolution(x, P[0] + p_cav, 1.0 - r[0], hT[0], qt, qb, vol, it, cavitation, p_cav)
