@@ -148,7 +148,7 @@ def _write_recording(
     if plan.rec_id in recs:
         del recs[plan.rec_id]  # --force: replaced inside the transaction, so still atomic
     g = recs.create_group(plan.rec_id)
-    cg = g.create_group("channels")
+    cg = g.create_group("channels", track_order=True)  # keep the source order
     by_source: dict[str, tuple[ResolvedChannel, h5py.Dataset]] = {}
     for rc in plan.resolved:
         src = rc.source
