@@ -62,6 +62,9 @@ class CrankSpec:
     edge: str = "rising"
     phase: str = "pressure"
     threshold: float | str = "auto"
+    #: crank angle (0–720°, combustion TDC at 360°) of the cam marker's edge, for phase = "cam";
+    #: None: the cam pulse is taken to fall in the revolution that ends at combustion TDC
+    cam_edge_deg: float | None = None
 
     def __post_init__(self) -> None:
         if self.teeth < 2:
@@ -74,6 +77,8 @@ class CrankSpec:
             raise InputError(f"[crank] phase = {self.phase!r}: expected 'pressure', 'cam' or 'none'")
         if not (self.threshold == "auto" or isinstance(self.threshold, int | float)):
             raise InputError(f"[crank] threshold = {self.threshold!r}: expected a number or 'auto'")
+        if self.cam_edge_deg is not None and not 0 <= self.cam_edge_deg < 720:
+            raise InputError(f"[crank] cam_edge_deg = {self.cam_edge_deg}: expected 0 ≤ angle < 720 deg")
 
 
 @dataclass(frozen=True)
