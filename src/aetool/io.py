@@ -384,16 +384,27 @@ class LazySourceArray:
 
 def read(
     path: str | Path,
+    channels: str | Path | ChannelMap | None = None,
     fmt: str | None = None,
-    channel_map: str | Path | ChannelMap | None = None,
     rec_id: str | None = None,
 ) -> Recording:
     """Open an acquisition file as a lazy :class:`~aetool.recording.Recording` (no ingest).
 
     Samples are read from the file only when a channel is indexed or iterated.
+
+    Parameters
+    ----------
+    path
+        The acquisition file.
+    channels
+        Channel map (TOML path or parsed map); without one every channel keeps its own name.
+    fmt
+        Format name; detected when ``None``.
+    rec_id
+        Recording id (default: the file's stem).
     """
     path = Path(path)
-    cmap = _as_channel_map(channel_map)
+    cmap = _as_channel_map(channels)
     reader = detect(path, fmt)
     header = reader.read_header(path, cmap.reader_options if cmap is not None else {})
     channels = {}
