@@ -30,7 +30,12 @@ def test_trace_with_end_point_accepted():
 
 @pytest.mark.parametrize(
     "th",
-    [np.arange(0, 360, 1.0), np.arange(0, 1080, 1.0), np.arange(90, 810, 1.0), np.arange(0, 700, 1.0)],
+    [
+        np.arange(0, 360, 1.0),
+        np.arange(0, 1080, 1.0),
+        np.arange(90, 810, 1.0),
+        np.arange(0, 700, 1.0),
+    ],
 )
 def test_trace_not_one_cycle_rejected(th):
     with pytest.raises(InputError, match="one full cycle"):

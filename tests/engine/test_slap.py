@@ -16,7 +16,9 @@ def test_side_thrust_is_axial_force_times_tan_beta():
     gas = 5e4 * (1 + np.cos(t / 2))
     beta = np.arcsin(R * np.sin(t) / L)  # con-rod angle from the pin positions
     axial = gas - slap.inertia_force(th, M, R, L, RPM)
-    np.testing.assert_allclose(slap.side_thrust(th, gas, M, R, L, RPM), axial * np.tan(beta), rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(
+        slap.side_thrust(th, gas, M, R, L, RPM), axial * np.tan(beta), rtol=1e-12, atol=1e-9
+    )
 
 
 def test_inertia_force_at_tdc():

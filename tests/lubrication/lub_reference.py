@@ -53,6 +53,7 @@ def squeeze_reference(x: np.ndarray, h_func, eta: float, V: float) -> tuple[np.n
     """
     b = float(x[-1])
     xc = 0.5 * b
+
     def p_at(xi: float) -> float:
         xi = min(xi, b - xi)  # symmetric: integrate from the nearer edge (no cancellation)
         return 12 * eta * V * quad(lambda t: (t - xc) / h_func(t) ** 3, 0.0, xi, epsrel=1e-12)[0]
@@ -64,10 +65,19 @@ def squeeze_reference(x: np.ndarray, h_func, eta: float, V: float) -> tuple[np.n
 
 def gaussian_integral_quad(n: float, lam: float) -> float:
     """F_n(λ) = 1/sqrt(2π) ∫_λ^∞ (s − λ)^n exp(−s²/2) ds by adaptive quadrature."""
-    val = quad(lambda s: (s - lam) ** n * math.exp(-0.5 * s * s), lam, np.inf, epsabs=0, epsrel=1e-12, limit=200)[0]
+    val = quad(
+        lambda s: (s - lam) ** n * math.exp(-0.5 * s * s),
+        lam,
+        np.inf,
+        epsabs=0,
+        epsrel=1e-12,
+        limit=200,
+    )[0]
     return val / math.sqrt(2 * math.pi)
 
 
 def f2_closed(lam: float) -> float:
     """F_2(λ) = (1 + λ²)/2 erfc(λ/√2) − λ exp(−λ²/2)/√(2π)."""
-    return 0.5 * (1 + lam * lam) * math.erfc(lam / math.sqrt(2)) - lam * math.exp(-0.5 * lam * lam) / math.sqrt(2 * math.pi)
+    return 0.5 * (1 + lam * lam) * math.erfc(lam / math.sqrt(2)) - lam * math.exp(
+        -0.5 * lam * lam
+    ) / math.sqrt(2 * math.pi)

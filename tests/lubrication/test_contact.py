@@ -19,7 +19,9 @@ F52_TABLE = [0.6166, 0.2404, 0.08056, 0.02286, 5.424e-3, 1.064e-3, 1.709e-4]
 @pytest.mark.parametrize("n", [2.0, 2.5])
 @pytest.mark.parametrize("lam", [0.0, 0.3, 1.0, 2.2, 3.0, 4.0, 6.0])
 def test_exact_matches_quadrature(n, lam):
-    assert contact.gaussian_integral(n, lam) == pytest.approx(gaussian_integral_quad(n, lam), rel=1e-8)
+    assert contact.gaussian_integral(n, lam) == pytest.approx(
+        gaussian_integral_quad(n, lam), rel=1e-8
+    )
 
 
 @pytest.mark.parametrize("lam", np.linspace(0, 5, 11))
@@ -43,7 +45,9 @@ def test_kernel_table_interpolation_is_exact_to_1e4():
     got = contact.f52_kernel(lam[::40])
     np.testing.assert_allclose(got, ref, rtol=1e-6)
     # between table nodes too
-    np.testing.assert_allclose(contact.f52_kernel(lam), contact.gaussian_integral(2.5, lam), rtol=1e-6)
+    np.testing.assert_allclose(
+        contact.f52_kernel(lam), contact.gaussian_integral(2.5, lam), rtol=1e-6
+    )
 
 
 def test_fit_option_and_its_known_errors():

@@ -11,7 +11,16 @@ from lub_reference import parabolic_reference
 from aetool.lubrication.reynolds import solve_film
 
 # design note table
-C_TABLE = {0.5: 0.07246, 1: 0.5055, 2: 1.4484, 3: 1.9047, 5: 2.2272, 10: 2.3891, 20: 2.4326, math.inf: 2.4473}
+C_TABLE = {
+    0.5: 0.07246,
+    1: 0.5055,
+    2: 1.4484,
+    3: 1.9047,
+    5: 2.2272,
+    10: 2.3891,
+    20: 2.4326,
+    math.inf: 2.4473,
+}
 B2 = 1.5e-3  # half width of the face, m
 H0 = 1e-6
 ETA = 0.01
@@ -22,7 +31,7 @@ def _solve(X: float, cavitation: str, ds: float = 0.005):
     """Solve on s in [−X, X] (X = ∞ approximated by 200) with grid spacing ds in s units."""
     Xs = 200.0 if math.isinf(X) else X
     R = B2**2 / (2 * H0 * Xs**2)
-    n = int(round(2 * Xs / ds)) + 1
+    n = round(2 * Xs / ds) + 1
     x = np.linspace(0.0, 2 * B2, n)
     h = H0 + (x - B2) ** 2 / (2 * R)
     sol = solve_film(x, h, U, ETA, cavitation=cavitation)
