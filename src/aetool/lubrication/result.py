@@ -186,8 +186,6 @@ class SimulationResult:
 
     def plot(self, ax: Any = None) -> Any:
         """h_min and friction versus crank angle (as Fig. 9 of the paper). Returns the Figure."""
-        import matplotlib
-
         if ax is None:
             from matplotlib.figure import Figure
 
@@ -198,9 +196,8 @@ class SimulationResult:
             fig = ax_h.figure
         th = self.crank_deg
         ax_h.plot(th, self.hmin * 1e6, color="C0", lw=1.4, label="$h_{min}$")
-        ax_h.set_yscale("log")
+        ax_h.set_ylim(0.0, None)
         ax_h.set_ylabel("minimum film $h_{min}$ (µm)")
-        ax_h.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
         ax_f.plot(th, self.friction_viscous, color="C1", lw=1.1, label="viscous")
         ax_f.plot(th, self.friction_asperity, color="C3", lw=1.1, label="asperity")
         ax_f.plot(th, self.friction_total, color="k", lw=0.9, ls="--", label="total")
