@@ -258,3 +258,13 @@ def test_wrong_magic_and_empty(tmp_path: Path):
     _expect(path, "not a MATLAB")
     path.write_bytes(b"")
     _expect(path, "empty")
+
+
+def test_compressed_v5(tmp_path: Path):
+    path = tmp_path / "z.mat"
+    a = np.arange(2000, dtype=np.int32)
+    scipy.io.savemat(path, {"a": a, "fs": 5.0}, do_compression=True)
+    header = MatReader().read_header(path)
+    np.testing.assert_array_equal(collect(MatReader(), header, 300)["a"], a)
+    path.write_bytes(path.read_bytes()[:-50])
+    _expect(path, "truncated")

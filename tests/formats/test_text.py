@@ -252,3 +252,27 @@ def test_bad_time_source(tmp_path: Path):
     path.write_text("a,b\n1,2\n3,4\n")
     _expect(path, "no such column", {"time": {"source": "time_s"}})
     _expect(path, "no column at index 5", {"time": {"source": 5}})
+
+
+def test_cli_ingest_with_time_from_channel_map(tmp_path: Path):
+    from aetool.cli import main
+    from aetool.store import open_store
+
+    path = tmp_path / "bench.csv"
+    path.write_text(
+        "stamp;AE;P\n" + "".join(f"{i / 1000!r};{i % 7};{i * 0.5!r}\n" for i in range(500))
+    )
+    cmap = tmp_path / "map.toml"
+    cmap.write_text(
+        '[time]\nsource = "stamp"\n\n[channels.ae]\nsource = "AE"\nunit = "V"\nscale = 2.0\n'
+    )
+    store = tmp_path / "s.h5"
+    assert main(["ingest", str(path), "-o", str(store), "--channels", str(cmap)]) == 0
+    with open_store(store) as s:
+        rec = s.recording()
+        ae = rec.channels["ae"]
+        assert ae.fs_hz == 1000.0
+        np.testing.assert_array_equal(ae.values(), (np.arange(500) % 7) * 2.0)
+    bad = tmp_path / "gap.csv"
+    bad.write_text("time,x\n0,1\n1,2\n2,3\n5,4\n6,5\n")
+    assert main(["ingest", str(bad), "-o", str(tmp_path / "t.h5")]) == 2
