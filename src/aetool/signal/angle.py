@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import html
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -72,7 +73,13 @@ class CycleMatrix:
         return int(self.values.shape[0])
 
     def ensemble(self, stat: str = "mean") -> np.ndarray:
-        """Statistic over cycles per bin: ``"mean"``, ``"median"``, ``"std"`` or ``"p<q>"``."""
+        """Statistic over cycles per bin: ``"mean"``, ``"median"``, ``"std"`` or ``"p<q>"``
+        (NaN where no cycle has a value)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN bins stay NaN
+            return self._ensemble(stat)
+
+    def _ensemble(self, stat: str) -> np.ndarray:
         v = self.values
         if v.shape[0] == 0:
             return np.full(v.shape[1], np.nan)
@@ -90,7 +97,9 @@ class CycleMatrix:
         """Mean, median, std and the percentiles in :data:`PERCENTILES`, per bin."""
         out = {"mean": self.ensemble("mean"), "median": self.ensemble("median"), "std": self.ensemble("std")}
         if self.n_cycles:
-            pct = np.nanpercentile(self.values, PERCENTILES, axis=0)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                pct = np.nanpercentile(self.values, PERCENTILES, axis=0)
             out.update({f"p{q}": row for q, row in zip(PERCENTILES, pct)})
         return out
 

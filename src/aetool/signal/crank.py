@@ -19,7 +19,8 @@ Sources, most accurate first:
 
 The 0°/360° ambiguity of one revolution is resolved by ``phase``: ``"pressure"`` (the TDC
 with the higher cylinder pressure is the firing TDC = 360°), ``"cam"`` (the cam marker's edge
-lies at ``cam_angle_deg``, default 90°, i.e. in the gas-exchange revolution 0–360°) or
+lies nearest ``cam_angle_deg``; the default 180° means "somewhere in the revolution 0–360°
+that ends at firing TDC"; give the true angle for two-gap wheels) or
 ``"none"`` (the first reference revolution is taken as 0–360°, with a warning).
 
 Missed and extra teeth are found by period-ratio tests against the median of the neighbouring
@@ -78,7 +79,8 @@ class CrankSettings:
         Edges closer than this fraction of the shortest plausible tooth period (at ``rpm_max``)
         are bounce and dropped.
     cam_angle_deg
-        Nominal crank angle (0–720°) of the cam marker's edge.
+        Nominal crank angle (0–720°) of the cam marker's rising edge; within ±90° is enough
+        for one-gap wheels (default 180°: the edge lies in the revolution 0–360°).
     pressure_window_deg
         Half-width of the window around each candidate TDC searched for the pressure peak.
     min_cycles
@@ -100,7 +102,7 @@ class CrankSettings:
     rpm_max: float = RPM_RANGE[1]
     max_repairs: int = 10
     min_period_fraction: float = 0.3
-    cam_angle_deg: float = 90.0
+    cam_angle_deg: float = 180.0
     pressure_window_deg: float = 40.0
     min_cycles: int = 2
     chunk_samples: int = 1 << 22
@@ -408,7 +410,8 @@ def _from_encoder(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> t
             "marker channel, and there is none"
         )
     marker = rec.channel("tdc")
-    tm, _ = find_edges(marker, "rising", "auto", 0.5 * 60.0 / cfg.rpm_max, cfg.chunk_samples)
+    tm, _ = find_edges(marker, "rising", "auto", 0.5 * 60.0 / cfg.rpm_max, cfg.chunk_samples,
+                           min_pulse_s=_marker_glitch_s(cfg))
     tm = tm[(tm > edges[0]) & (tm < edges[-1])]
     if tm.size < 2:
         raise InputError(f"tdc channel {marker.name!r}: {tm.size} marker edge(s) within the encoder's span; needs ≥ 2")
@@ -528,13 +531,10 @@ def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, c
             mid = edges[i] + 0.5 * d[i]
             missed.append(float(mid))
             emit(q, np.insert(seg_edges, i - ga, mid))
-        elif count == seg + 1 and (~ok).sum() == 2:
-            bad = ga + 1 + np.flatnonzero(~ok)
-            if bad[1] == bad[0] + 1 and 0.75 < r[bad[0]] + r[bad[1]] < 1.25:
-                extra.append(float(edges[bad[1]]))
-                emit(q, np.delete(seg_edges, bad[1] - ga - 1))
-            else:
-                errors.append(f"{edges[ga + 1]:.6f} s ({count} teeth where {seg} expected)")
+        elif count == seg + 1 and _extra_tooth(r, ga + 1, gb) is not None:
+            i = _extra_tooth(r, ga + 1, gb)  # period index before the spurious edge i + 1
+            extra.append(float(edges[i + 1]))
+            emit(q, np.delete(seg_edges, i + 1 - (ga + 1)))
         else:
             errors.append(f"{edges[ga + 1]:.6f} s ({count} teeth where {seg} expected)")
     # trailing partial segment
@@ -557,6 +557,30 @@ def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, c
     t = np.concatenate(times)
     k = np.concatenate(index)
     return t, k
+
+
+def _marker_glitch_s(cfg: CrankSettings) -> float:
+    """Marker pulses narrower than 0.3 crank degrees at ``rpm_max`` are glitches."""
+    return 0.3 / (6.0 * cfg.rpm_max)
+
+
+def _extra_tooth(r: np.ndarray, lo: int, hi: int) -> int | None:
+    """The period ``i`` in ``[lo, hi - 1)`` such that periods ``i`` and ``i+1`` are the two
+    halves of one tooth split by a spurious edge (ratios summing to ≈ 1, both short) while every
+    other period in ``[lo, hi)`` is normal; ``None`` if there is no such unambiguous pair."""
+    if hi - lo < 2:
+        return None
+    rr = r[lo:hi]
+    pair = rr[:-1] + rr[1:]
+    short = np.maximum(rr[:-1], rr[1:]) < 0.9
+    score = np.where(short, np.abs(pair - 1.0), np.inf)
+    j = int(np.argmin(score))
+    if not score[j] < 0.2:
+        return None
+    others = np.delete(rr, [j, j + 1])
+    if not np.all((others > 0.5) & (others < 1.5)):
+        return None
+    return lo + j
 
 
 # ====================================================================== angle channel
@@ -631,7 +655,8 @@ def _from_speed(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> tup
     diag["warnings"].append("crank angle integrated from the speed channel: lower accuracy")
     if rec.has_role("tdc"):
         marker = rec.channel("tdc")
-        tm, _ = find_edges(marker, "rising", "auto", 0.5 * 60.0 / cfg.rpm_max, cfg.chunk_samples)
+        tm, _ = find_edges(marker, "rising", "auto", 0.5 * 60.0 / cfg.rpm_max, cfg.chunk_samples,
+                           min_pulse_s=_marker_glitch_s(cfg))
         tm = tm[(tm >= t[0]) & (tm <= t[-1])]
         if tm.size >= 2:
             # re-anchor each revolution at the marker: removes the drift of integration
@@ -684,7 +709,8 @@ def _resolve_phase(rec: Recording, cfg: CrankSettings, t: np.ndarray, theta_p: n
     interp = PchipInterpolator(t, theta_p, extrapolate=False)
     if cfg.phase == "cam":
         cam = rec.channel("cam")
-        tc, _ = find_edges(cam, "rising", "auto", 0.5 * 120.0 / cfg.rpm_max, cfg.chunk_samples)
+        tc, _ = find_edges(cam, "rising", "auto", 0.5 * 120.0 / cfg.rpm_max, cfg.chunk_samples,
+                           min_pulse_s=_marker_glitch_s(cfg))
         ac = interp(tc[(tc >= t[0]) & (tc <= t[-1])])
         if ac.size == 0:
             raise InputError(f"cam channel {cam.name!r}: no cam edge within the encoder's span")

@@ -57,7 +57,8 @@ def thresholds(channel: Channel, threshold: float | str = "auto", hysteresis: fl
     probe = probe[np.isfinite(probe)]
     if probe.size == 0:
         raise InputError(f"channel {channel.name!r}: no finite samples")
-    low, high = np.percentile(probe, [2.0, 98.0])
+    # extreme percentiles: a marker is high for only ~1 % of a revolution
+    low, high = np.percentile(probe, [0.1, 99.9])
     swing = float(high - low)
     if not swing > 0:
         raise InputError(f"channel {channel.name!r}: flat signal (level {low:g} {channel.unit}), no edges")
@@ -82,6 +83,7 @@ def find_edges(
     threshold: float | str = "auto",
     min_period_s: float = 0.0,
     chunk_samples: int = 1 << 22,
+    min_pulse_s: float | None = None,
 ) -> tuple[np.ndarray, Thresholds]:
     """Times of the rising (or falling) edges of a pulse channel, streamed in blocks.
 
@@ -95,6 +97,9 @@ def find_edges(
         See :func:`thresholds`.
     min_period_s
         Edges closer than this to the previously accepted edge are dropped (bounce).
+    min_pulse_s
+        Pulses (and dropouts) shorter than this are glitches: both their edges are dropped.
+        Default ``min_period_s / 2``.
     chunk_samples
         Samples read per block.
 
@@ -110,15 +115,38 @@ def find_edges(
     th = thresholds(channel, threshold)
     want = 1 if polarity == "rising" else -1
     carry = EDGE_CARRY0
-    found = []
+    found_pos = []
+    found_pol = []
     for start, block in channel.iter_values(chunk_samples):
         pos, pol, carry = detect_edges_block(block, start, th.lo, th.hi, th.mid, carry)
-        found.append(pos[pol == want])
-    positions = np.concatenate(found) if found else np.empty(0)
+        found_pos.append(pos)
+        found_pol.append(pol)
+    positions = np.concatenate(found_pos) if found_pos else np.empty(0)
+    polarity_arr = np.concatenate(found_pol) if found_pol else np.empty(0, dtype=np.int8)
     times = channel.t0_s + positions / channel.fs_hz
+    glitch = 0.5 * min_period_s if min_pulse_s is None else min_pulse_s
+    if glitch > 0 and times.size > 1:
+        times, polarity_arr = remove_glitches(times, polarity_arr, glitch)
+    times = times[polarity_arr == want]
     if min_period_s > 0 and times.size > 1:
         times = debounce(times, min_period_s)
     return times, th
+
+
+def remove_glitches(times: np.ndarray, polarity: np.ndarray, min_pulse_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Drop both edges of every pulse (or dropout) shorter than ``min_pulse_s``.
+
+    A spike (EMI, a single bad sample) that crosses both thresholds makes a rising and a
+    falling edge microseconds apart; a real tooth is high for about half a pitch.
+    """
+    short = np.flatnonzero(np.diff(times) < min_pulse_s)
+    if short.size == 0:
+        return times, polarity
+    keep = np.ones(times.size, dtype=bool)
+    for i in short:  # rare path
+        if keep[i] and keep[i + 1]:
+            keep[i] = keep[i + 1] = False
+    return times[keep], polarity[keep]
 
 
 def debounce(times: np.ndarray, min_period_s: float) -> np.ndarray:

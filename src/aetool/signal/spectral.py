@@ -1,0 +1,365 @@
+"""Short-time Fourier transforms (``scipy.signal.ShortTimeFFT``) on time and crank-angle axes.
+
+One function serves measured AE (MHz, streamed in blocks) and model outputs (friction force
+versus time or crank angle, in memory), so that e.g. the liner-mode band (≈ 1000–1600 Hz,
+Li et al. 2017 §2) is read the same way from both.
+
+Scaling: ``scale_to="psd"`` with a one-sided, doubled spectrum (``fft_mode="onesided2X"``), so
+a column's ``Σ PSD·Δf`` is the mean power of the windowed segment (V² for a signal in V) and
+:meth:`Spectrogram.band_energy` integrates PSD over a band.
+
+Streaming: segments are computed from a buffer that holds at most one block plus one window;
+segment *p* (centred at sample ``p·hop``) is computed once all its samples are buffered, so a
+chunked run returns exactly the segments (and values) of a one-shot ``ShortTimeFFT.stft``,
+including the zero-padded ones at both ends.
+
+Crank-angle axis: each segment's centre time is mapped through θ(t); the angle spectrogram is
+the per-bin mean over cycles of the segments whose centres fall in a bin (default 1°).
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import signal as sps
+
+from aetool.errors import InputError
+from aetool.recording import Recording
+from aetool.signal._stream import BlockStream, array_blocks, channel_blocks
+from aetool.signal.angle import CycleMatrix, bins_per_cycle
+
+
+def make_stft(fs_hz: float, nperseg: int = 1024, hop: int | None = None, window: str = "hann") -> sps.ShortTimeFFT:
+    """A ``ShortTimeFFT`` with PSD scaling (one-sided, doubled)."""
+    if int(nperseg) < 8:
+        raise InputError(f"stft nperseg = {nperseg!r}: expected ≥ 8 samples")
+    hop = int(nperseg) if hop is None else int(hop)
+    if not 1 <= hop <= nperseg:
+        raise InputError(f"stft hop = {hop!r}: expected 1 ≤ hop ≤ nperseg = {nperseg} samples")
+    try:
+        win = sps.get_window(window, int(nperseg))
+    except ValueError as exc:
+        raise InputError(f"stft window = {window!r}: {exc}") from None
+    # phase_shift=None: no per-segment np.roll (the phase is irrelevant to |S|², and the roll
+    # dominated the cost)
+    return sps.ShortTimeFFT(win, hop, float(fs_hz), fft_mode="onesided2X", scale_to="psd", phase_shift=None)
+
+
+class StftStream:
+    """Push-style STFT over consecutive blocks: :meth:`add` each block, then :meth:`finish`.
+
+    Both return ``(p, power)`` for the segments completed so far (``p`` may be empty):
+    segment indices (centre sample ``p·hop``) and ``|S|²`` as ``(n_freq, len(p))`` float32
+    (PSD, unit²/Hz). The segments and values are those of one ``sft.stft`` over the whole
+    signal of ``n_total`` samples.
+    """
+
+    def __init__(self, sft: sps.ShortTimeFFT, n_total: int):
+        self.sft = sft
+        self.n_total = int(n_total)
+        self.p_next = sft.p_min
+        self.p_end = sft.p_max(self.n_total)
+        self.buf = np.empty(0)
+        self.b0 = 0
+
+    def _compute(self, p0: int, p1: int) -> tuple[np.ndarray, np.ndarray]:
+        h = self.sft.hop
+        s = self.sft.stft(self.buf, p0=p0 - self.b0 // h, p1=p1 - self.b0 // h)
+        power = np.empty(s.shape, dtype=np.float32)
+        np.square(s.real, out=power, casting="same_kind")
+        power += np.square(s.imag).astype(np.float32)
+        return np.arange(p0, p1), power
+
+    def add(self, block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sft = self.sft
+        h, m, mid = sft.hop, sft.m_num, sft.m_num_mid
+        self.buf = np.concatenate((self.buf, block)) if self.buf.size else np.asarray(block)
+        buf_end = self.b0 + self.buf.size
+        out = (np.empty(0, dtype=np.int64), np.empty((sft.f.size, 0), dtype=np.float32))
+        if buf_end >= self.n_total:
+            return out  # the end: finish() computes the rest with sft's own zero padding
+        p_hi = min((buf_end - (m - mid)) // h, self.p_end - 1)  # last segment fully buffered
+        if p_hi >= self.p_next:
+            out = self._compute(self.p_next, p_hi + 1)
+            self.p_next = p_hi + 1
+        new_b0 = max(0, self.p_next * h - mid)
+        new_b0 -= new_b0 % h
+        if new_b0 > self.b0:
+            self.buf = self.buf[new_b0 - self.b0 :]
+            self.b0 = new_b0
+        return out
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.b0 + self.buf.size != self.n_total:
+            raise RuntimeError(f"stft: stream gave {self.b0 + self.buf.size} samples, expected {self.n_total}")
+        if self.p_end > self.p_next:
+            out = self._compute(self.p_next, self.p_end)
+            self.p_next = self.p_end
+            return out
+        return np.empty(0, dtype=np.int64), np.empty((self.sft.f.size, 0), dtype=np.float32)
+
+
+def stft_segments(stream: BlockStream, n_total: int, sft: sps.ShortTimeFFT) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Power spectra of every STFT segment of a block stream, in order (see :class:`StftStream`)."""
+    st = StftStream(sft, n_total)
+    for _, block in stream:
+        p, power = st.add(block)
+        if p.size:
+            yield p, power
+    p, power = st.finish()
+    if p.size:
+        yield p, power
+
+
+@dataclass(frozen=True)
+class Spectrogram:
+    """PSD over segments on a time axis, optionally mapped to crank angle.
+
+    Attributes
+    ----------
+    power
+        ``(n_freq, n_segments)`` PSD, unit²/Hz.
+    freqs_hz, times_s
+        Frequencies and segment-centre times.
+    angle_deg
+        Unwrapped crank angle at the segment centres (``None`` without a crank angle).
+    unit
+        Unit of the analysed signal.
+    """
+
+    power: np.ndarray
+    freqs_hz: np.ndarray
+    times_s: np.ndarray
+    fs_hz: float
+    nperseg: int
+    hop: int
+    window: str
+    unit: str = ""
+    angle_deg: np.ndarray | None = None
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    def band_energy(self, f_lo_hz: float, f_hi_hz: float) -> np.ndarray:
+        """∫ PSD df over [f_lo, f_hi] per segment (unit²)."""
+        sel = (self.freqs_hz >= f_lo_hz) & (self.freqs_hz <= f_hi_hz)
+        if not sel.any():
+            raise InputError(f"band {f_lo_hz:g}–{f_hi_hz:g} Hz: no frequency bin of this spectrogram in it")
+        df = self.freqs_hz[1] - self.freqs_hz[0]
+        return self.power[sel].sum(axis=0, dtype=np.float64) * df
+
+    def to_dataframe(self) -> Any:
+        """Long format: ``time_s``, [``angle_deg``], ``freq_Hz``, ``psd``."""
+        import pandas as pd
+
+        nf, ns = self.power.shape
+        data = {"time_s": np.repeat(self.times_s, nf), "freq_Hz": np.tile(self.freqs_hz, ns),
+                "psd": self.power.T.reshape(-1)}
+        if self.angle_deg is not None:
+            data["angle_deg"] = np.repeat(self.angle_deg, nf)
+        return pd.DataFrame(data)
+
+    def plot(self, axis: str = "time", ax: Any = None, db: bool = True) -> Any:
+        """Spectrogram image versus time (``axis="time"``) or crank angle (``"angle"``)."""
+        import matplotlib.pyplot as plt
+
+        fig, ax = (plt.subplots(figsize=(9, 4)) if ax is None else (ax.figure, ax))
+        if axis == "angle":
+            if self.angle_deg is None:
+                raise InputError("spectrogram has no crank-angle axis (computed without a crank angle)")
+            x, xlabel = self.angle_deg, "crank angle [deg, unwrapped]"
+        else:
+            x, xlabel = self.times_s, "time [s]"
+        z = 10 * np.log10(np.maximum(self.power, 1e-30)) if db else self.power
+        mesh = ax.pcolormesh(x, self.freqs_hz / 1e3, z, shading="nearest")
+        fig.colorbar(mesh, ax=ax, label=f"PSD [{'dB re 1 ' if db else ''}{self.unit}²/Hz]")
+        if axis == "angle":
+            for k in range(math.ceil((x[0] - 360) / 720), math.floor((x[-1] - 360) / 720) + 1):
+                ax.axvline(360 + 720 * k, color="w", ls="--", lw=0.7, label="combustion TDC" if k == 0 else None)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("frequency [kHz]")
+        ax.set_title(f"STFT {self.window} {self.nperseg}/{self.hop} @ {self.fs_hz:g} Hz")
+        return fig
+
+    def _repr_html_(self) -> str:
+        rows = [("segments", self.power.shape[1]), ("frequencies", f"{self.power.shape[0]} up to {self.freqs_hz[-1]:g} Hz"),
+                ("window", f"{self.window}, {self.nperseg} samples, hop {self.hop}"),
+                ("time span", f"{self.times_s[0]:.6f}–{self.times_s[-1]:.6f} s")]
+        body = "".join(f"<tr><th>{k}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        return f"<b>Spectrogram</b><table>{body}</table>"
+
+
+def stft_of_series(values: np.ndarray, fs_hz: float, nperseg: int = 256, hop: int | None = None,
+                   window: str = "hann", t0_s: float = 0.0, unit: str = "", chunk_samples: int = 1 << 22) -> Spectrogram:
+    """Spectrogram of any uniformly sampled series (AE block, model friction force, ...).
+
+    Parameters
+    ----------
+    values
+        Samples.
+    fs_hz
+        Sample rate, Hz.
+    nperseg, hop, window
+        STFT settings (``hop`` default ``nperseg // 4``).
+    t0_s
+        Time of the first sample.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 1 or values.size < 2:
+        raise InputError(f"stft: expected a 1-D series of ≥ 2 samples, got shape {values.shape}")
+    nperseg = min(int(nperseg), values.size)
+    sft = make_stft(fs_hz, nperseg, max(1, nperseg // 4) if hop is None else hop, window)
+    ps, pw = [], []
+    for p, power in stft_segments(array_blocks(values, chunk_samples), values.size, sft):
+        ps.append(p)
+        pw.append(power)
+    p = np.concatenate(ps)
+    return Spectrogram(np.concatenate(pw, axis=1), sft.f, t0_s + p * sft.hop / fs_hz, float(fs_hz),
+                       sft.m_num, sft.hop, window, unit)
+
+
+def angle_series_to_time(angle_deg: np.ndarray, values: np.ndarray, rpm: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """A series sampled uniformly in crank angle at constant ``rpm`` as a time series.
+
+    Returns ``(t_s, values, fs_hz)`` with ``t = (θ − θ₀)/(6·rpm)`` and ``fs = 6·rpm/Δθ``;
+    raises :class:`InputError` if the angle steps are not uniform.
+    """
+    a = np.asarray(angle_deg, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    if a.shape != v.shape or a.size < 2:
+        raise InputError("angle_series_to_time: angle and values must be 1-D of equal length ≥ 2")
+    if not rpm > 0:
+        raise InputError(f"angle_series_to_time: rpm = {rpm!r}: expected > 0")
+    step = np.diff(a)
+    d = float(np.median(step))
+    if not d > 0 or np.max(np.abs(step - d)) > 1e-6 * max(d, 1e-12) + 1e-9:
+        raise InputError("angle_series_to_time: crank angles are not uniformly spaced")
+    return (a - a[0]) / (6.0 * rpm), v, 6.0 * rpm / d
+
+
+class AngleSpectrum:
+    """Streaming consumer of STFT segments: mean PSD per crank-angle bin over cycles, and
+    band energies per (cycle, bin).
+
+    Parameters
+    ----------
+    crank
+        :class:`~aetool.signal.crank.CrankAngle`.
+    sft
+        The ``ShortTimeFFT`` used.
+    t0_s
+        Time of sample 0 of the analysed channel.
+    bin_deg
+        Angle bin, deg.
+    bands_hz
+        ``[(f_lo, f_hi), ...]`` bands whose energy is kept per cycle.
+    """
+
+    def __init__(self, crank: Any, sft: sps.ShortTimeFFT, t0_s: float = 0.0, bin_deg: float = 1.0,
+                 bands_hz: Sequence[Sequence[float]] = ()):
+        self.crank = crank
+        self.sft = sft
+        self.t0 = float(t0_s)
+        self.bin_deg = float(bin_deg)
+        self.nb = bins_per_cycle(bin_deg)
+        self.c0 = crank.first_cycle
+        self.nc = crank.n_cycles
+        nf = sft.f.size
+        self.psd_sum = np.zeros((self.nb, nf))
+        self.psd_count = np.zeros(self.nb, dtype=np.int64)
+        self.bands = [(float(lo), float(hi)) for lo, hi in bands_hz]
+        df = sft.delta_f
+        self.band_sel = []
+        for lo, hi in self.bands:
+            sel = (sft.f >= lo) & (sft.f <= hi)
+            if not sel.any():
+                raise InputError(f"stft band {lo:g}–{hi:g} Hz: no frequency bin in it (fs = {sft.fs:g} Hz)")
+            self.band_sel.append(sel)
+        self.df = df
+        self.band_sum = np.zeros((len(self.bands), self.nc, self.nb))
+        self.band_count = np.zeros((self.nc, self.nb), dtype=np.int64)
+
+    def add(self, p: np.ndarray, power: np.ndarray) -> None:
+        t = self.t0 + p * self.sft.hop / self.sft.fs
+        theta = self.crank.angle_at(t)
+        ok = np.isfinite(theta)
+        cyc = np.floor(np.where(ok, theta, 0.0) / 720.0).astype(np.int64) - self.c0
+        ok &= (cyc >= 0) & (cyc < self.nc)
+        if not ok.any():
+            return
+        idx = np.flatnonzero(ok)
+        th = theta[idx]
+        cyc = cyc[idx]
+        k = np.minimum(((th - 720.0 * (cyc + self.c0)) / self.bin_deg).astype(np.int64), self.nb - 1)
+        flat = cyc * self.nb + k  # non-decreasing: segments are in time order
+        starts = np.flatnonzero(np.concatenate(([True], flat[1:] != flat[:-1])))
+        ucell = flat[starts]
+        counts = np.diff(np.concatenate((starts, [flat.size])))
+        pw = power[:, idx].T.astype(np.float64)  # (segments, freqs)
+        sums = np.add.reduceat(pw, starts, axis=0)
+        uk = ucell % self.nb
+        uc = ucell // self.nb
+        np.add.at(self.psd_sum, uk, sums)
+        np.add.at(self.psd_count, uk, counts)
+        for b, sel in enumerate(self.band_sel):
+            e = sums[:, sel].sum(axis=1) * self.df
+            self.band_sum[b, uc, uk] += e
+        self.band_count[uc, uk] += counts
+
+    def result(self, unit: str = "") -> dict[str, Any]:
+        centres = (np.arange(self.nb) + 0.5) * self.bin_deg
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean_psd = self.psd_sum / self.psd_count[:, None]
+            bands = [
+                CycleMatrix(self.band_sum[b] / self.band_count, centres, np.arange(self.c0, self.c0 + self.nc),
+                            f"band energy {lo / 1e3:g}–{hi / 1e3:g} kHz", f"{unit}²" if unit else "", self.bin_deg,
+                            {"f_lo_Hz": lo, "f_hi_Hz": hi})
+                for b, (lo, hi) in enumerate(self.bands)
+            ]
+        return {"angle_deg": centres, "freqs_hz": self.sft.f, "mean_psd": mean_psd, "segments_per_bin": self.psd_count,
+                "bands": bands}
+
+
+def stft_recording(recording: Recording, channel: str | None = None, crank: Any = None, start_s: float | None = None,
+                   stop_s: float | None = None, nperseg: int = 1024, hop: int | None = None, window: str = "hann",
+                   chunk_samples: int = 1 << 22, with_angle: bool = True) -> Spectrogram:
+    """Spectrogram of a channel (default the AE channel) over ``[start_s, stop_s)``.
+
+    The segment times are mapped to crank angle when ``crank`` is given, or, with
+    ``with_angle``, computed from the recording (``None`` angle where that fails is not
+    silent: the error is raised).
+    """
+    ch = recording[channel] if channel is not None else recording.channel("ae")
+    i0 = 0 if start_s is None else max(0, round((start_s - ch.t0_s) * ch.fs_hz))
+    i1 = ch.n_samples if stop_s is None else min(ch.n_samples, round((stop_s - ch.t0_s) * ch.fs_hz))
+    if i1 - i0 < 2:
+        raise InputError(f"channel {ch.name!r}: no samples in {start_s}–{stop_s} s")
+    sft = make_stft(ch.fs_hz, min(nperseg, i1 - i0), hop, window)
+    n = i1 - i0
+
+    def blocks() -> BlockStream:
+        for s in range(i0, i1, chunk_samples):
+            e = min(i1, s + chunk_samples)
+            yield s - i0, ch.values(s, e)
+
+    ps, pw = [], []
+    for p, power in stft_segments(blocks(), n, sft):
+        ps.append(p)
+        pw.append(power)
+    p = np.concatenate(ps)
+    t = ch.t0_s + (i0 + p * sft.hop) / ch.fs_hz
+    ca = crank
+    if ca is None and with_angle and (recording.has_role("encoder") or recording.has_role("angle")):
+        from aetool.signal.crank import crank_angle
+
+        ca = crank_angle(recording)
+    angle = None if ca is None else ca.angle_at(t)
+    return Spectrogram(np.concatenate(pw, axis=1), sft.f, t, ch.fs_hz, sft.m_num, sft.hop, window, ch.unit, angle)
+
+
+def channel_segments(channel: Any, sft: sps.ShortTimeFFT, chunk_samples: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """STFT segments of a whole channel, streamed."""
+    return stft_segments(channel_blocks(channel, chunk_samples), channel.n_samples, sft)
