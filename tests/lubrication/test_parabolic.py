@@ -50,7 +50,7 @@ def test_reference_reproduces_table(X):
 @pytest.mark.parametrize("X", sorted(C_TABLE))
 def test_load_coefficient(X, cavitation):
     c_ref, sc_ref = parabolic_reference(X)
-    c, sc, ds = _solve(X, cavitation, ds=0.01 if math.isinf(X) else 0.005)
+    c, sc, ds = _solve(X, cavitation, ds=0.002 if math.isinf(X) else 0.005)
     assert c == pytest.approx(c_ref, rel=5e-3)
     assert c == pytest.approx(C_TABLE[X], rel=5e-3)
     # the rupture point is resolved to one grid spacing
@@ -58,8 +58,10 @@ def test_load_coefficient(X, cavitation):
 
 
 def test_rupture_point_limit():
-    _, sc, ds = _solve(math.inf, "jfo", ds=0.005)
-    assert abs(sc - 0.4751) <= max(5e-3 * 0.4751, ds)
+    _, sc, _ = _solve(math.inf, "jfo", ds=0.002)
+    assert sc == pytest.approx(0.4751, rel=5e-3)
+    _, sc, _ = _solve(50.0, "reynolds", ds=0.001)
+    assert sc == pytest.approx(0.4751, rel=5e-3)
 
 
 def test_jfo_and_reynolds_agree_without_reformation():

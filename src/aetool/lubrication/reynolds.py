@@ -44,11 +44,11 @@ class FilmSolution:
         dx = self.x[1] - self.x[0]
         return float(dx * (self.p.sum() - 0.5 * (self.p[0] + self.p[-1])))
 
-    def rupture_x(self, threshold: float = 1e-9) -> float:
+    def rupture_x(self, threshold: float = 1e-6) -> float:
         """First x (m) downstream of the pressure peak where the film is cavitated (nan if none).
 
         JFO: the first node with a void fraction above ``threshold``; Reynolds: the first node
-        at the cavitation pressure. Returned as the midpoint to the previous node.
+        at the cavitation pressure; the point itself is extrapolated from the full-film side.
         """
         i0 = int(np.argmax(self.p))
         if self.cavitation == "jfo":
@@ -59,6 +59,14 @@ class FilmSolution:
         if idx.size == 0:
             return float("nan")
         j = i0 + int(idx[0])
+        # p = dp/dx = 0 at rupture, so p ~ (x_c − x)² just upstream: extrapolate sqrt(p) linearly
+        # from the last two full-film nodes to zero
+        if j - 2 >= i0:
+            a = math.sqrt(max(self.p[j - 2] - self.p_cav, 0.0))
+            b = math.sqrt(max(self.p[j - 1] - self.p_cav, 0.0))
+            if a > b > 0.0:
+                xc = self.x[j - 1] + b * (self.x[j - 1] - self.x[j - 2]) / (a - b)
+                return float(min(xc, 2 * self.x[j] - self.x[j - 1]))
         return float(0.5 * (self.x[j - 1] + self.x[j]))
 
 
