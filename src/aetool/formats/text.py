@@ -614,35 +614,32 @@ class _TimeCheck:
         if len(t) == 0:
             return
         t = t * self.unit if self.unit != 1.0 else t
-        bad = ~np.isfinite(t)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise FormatError(
-                f"{self.path}: time column is not a number at line {self.skip + row + i + 1} ({t[i]})"
-            )
         if self.last is not None:
             prev, cur, base = np.concatenate(([self.last], t[:-1])), t, row
         else:
             prev, cur, base = t[:-1], t[1:], row + 1  # base: row of cur[0]
         self.last = float(t[-1])
         d = cur - prev
-        for mask, what in (
-            (d <= 0, "time goes backwards or stands still"),
-            (
-                d > GAP * self.step,
-                f"gap in the time column (step > {GAP}× the step {self.step:.6g} s)",
-            ),
-            (
-                np.abs(d - self.step) > JITTER * self.step,
-                f"non-uniform time column (step differs from {self.step:.6g} s by more than {JITTER:.0%})",
-            ),
-        ):
-            if mask.any():
-                i = int(np.argmax(mask))
-                raise FormatError(
-                    f"{self.path}: {what} at line {self.skip + base + i + 1}: {prev[i]:.9g} s → "
-                    f"{cur[i]:.9g} s; aetool needs uniform sampling"
-                )
+        # one pass on the hot path: a NaN, a backward step, a gap and jitter all fail this test
+        ok = np.abs(d - self.step) <= JITTER * self.step
+        if ok.all() and (base > row or np.isfinite(t[0])):
+            return
+        if not np.isfinite(t).all():
+            i = int(np.argmax(~np.isfinite(t)))
+            raise FormatError(
+                f"{self.path}: time column is not a number at line {self.skip + row + i + 1} ({t[i]})"
+            )
+        i = int(np.argmax(~ok))
+        if d[i] <= 0:
+            what = "time goes backwards or stands still"
+        elif d[i] > GAP * self.step:
+            what = f"gap in the time column (step > {GAP}× the step {self.step:.6g} s)"
+        else:
+            what = f"non-uniform time column (step differs from {self.step:.6g} s by more than {JITTER:.0%})"
+        raise FormatError(
+            f"{self.path}: {what} at line {self.skip + base + i + 1}: {prev[i]:.9g} s → "
+            f"{cur[i]:.9g} s; aetool needs uniform sampling"
+        )
 
 
 def _one_line(exc: BaseException) -> str:
