@@ -1,0 +1,507 @@
+"""ASAM MDF 3/4 files (INCA, CANape, Vector, DEWESoft exports) through asammdf.
+
+Each channel group keeps its own time master: its channels share ``timebase = "group<i>"``,
+``fs_hz = 1/median(diff(t))`` and ``t0_s = t[0]`` (MDF time stamps count from the header's
+start time, which becomes the recording's ``start_time``, in UTC).
+
+Conversions
+    * identity and linear (``phys = a*raw + b``, also rational conversions that reduce to it)
+      keep the raw integers, with ``a``/``b`` as ``scale``/``offset``;
+    * other numeric conversions (algebraic formula, tables with/without interpolation,
+      range → value, non-linear rational, polynomial, exp/log) are evaluated by asammdf and the
+      channel holds the physical ``float64`` values (``attrs["mdf_conversion"] = "physical"``);
+    * value → text tables (VTAB, VTABR, bit-field text) keep the raw integers and carry the
+      table as JSON in ``attrs["value_table"]``;
+    * text channels (strings, byte arrays, text → value/text conversions) are skipped and listed
+      in the header attribute ``skipped_channels``.
+Arrays
+    Array (CA) channels are flattened: a channel ``M`` of shape ``(4, 2)`` per record becomes
+    ``M[0][0]``, ``M[0][1]``, ... each an ordinary channel of the group.
+Irregular time
+    A group whose steps deviate from the median step by more than 1 % is still read at its median
+    rate, never resampled: every channel of it gets ``attrs["time_jitter_max_s"]`` and
+    ``attrs["warning"]``, and its time master is exposed as an extra channel ``time@group<i>``
+    (float64 seconds), so the exact time stamps stay available.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from aetool.errors import FormatError
+from aetool.formats.base import (
+    DEFAULT_CHUNK_SAMPLES,
+    Chunk,
+    FormatReader,
+    Signal,
+    SourceChannel,
+    SourceHeader,
+    require,
+)
+
+_MAGICS = (b"MDF     ", b"UnFinMF ")
+#: records per block when scanning a time master (8 MiB of float64)
+_SCAN_RECORDS = 1 << 20
+#: a group is "uniform" when every step is within this fraction of the median step
+_JITTER_TOLERANCE = 0.01
+
+
+def _oneline(exc: BaseException) -> str:
+    """A library exception as one short line (asammdf messages can span lines)."""
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text[:200]}"
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace").rstrip("\x00")
+    if value is None:
+        return ""
+    if isinstance(value, str):
+        return value
+    return "<conversion>"  # a nested (numeric) conversion in a value table
+
+
+def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
+    """``(mode, scale, offset, table_json)`` for one channel conversion.
+
+    ``mode`` is ``"raw"`` (identity), ``"linear"``, ``"table"`` (value → text, raw kept),
+    ``"text"`` (skip) or ``"physical"`` (evaluated by asammdf).
+    """
+    if conv is None:
+        return "raw", 1.0, 0.0, None
+    kind = int(conv.conversion_type)
+    if version >= "4.00":
+        from asammdf.blocks import v4_constants as c
+
+        if kind == c.CONVERSION_TYPE_NON:
+            return "raw", 1.0, 0.0, None
+        if kind == c.CONVERSION_TYPE_LIN:
+            return "linear", float(conv.a), float(conv.b), None
+        if kind == c.CONVERSION_TYPE_RAT:
+            p = [float(conv[f"P{i}"]) for i in range(1, 7)]
+            if p[0] == 0 and p[3] == 0 and p[4] == 0 and p[5] != 0:
+                return "linear", p[1] / p[5], p[2] / p[5], None
+            return "physical", 1.0, 0.0, None
+        refs = conv.referenced_blocks or {}
+        if kind == c.CONVERSION_TYPE_TABX:
+            n = int(conv.val_param_nr)
+            table = {
+                "type": "value_to_text",
+                "values": [float(conv[f"val_{i}"]) for i in range(n)],
+                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
+                "default": _text(refs.get("default_addr")),
+            }
+            return "table", 1.0, 0.0, json.dumps(table)
+        if kind == c.CONVERSION_TYPE_RTABX:
+            n = int(conv.val_param_nr) // 2
+            table = {
+                "type": "range_to_text",
+                "lower": [float(conv[f"lower_{i}"]) for i in range(n)],
+                "upper": [float(conv[f"upper_{i}"]) for i in range(n)],
+                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
+                "default": _text(refs.get("default_addr")),
+            }
+            return "table", 1.0, 0.0, json.dumps(table)
+        if kind == c.CONVERSION_TYPE_BITFIELD:
+            n = int(conv.val_param_nr)
+            table = {
+                "type": "bitfield_text",
+                "masks": [int(conv[f"mask_{i}"]) for i in range(n)],
+                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
+            }
+            return "table", 1.0, 0.0, json.dumps(table)
+        if kind in (c.CONVERSION_TYPE_TTAB, c.CONVERSION_TYPE_TRANS):
+            return "text", 1.0, 0.0, None
+        return "physical", 1.0, 0.0, None
+    from asammdf.blocks import v2_v3_constants as c3
+
+    if kind == c3.CONVERSION_TYPE_NONE:
+        return "raw", 1.0, 0.0, None
+    if kind == c3.CONVERSION_TYPE_LINEAR:
+        return "linear", float(conv.a), float(conv.b), None  # asammdf: phys = raw*a + b
+    if kind == c3.CONVERSION_TYPE_TABX:
+        n = int(conv.ref_param_nr)
+        table = {
+            "type": "value_to_text",
+            "values": [float(conv[f"param_val_{i}"]) for i in range(n)],
+            "texts": [_text(conv[f"text_{i}"]) for i in range(n)],
+            "default": "",
+        }
+        return "table", 1.0, 0.0, json.dumps(table)
+    if kind == c3.CONVERSION_TYPE_RTABX:
+        n = int(conv.ref_param_nr) - 1
+        refs = conv.referenced_blocks or {}
+        table = {
+            "type": "range_to_text",
+            "lower": [float(conv[f"lower_{i}"]) for i in range(n)],
+            "upper": [float(conv[f"upper_{i}"]) for i in range(n)],
+            "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
+            "default": _text(refs.get("default_addr")),
+        }
+        return "table", 1.0, 0.0, json.dumps(table)
+    return "physical", 1.0, 0.0, None
+
+
+def _group_timing(mdf: Any, gi: int, n: int) -> tuple[float, float, float, float, int]:
+    """``(t0, step, jitter_max, dmin, records)`` of group ``gi``'s time master, read in blocks
+    (``records``: how many time stamps the data really holds).
+
+    The median step is the median of the per-block medians (exact up to one block of
+    ``_SCAN_RECORDS`` records; for uniform sampling every block gives the same value).
+    """
+    medians, weights = [], []
+    dmin, dmax = np.inf, -np.inf
+    t0 = None
+    last = None
+    records = 0
+    for offset in range(0, n, _SCAN_RECORDS):
+        t = np.asarray(mdf.get_master(gi, record_offset=offset, record_count=_SCAN_RECORDS),
+                       dtype=np.float64)
+        records += t.size
+        if t.size < min(_SCAN_RECORDS, n - offset):
+            break
+        if t0 is None:
+            t0 = float(t[0])
+        d = np.diff(t if last is None else np.concatenate(([last], t)))
+        last = t[-1]
+        if d.size:
+            medians.append(float(np.median(d)))
+            weights.append(d.size)
+            dmin, dmax = min(dmin, float(d.min())), max(dmax, float(d.max()))
+    if t0 is None or not medians:
+        return (t0 or 0.0), float("nan"), float("nan"), float("nan"), records
+    step = float(np.median(medians)) if len(medians) > 1 else medians[0]
+    jitter = max(dmax - step, step - dmin)
+    return t0, step, jitter, dmin, records
+
+
+def _check_layout(path: Path, label: str, group: Any, skip: set[str]) -> None:
+    """Every fixed-length MDF 4 channel must lie inside its group's record.
+
+    asammdf trusts the offsets and its C extension reads out of bounds (a segfault, not an
+    exception) where a corrupt byte offset points past the record. ``skip``: array element
+    channels that are read through their array.
+    """
+    record = int(group.channel_group.samples_byte_nr)
+    for ch in group.channels:
+        if ch.name in skip or int(getattr(ch, "channel_type", 0)) in (1, 3, 6):  # VLSD, virtual: no record bytes
+            continue
+        end = int(ch.byte_offset) + (int(getattr(ch, "bit_offset", 0)) + int(ch.bit_count) + 7) // 8
+        if end > record:
+            raise FormatError(
+                f"{path}: {label} channel {ch.name!r} lies outside its record (ends at byte "
+                f"{end} of {record}): corrupt file"
+            )
+
+
+def _array_shapes(mdf: Any, gi: int, group: Any) -> dict[int, tuple[int, ...]]:
+    """Per-record shape of every array (CA) channel of group ``gi``, by channel index."""
+    shapes: dict[int, tuple[int, ...]] = {}
+    deps = getattr(group, "channel_dependencies", None) or []
+    for ci, dep in enumerate(deps):
+        if not dep or not any(type(d).__name__ == "ChannelArrayBlock" for d in dep):
+            continue
+        first, _ = mdf.get(group=gi, index=ci, raw=True, samples_only=True, record_count=1)
+        first = np.asarray(first)
+        if first.dtype.names:
+            first = first[first.dtype.names[0]]
+        if first.ndim > 1:
+            shapes[ci] = tuple(int(k) for k in first.shape[1:])
+    return shapes
+
+
+def _grid_deviation(mdf: Any, gi: int, n: int, t0: float, step: float) -> float:
+    """Largest ``|t0 + i*step - t[i]|`` in seconds: how far the uniform grid strays from the
+    recorded time stamps (clock drift adds up even where every single step is regular)."""
+    worst = 0.0
+    for offset in range(0, n, _SCAN_RECORDS):
+        t = np.asarray(mdf.get_master(gi, record_offset=offset, record_count=_SCAN_RECORDS),
+                       dtype=np.float64)
+        if t.size == 0:
+            break
+        grid = t0 + (offset + np.arange(t.size)) * step
+        worst = max(worst, float(np.max(np.abs(grid - t))))
+    return worst
+
+
+class MdfReader(FormatReader):
+    """Reader and writer of ASAM MDF files (``.mf4``, ``.mdf``)."""
+
+    name: ClassVar[str] = "mdf"
+    extensions: ClassVar[tuple[str, ...]] = (".mf4", ".mdf")
+    description: ClassVar[str] = "ASAM MDF 3/4 (INCA, CANape, ...), via asammdf"
+    requires: ClassVar[tuple[str, ...]] = ("asammdf",)
+    writable: ClassVar[bool] = True
+
+    def version(self) -> str:
+        from importlib.metadata import version
+
+        return f"asammdf {version('asammdf')}"
+
+    def can_read(self, path: Path) -> bool:
+        try:
+            with open(path, "rb") as fh:
+                return fh.read(8) in _MAGICS
+        except OSError:
+            return False
+
+    def _open(self, path: Path) -> Any:
+        from asammdf import MDF
+
+        path = Path(path)
+        require(path, path.is_file(), "no such file")
+        require(path, path.stat().st_size > 0, "file is empty")
+        require(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)")
+        require(path, path.stat().st_size >= 64, "truncated MDF file (shorter than its ID block)")
+        logger = logging.getLogger("asammdf")
+        level = logger.level
+        logger.setLevel(logging.CRITICAL)  # asammdf logs (and swallows) some parse errors
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return MDF(str(path))
+        except Exception as exc:  # asammdf raises struct.error, KeyError, MdfException, ...
+            raise FormatError(f"{path}: corrupt MDF file ({_oneline(exc)})") from exc
+        finally:
+            logger.setLevel(level)
+
+    # -- header -----------------------------------------------------------------------------
+
+    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
+        path = Path(path)
+        mdf = self._open(path)
+        try:
+            return self._header(path, mdf)
+        except FormatError:
+            raise
+        except Exception as exc:
+            raise FormatError(f"{path}: corrupt MDF file ({_oneline(exc)})") from exc
+        finally:
+            mdf.close()
+
+    def _header(self, path: Path, mdf: Any) -> SourceHeader:
+        version = str(mdf.version)
+        hd = mdf.header
+        start = hd.start_time
+        attrs: dict[str, Any] = {"mdf_version": version}
+        if start.tzinfo is None:
+            # the file says "local time" and gives no zone: keep the wall-clock reading
+            attrs["start_time_zone"] = "unknown: MDF header holds recorder local time, taken as UTC"
+            start = start.replace(tzinfo=UTC)
+        else:
+            start = start.astimezone(UTC)
+        comment = getattr(hd, "comment", "")
+        if comment:
+            attrs["mdf_comment"] = str(comment)
+
+        counts: dict[str, int] = {}
+        for group in mdf.groups:
+            for ch in group.channels:
+                counts[ch.name] = counts.get(ch.name, 0) + 1
+
+        channels: list[SourceChannel] = []
+        private: dict[str, Any] = {}
+        skipped: list[str] = []
+        for gi, group in enumerate(mdf.groups):
+            n = int(group.channel_group.cycles_nr)
+            master = mdf.masters_db.get(gi)
+            label = f"group{gi}"
+            if n < 2 or master is None:
+                why = "fewer than 2 records" if n < 2 else "no time master"
+                skipped.extend(f"{ch.name} ({label}: {why})" for ch in group.channels)
+                continue
+            shapes = _array_shapes(mdf, gi, group)
+            # asammdf also lists an array's elements as channels "A[i][j]"; the composite is
+            # the authority (the element channels it writes itself can carry wrong offsets)
+            elements_of = {
+                group.channels[ci].name + "".join(f"[{i}]" for i in el)
+                for ci, shape in shapes.items() for el in np.ndindex(*shape)
+            }
+            if version >= "4.00":
+                _check_layout(path, label, group, elements_of)
+            t0, step, jitter, dmin, records = _group_timing(mdf, gi, n)
+            if records != n:
+                raise FormatError(
+                    f"{path}: {label} declares {n} records but its data holds {records} "
+                    "(truncated or corrupt file)"
+                )
+            if not step > 0:
+                raise FormatError(
+                    f"{path}: {label}: time master does not increase (median step {step} s)"
+                )
+            g_attrs: dict[str, Any] = {"mdf_group": gi}
+            acq = getattr(group.channel_group, "acq_name", "")
+            if acq:
+                g_attrs["mdf_acq_name"] = str(acq)
+            deviation = _grid_deviation(mdf, gi, n, t0, step)
+            g_attrs["time_jitter_max_s"] = jitter
+            g_attrs["time_grid_max_dev_s"] = deviation
+            irregular = jitter > _JITTER_TOLERANCE * step or deviation > 0.5 * step
+            if irregular:
+                g_attrs["warning"] = (
+                    f"{label}: time stamps not uniform (steps deviate up to {jitter:.3g} s from "
+                    f"the median step {step:.6g} s{', some do not increase' if dmin <= 0 else ''}; "
+                    f"the uniform grid strays up to {deviation:.3g} s); fs_hz is 1/median step, "
+                    f"exact times in channel 'time@{label}'"
+                )
+            common = dict(n_samples=n, fs_hz=1.0 / step, t0_s=t0, timebase=label)
+            for ci, ch in enumerate(group.channels):
+                if ci not in shapes and ch.name in elements_of:
+                    continue
+                if ci == master:
+                    if irregular:
+                        name = f"time@{label}"
+                        channels.append(SourceChannel(
+                            name=name, dtype="float64", unit="s", index=len(channels),
+                            attrs={**g_attrs, "mdf_conversion": "time master"}, **common))
+                        private[name] = ("master", gi, ci, None, "float64")
+                    continue
+                dtype = np.dtype(ch.dtype_fmt)
+                base, shape = (dtype.base, dtype.shape) if dtype.subdtype else (dtype, ())
+                if ci in shapes:
+                    shape = shapes[ci]
+                mode, scale, offset, table = _classify(ch.conversion, version)
+                if mode == "text" or base.kind not in "biuf":
+                    skipped.append(f"{ch.name} ({label}: not numeric)")
+                    continue
+                store = np.dtype("float64") if mode == "physical" else base
+                name = ch.name if counts[ch.name] == 1 else f"{ch.name}@{label}"
+                conv = ch.conversion
+                # the channel's own unit first (asammdf reports text-table entries as a
+                # conversion "unit"); a numeric conversion's unit only when the channel has none
+                unit = ch.unit or (conv.unit if conv is not None and mode != "table" else "") or ""
+                c_attrs: dict[str, Any] = {**g_attrs, "mdf_conversion": mode}
+                if table is not None:
+                    c_attrs["value_table"] = table
+                if ch.comment:
+                    c_attrs["mdf_comment"] = str(ch.comment)
+                elements = list(np.ndindex(*shape)) if shape else [None]
+                for element in elements:
+                    ename = name + "".join(f"[{i}]" for i in element) if element else name
+                    channels.append(SourceChannel(
+                        name=ename, dtype=store.name, unit=str(unit), scale=scale, offset=offset,
+                        index=len(channels), attrs=c_attrs, **common))
+                    private[ename] = (mode, gi, ci, element, store.name)
+        require(path, bool(channels), "no numeric channels with a time base in the MDF file")
+        if skipped:
+            attrs["skipped_channels"] = "; ".join(skipped)
+        return SourceHeader(
+            path=path, format=self.name, channels=tuple(channels), start_time=start,
+            reader_version=self.version(), attrs=attrs, private=private,
+        )
+
+    # -- samples ----------------------------------------------------------------------------
+
+    def _read(self, mdf: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
+        ch = header.channel(name)
+        if not 0 <= start <= stop <= ch.n_samples:
+            raise FormatError(
+                f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}"
+            )
+        mode, gi, ci, element, dtype = header.private[name]
+        if stop == start:
+            return np.empty(0, dtype=dtype)
+        try:
+            if mode == "master":
+                data = mdf.get_master(gi, record_offset=start, record_count=stop - start)
+            else:
+                data, _ = mdf.get(
+                    group=gi, index=ci, raw=mode != "physical", samples_only=True,
+                    record_offset=start, record_count=stop - start,
+                )
+        except Exception as exc:
+            raise FormatError(
+                f"{header.path}: cannot read channel {name!r} ({_oneline(exc)})"
+            ) from exc
+        data = np.asarray(data)
+        if data.dtype.names:  # array channel: asammdf returns records of one sub-array field
+            data = data[data.dtype.names[0]]
+        if element is not None:
+            if data.ndim != 1 + len(element):
+                raise FormatError(
+                    f"{header.path}: array channel {name!r}: records have shape "
+                    f"{data.shape[1:]}, expected {len(element)} dimensions (corrupt file?)"
+                )
+            data = data[(slice(None), *element)]
+        if data.shape != (stop - start,):
+            raise FormatError(
+                f"{header.path}: channel {name!r}: got {data.shape[0] if data.ndim else 0} "
+                f"samples for {start}:{stop} (file truncated?)"
+            )
+        return data.astype(dtype, copy=False)
+
+    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
+        header.channel(name)
+        mdf = self._open(header.path)
+        try:
+            return self._read(mdf, header, name, start, stop)
+        finally:
+            mdf.close()
+
+    def iter_chunks(
+        self,
+        header: SourceHeader,
+        names: Sequence[str] | None = None,
+        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
+    ) -> Iterator[Chunk]:
+        wanted = list(names) if names is not None else [c.name for c in header.channels]
+        for name in wanted:
+            header.channel(name)
+        mdf = self._open(header.path)
+        try:
+            for name in wanted:
+                n = header.channel(name).n_samples
+                for start in range(0, n, chunk_samples):
+                    stop = min(start + chunk_samples, n)
+                    yield Chunk(name, start, self._read(mdf, header, name, start, stop))
+        finally:
+            mdf.close()
+
+    # -- writer -----------------------------------------------------------------------------
+
+    def write(
+        self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None
+    ) -> list[Path]:
+        """Write ``signals`` as MDF 4.10: one channel group per (sample rate, length), each with
+        its own time master from 0 s; ``scale``/``offset`` other than 1/0 become a linear
+        conversion over the stored (integer) samples; units are kept."""
+        from asammdf import MDF
+        from asammdf import Signal as MdfSignal
+
+        path = Path(path)
+        if not signals:
+            raise ValueError("no signals to write")
+        groups: dict[tuple[float, int], list[Signal]] = {}
+        for sig in signals:
+            if sig.fs_hz <= 0:
+                raise ValueError(f"signal {sig.name!r}: fs_hz = {sig.fs_hz} must be > 0")
+            groups.setdefault((float(sig.fs_hz), len(sig.data)), []).append(sig)
+        mdf = MDF(version="4.10")
+        try:
+            if start_time is not None:
+                if start_time.tzinfo is None:
+                    start_time = start_time.replace(tzinfo=UTC)
+                mdf.header.start_time = start_time
+            for (fs, n), sigs in groups.items():
+                t = np.arange(n, dtype=np.float64) / fs
+                out = []
+                for sig in sigs:
+                    conv = None
+                    if sig.scale != 1.0 or sig.offset != 0.0:
+                        conv = {"a": float(sig.scale), "b": float(sig.offset)}
+                    out.append(MdfSignal(np.ascontiguousarray(sig.data), t, name=sig.name,
+                                         unit=sig.unit, conversion=conv))
+                mdf.append(out, acq_name=f"{fs:g} Hz", comment=f"{fs:g} Hz")
+            written = mdf.save(str(path), overwrite=True)
+        finally:
+            mdf.close()
+        return [Path(written)]
