@@ -482,7 +482,14 @@ def _walk_lattice(r: np.ndarray, anchor: int, seg: int, expected: float) -> list
                 window = list(range(lo, hi + 1))
             window = [j for j in window if r[j] > 1.5]
             if not window:
-                break
+                # lattice broken (a damaged stretch of teeth): resume at the next gap-like period
+                # beyond half a revolution; the segment in between is then reported as an error
+                ahead = np.arange(g + direction * (seg // 2), r.size if direction > 0 else -1, direction)
+                ahead = ahead[(ahead >= 0) & (ahead < r.size)]
+                like = ahead[np.abs(r[ahead] - expected) < 0.35 * expected] if ahead.size else ahead
+                if like.size == 0:
+                    break
+                window = [int(like[0])]
             g = min(window, key=lambda j: (abs(r[j] - expected), abs(j - (g + direction * seg))))
             gaps.append(g)
     return sorted(gaps)
