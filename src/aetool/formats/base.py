@@ -179,6 +179,20 @@ class FormatReader:
         return f"aetool {__version__}"
 
 
+def read_block(fh: Any, path: Path, offset: int, dtype: np.dtype, count: int) -> np.ndarray:
+    """Read exactly ``count`` items of ``dtype`` at byte ``offset`` of the open file ``fh``.
+
+    Plain reads, not a memory map: pages of a mapping held for a whole pass count in the
+    process's resident memory, so streaming a 2 GB file through one map looks like 2 GB RSS.
+    A short read (the file was truncated after its header was parsed) is a :class:`FormatError`.
+    """
+    fh.seek(offset)
+    out = np.fromfile(fh, dtype=dtype, count=count)
+    if out.shape[0] != count:
+        raise FormatError(f"{path}: file ends early ({out.shape[0]} of {count} values at byte {offset})")
+    return out
+
+
 def require(path: Path, condition: bool, message: str) -> None:
     """Raise :class:`FormatError` ``"<path>: <message>"`` unless ``condition`` holds."""
     if not condition:

@@ -18,8 +18,9 @@ both exist. Descriptor keys::
     offsets      = [0.0, 0.0, 0.0, 0.0]                   # optional
     start_time   = "2024-05-01T10:00:00"                  # optional, ISO 8601
 
-Samples are read through :class:`numpy.memmap` in bounded blocks (the whole file is never
-read); the file size must be exactly ``header_bytes + n * channels * itemsize``.
+Samples are read in bounded blocks with plain reads (``numpy.fromfile`` at an offset; a memory
+map held for a whole pass would count the file in the process's resident memory); the file size
+must be exactly ``header_bytes + n * channels * itemsize``.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    read_block,
 )
 
 DTYPES = ("int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "float32", "float64")
@@ -278,35 +280,32 @@ class BinaryReader(FormatReader):
             private={"layout": layout},
         )
 
-    def _memmap(self, header: SourceHeader) -> np.memmap:
-        layout = header.private["layout"]
-        n, c = layout["n_samples"], layout["channels"]
-        shape = (n, c) if layout["layout"] == "interleaved" else (c, n)
+    @staticmethod
+    def _open(header: SourceHeader) -> Any:
         try:
-            return np.memmap(
-                header.path,
-                dtype=layout["dtype"],
-                mode="r",
-                offset=layout["header_bytes"],
-                shape=shape,
-            )
-        except (OSError, ValueError) as exc:
-            raise FormatError(f"{header.path}: cannot map the samples ({exc})") from exc
+            return open(header.path, "rb")
+        except OSError as exc:
+            raise FormatError(f"{header.path}: cannot open ({exc.strerror})") from exc
 
     @staticmethod
     def _native(block: np.ndarray) -> np.ndarray:
-        """A contiguous native-byte-order copy (the memmap must not leak out of the reader)."""
+        """A contiguous native-byte-order copy."""
         return np.ascontiguousarray(block, dtype=block.dtype.newbyteorder("="))
 
     def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
         ch = header.channel(name)
-        mm = self._memmap(header)
-        try:
-            if header.private["layout"]["layout"] == "interleaved":
-                return self._native(mm[start:stop, ch.index])
-            return self._native(mm[ch.index, start:stop])
-        finally:
-            del mm
+        layout = header.private["layout"]
+        n, c, dtype = layout["n_samples"], layout["channels"], layout["dtype"]
+        stop = min(stop, n)
+        if stop <= start:
+            return np.empty(0, dtype=dtype.newbyteorder("="))
+        with self._open(header) as fh:
+            if layout["layout"] == "interleaved":
+                offset = layout["header_bytes"] + start * c * dtype.itemsize
+                frames = read_block(fh, header.path, offset, dtype, (stop - start) * c)
+                return self._native(frames.reshape(-1, c)[:, ch.index])
+            offset = layout["header_bytes"] + (ch.index * n + start) * dtype.itemsize
+            return self._native(read_block(fh, header.path, offset, dtype, stop - start))
 
     def iter_chunks(
         self,
@@ -323,18 +322,16 @@ class BinaryReader(FormatReader):
             header.channel(n)
             for n in (names if names is not None else [c.name for c in header.channels])
         ]
-        n = layout["n_samples"]
-        frame = layout["channels"] * layout["dtype"].itemsize
+        n, c, dtype = layout["n_samples"], layout["channels"], layout["dtype"]
+        frame = c * dtype.itemsize
         step = max(1, min(chunk_samples, BLOCK_BYTES // frame))
-        mm = self._memmap(header)
-        try:
+        with self._open(header) as fh:
             for start in range(0, n, step):
                 stop = min(start + step, n)
-                block = np.asarray(mm[start:stop])  # one sequential read of all channels
+                offset = layout["header_bytes"] + start * frame
+                block = read_block(fh, header.path, offset, dtype, (stop - start) * c).reshape(-1, c)
                 for ch in wanted:
                     yield Chunk(ch.name, start, self._native(block[:, ch.index]))
-        finally:
-            del mm
 
     def write(
         self,
