@@ -72,7 +72,7 @@ def greenwood_tripp() -> None:
           f"{'F52 kernel':>11} {'F52 table':>10} {'fit err %':>9}")
     worst = 0.0
     for lam, (t2, t52) in design.items():
-        q = [quad(lambda s, n=n: (s - lam) ** n * math.exp(-s * s / 2), lam, np.inf, epsrel=1e-12)[0]
+        q = [quad(lambda s, n=n, lam=lam: (s - lam) ** n * math.exp(-s * s / 2), lam, np.inf, epsrel=1e-12)[0]
              / math.sqrt(2 * math.pi) for n in (2.0, 2.5)]
         e2, e52 = contact.gaussian_integral(2.0, lam), contact.gaussian_integral(2.5, lam)
         k52 = contact.f52_kernel([lam])[0]

@@ -272,16 +272,33 @@ class SingleZoneModel:
         InputError
             If the target is below the motored peak or above what 20 kJ of heat can give.
         """
-        from scipy.optimize import brentq
-
         motored = self.trace(0.0).peak_Pa
         if self.peak_Pa <= motored * 1.001:
             raise InputError(
                 f"pressure.peak_bar = {self.peak_Pa / 1e5:g} bar is below the motored peak "
                 f"{motored / 1e5:.1f} bar; expected a value above it"
             )
-        hi = 2e4
-        if self.trace(hi).peak_Pa < self.peak_Pa:
+        lo, hi = 0.0, 2e4
+        g_lo, g_hi = motored - self.peak_Pa, self.trace(hi).peak_Pa - self.peak_Pa
+        if g_hi < 0:
             raise InputError(f"pressure.peak_bar = {self.peak_Pa / 1e5:g} bar is out of reach")
-        q = brentq(lambda qq: self.trace(qq).peak_Pa - self.peak_Pa, 0.0, hi, xtol=1e-3)
+        # Illinois regula falsi (the peak rises smoothly and monotonically with Q); scipy's
+        # brentq would cost its import at every start of the command line
+        q = lo
+        side = 0
+        for _ in range(100):
+            q = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+            g = self.trace(q).peak_Pa - self.peak_Pa
+            if abs(g) <= 1e-7 * self.peak_Pa or hi - lo < 1e-6:
+                break
+            if (g > 0) == (g_hi > 0):
+                hi, g_hi = q, g
+                if side == 1:
+                    g_lo *= 0.5
+                side = 1
+            else:
+                lo, g_lo = q, g
+                if side == -1:
+                    g_hi *= 0.5
+                side = -1
         return self.trace(q), float(q)

@@ -52,12 +52,28 @@ def f52_fit(lam: ArrayLike) -> NDArray:
     return np.where(lam < 4.0, 4.4068e-5 * np.clip(4.0 - lam, 0.0, None) ** 6.804, 0.0)
 
 
+def _f_table_trapezoid(n: float, lam: NDArray) -> NDArray:
+    """F_n(λ) for n = 1.5, 2.5 by the trapezoid rule after t = u²:
+
+    ``F_n(λ) = 1/sqrt(2π) ∫_0^∞ 2 u^(2n+1) exp(−(u² + λ)²/2) du``. The integrand is smooth and
+    even in u with super-exponential decay, so the trapezoid rule converges geometrically (to
+    round-off with du = 0.004). NumPy only, so that a solver run does not import scipy.special.
+    """
+    u = np.arange(0.0, 4.0, 0.004)
+    g = 2.0 * u ** (2.0 * n + 1.0) * np.exp(-0.5 * (u[None, :] ** 2 + lam[:, None]) ** 2)
+    return (g.sum(axis=1) - 0.5 * g[:, 0]) * 0.004 / math.sqrt(2.0 * math.pi)
+
+
 @lru_cache(maxsize=1)
 def f52_table() -> tuple[float, float, NDArray, NDArray]:
-    """(x0, dx, ln F_5/2, d ln F_5/2/dλ) on λ = 0 … 12 for the kernels' interpolation."""
+    """(x0, dx, ln F_5/2, d ln F_5/2/dλ) on λ = 0 … 12 for the kernels' interpolation.
+
+    Built from exact values (see :func:`_f_table_trapezoid`; checked against the
+    parabolic-cylinder closed form in the tests) with ``dF_5/2/dλ = −2.5 F_3/2``.
+    """
     x = np.arange(TABLE_X0, TABLE_X1 + 0.5 * TABLE_DX, TABLE_DX)
-    f52 = gaussian_integral(2.5, x)
-    f32 = gaussian_integral(1.5, x)
+    f52 = _f_table_trapezoid(2.5, x)
+    f32 = _f_table_trapezoid(1.5, x)
     return TABLE_X0, TABLE_DX, np.log(f52), -2.5 * f32 / f52
 
 
