@@ -1,0 +1,96 @@
+"""The 2D-ready layout: several strips with zero deformation behave as the 1D ring, and a
+liner deformation enters the film through ``deform`` only."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aetool.lubrication import _kernels as K
+from aetool.lubrication import simulate as S
+
+
+def _run(case, st, deform, weights, k1=120, h_init=None):
+    c = st.consts
+    num = case.numerics
+    h_init = num.initial_h if h_init is None else h_init
+    ns, n = deform.shape[1], st.x.size
+    P, r, m_old = (np.zeros((ns, n)) for _ in range(3))
+    K.init_state(
+        h_init, st.P0[0], st.PN[0], st.profile, deform[0], c["sigma"], c["vr"], P, r, m_old
+    )
+    u = np.array([math.log(h_init)] * 2 + [0.0])
+    out = np.full((st.crank_deg.size, K.N_OUT), np.nan)
+    status = np.zeros(st.crank_deg.size, dtype=np.int64)
+    x0, tdx, lnf, dlnf = c["tab"]
+    K.run_steps(
+        0,
+        k1,
+        True,
+        st.dt,
+        num.h_min_lower,
+        num.h_min_upper,
+        st.U,
+        st.vp,
+        st.P0,
+        st.PN,
+        st.load,
+        st.tf,
+        deform,
+        st.profile,
+        weights,
+        c["dx"],
+        c["p_cav"],
+        c["sigma"],
+        c["vr"],
+        c["gt_k"],
+        x0,
+        tdx,
+        lnf,
+        dlnf,
+        c["use_fit"],
+        c["ln_eta0"],
+        c["Z"],
+        c["jfo"],
+        c["mu_f"],
+        num.tol_pressure,
+        num.max_newton,
+        num.tol_film,
+        num.tol_force,
+        num.max_balance,
+        np.zeros(0, dtype=np.int64),
+        out,
+        status,
+        np.zeros((0, 4, ns, n)),
+        P,
+        r,
+        m_old,
+        u,
+    )
+    return out[:k1], status[:k1]
+
+
+def test_three_undeformed_strips_equal_one(case):
+    trace, _ = S.cylinder_pressure(case)
+    st = S.setup(case, trace, 1.0, 81)
+    L = st.weights[0]
+    one, s1 = _run(case, st, np.zeros((1, 1, 81)), np.array([L]))
+    three, s3 = _run(case, st, np.zeros((1, 3, 81)), np.array([0.2, 0.3, 0.5]) * L)
+    assert (s1 == 0).all() and (s3 == 0).all()
+    for col in (K.C_HMIN, K.C_WH, K.C_WA, K.C_FV, K.C_FA, K.C_VOL):
+        np.testing.assert_allclose(three[:, col], one[:, col], rtol=1e-8, atol=1e-12)
+
+
+def test_uniform_deformation_shifts_hmin(case):
+    """A uniform liner recession d of every strip is the same film with h_min smaller by d."""
+    trace, _ = S.cylinder_pressure(case)
+    st = S.setup(case, trace, 1.0, 81)
+    L = st.weights[0]
+    d = 0.1e-6
+    base, _ = _run(case, st, np.zeros((1, 1, 81)), np.array([L]))
+    h0 = case.numerics.initial_h
+    moved, status = _run(case, st, np.full((1, 2, 81), d), np.array([0.5, 0.5]) * L, h_init=h0 - d)
+    assert (status == 0).all()
+    np.testing.assert_allclose(moved[:, K.C_HMIN] + d, base[:, K.C_HMIN], rtol=1e-6)
+    np.testing.assert_allclose(moved[:, K.C_GAPMIN], base[:, K.C_GAPMIN], rtol=1e-6)
