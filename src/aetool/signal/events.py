@@ -20,10 +20,18 @@ event's ``peak_deg``, ``peak_ci_deg``, ``amplitude`` and ``prominence`` are ``No
 ``detected`` is false; ``snr_db`` stays as the statistic the decision was made on.
 
 The same is done per cycle (each row of the matrix, against its own baseline and noise), and
-on the ensemble (mean over cycles). The **confidence interval** of the ensemble peak angle is a
-percentile bootstrap over cycles: resample cycles with replacement ``n_boot`` times (fixed
-``seed``), recompute the ensemble and its parabolic peak in the window, take the central
-``ci`` interval.
+on the ensemble (mean over cycles); detection is decided on the ensemble.
+
+**Reported angle.** When the event is detected in at least half of the cycles (and ≥ 3), the
+reported ``peak_deg`` is the median of the per-cycle peak angles (``peak_method =
+"cycle_median"``): an AE burst rises fast and decays slowly, and its angle jitters from cycle
+to cycle, so the ensemble mean is the burst convolved with the jitter and its peak is pulled
+toward the tail (≈ 0.2–0.3° for 0.3° jitter at 1000 rpm on the bench simulator); the median of
+the cycles' own peaks is not. Otherwise it is the ensemble peak (``"ensemble"``). The
+ensemble peak is always given as ``ensemble_peak_deg``. The **confidence interval** is a
+percentile bootstrap over cycles (``n_boot`` resamples with replacement, fixed ``seed``, central
+``ci`` interval) of the same statistic: the median of resampled per-cycle peaks, or the
+parabolic peak of the resampled ensemble.
 """
 
 from __future__ import annotations
@@ -105,6 +113,8 @@ class Event:
     n_cycles: int
     cycles_detected: int
     per_cycle: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    ensemble_peak_deg: float | None = None
+    peak_method: str = "ensemble"
 
     def to_json(self) -> dict[str, Any]:
         pc = self.per_cycle
@@ -115,6 +125,8 @@ class Event:
             "window_deg": [self.window_deg[0], self.window_deg[1]],
             "peak_deg": _num(self.peak_deg),
             "peak_ci_deg": None if self.peak_ci_deg is None else [_num(self.peak_ci_deg[0]), _num(self.peak_ci_deg[1])],
+            "peak_method": self.peak_method,
+            "ensemble_peak_deg": _num(self.ensemble_peak_deg),
             "amplitude": _num(self.amplitude),
             "prominence": _num(self.prominence),
             "snr_db": _num(self.snr_db),
@@ -303,13 +315,27 @@ def detect_events(matrix: CycleMatrix, settings: EventSettings | None = None,
             "snr_db": np.array([p[4] for p in per]),
         }
         ci = None
-        if det:
+        method = "ensemble"
+        ens_peak = peak
+        a = 100.0 * (1.0 - s.ci) / 2.0
+        cyc_ok = per_cycle["detected"]
+        if det and cyc_ok.sum() >= max(3, 0.5 * matrix.n_cycles):
+            # per-cycle consensus: median of the cycles' own peak angles (unbiased where the
+            # burst envelope is asymmetric and jitters from cycle to cycle, which shifts the
+            # ensemble's peak toward the burst's tail); CI by bootstrap of that median
+            angles = per_cycle["peak_deg"][cyc_ok]
+            peak = float(np.median(angles))
+            method = "cycle_median"
+            rng = np.random.default_rng(s.seed)
+            boots = np.median(angles[rng.integers(0, angles.size, size=(s.n_boot, angles.size))], axis=1)
+            ci = (float(np.percentile(boots, a)), float(np.percentile(boots, 100.0 - a)))
+        elif det:
             boots = _boot_peaks(v, win, angle, matrix.bin_deg, s)
-            a = 100.0 * (1.0 - s.ci) / 2.0
             ci = (float(np.percentile(boots, a)), float(np.percentile(boots, 100.0 - a)))
         out.append(Event(
             window_deg=(lo, hi), detected=det,
             peak_deg=peak if det else None, peak_ci_deg=ci,
+            ensemble_peak_deg=ens_peak if det else None, peak_method=method,
             amplitude=amp if det else None, prominence=prom if det else None,
             snr_db=snr, baseline=level, noise=noise, n_cycles=matrix.n_cycles,
             cycles_detected=int(per_cycle["detected"].sum()), per_cycle=per_cycle,
