@@ -179,6 +179,24 @@ class FormatReader:
         return f"aetool {__version__}"
 
 
+def single_rate_shape(fmt: str, signals: Sequence[Signal]) -> tuple[int, float]:
+    """``(n_samples, fs_hz)`` shared by all ``signals``, for formats with one time base.
+
+    Raises ``ValueError`` (a programming error of the caller, not bad user input) when there
+    is nothing to write or the signals differ in length or rate.
+    """
+    if not signals:
+        raise ValueError(f"{fmt}: nothing to write (no signals)")
+    n, fs = len(signals[0].data), signals[0].fs_hz
+    for s in signals:
+        if len(s.data) != n or s.fs_hz != fs:
+            raise ValueError(
+                f"{fmt}: signal {s.name!r} has {len(s.data)} samples at {s.fs_hz} Hz; all signals "
+                f"must share {n} samples at {fs} Hz"
+            )
+    return n, fs
+
+
 def read_block(fh: Any, path: Path, offset: int, dtype: np.dtype, count: int) -> np.ndarray:
     """Read exactly ``count`` items of ``dtype`` at byte ``offset`` of the open file ``fh``.
 

@@ -43,6 +43,7 @@ from aetool.formats.base import (
     SourceChannel,
     SourceHeader,
     read_block,
+    single_rate_shape,
 )
 
 DTYPES = ("int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "float32", "float64")
@@ -355,20 +356,11 @@ class BinaryReader(FormatReader):
             The data file and the descriptor.
         """
         path = Path(path)
-        if not signals:
-            raise ValueError("binary: nothing to write (no signals)")
         if layout not in LAYOUTS:
             raise ValueError(f"binary: layout {layout!r}: expected 'interleaved' or 'blocked'")
         if byte_order not in BYTE_ORDERS:
             raise ValueError(f"binary: byte_order {byte_order!r}: expected 'little' or 'big'")
-        n = len(signals[0].data)
-        fs = signals[0].fs_hz
-        for s in signals:
-            if len(s.data) != n or s.fs_hz != fs:
-                raise ValueError(
-                    f"binary: signal {s.name!r} has {len(s.data)} samples at {s.fs_hz} Hz; all signals "
-                    f"must share {n} samples at {fs} Hz"
-                )
+        n, _ = single_rate_shape("binary", signals)
         common = np.result_type(*[np.asarray(s.data).dtype for s in signals])
         if common.name not in DTYPES:
             raise ValueError(

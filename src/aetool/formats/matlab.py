@@ -43,6 +43,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    single_rate_shape,
 )
 
 FS_NAMES = ("fs_hz", "fs", "Fs")
@@ -550,15 +551,7 @@ class MatReader(FormatReader):
         path = Path(path)
         if version not in ("5", "7.3"):
             raise ValueError(f"mat: version {version!r}: expected '5' or '7.3'")
-        if not signals:
-            raise ValueError("mat: nothing to write (no signals)")
-        n, fs = len(signals[0].data), signals[0].fs_hz
-        for s in signals:
-            if len(s.data) != n or s.fs_hz != fs:
-                raise ValueError(
-                    f"mat: signal {s.name!r} has {len(s.data)} samples at {s.fs_hz} Hz; all signals "
-                    f"must share {n} samples at {fs} Hz"
-                )
+        _, fs = single_rate_shape("mat", signals)
         names = [_identifier(s.name) for s in signals]
         if len(set(names)) != len(names) or set(names) & RESERVED:
             raise ValueError(f"mat: variable names {names} repeat or use a reserved name")

@@ -48,6 +48,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    single_rate_shape,
 )
 
 SNIFF_BYTES = 64 << 10
@@ -554,18 +555,9 @@ class TextReader(FormatReader):
         import pandas as pd
 
         path = Path(path)
-        if not signals:
-            raise ValueError("csv: nothing to write (no signals)")
         if delimiter not in (",", "\t", ";", " "):
             raise ValueError(f"csv: delimiter {delimiter!r}: expected ',', tab, ';' or ' '")
-        n = len(signals[0].data)
-        fs = signals[0].fs_hz
-        for s in signals:
-            if len(s.data) != n or s.fs_hz != fs:
-                raise ValueError(
-                    f"csv: signal {s.name!r} has {len(s.data)} samples at {s.fs_hz} Hz; all signals "
-                    f"must share {n} samples at {fs} Hz"
-                )
+        n, fs = single_rate_shape("csv", signals)
         names = [s.name for s in signals]
         if len(set(names)) != len(names) or (time_column and "time_s" in names):
             raise ValueError(f"csv: channel names must be unique and not 'time_s': {names}")

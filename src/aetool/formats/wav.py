@@ -38,6 +38,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    single_rate_shape,
 )
 
 WAVE_FORMAT_PCM = 0x0001
@@ -353,16 +354,7 @@ class WavReader(FormatReader):
             out of range.
         """
         path = Path(path)
-        if not signals:
-            raise ValueError("wav: nothing to write (no signals)")
-        n = len(signals[0].data)
-        fs = signals[0].fs_hz
-        for s in signals:
-            if len(s.data) != n or s.fs_hz != fs:
-                raise ValueError(
-                    f"wav: signal {s.name!r} has {len(s.data)} samples at {s.fs_hz} Hz; all signals "
-                    f"must share {n} samples at {fs} Hz"
-                )
+        n, fs = single_rate_shape("wav", signals)
         if fs != int(fs) or not 0 < fs <= _U32_MAX:
             raise ValueError(
                 f"wav: sample rate {fs} Hz must be a whole number of Hz (WAVE stores an integer)"
