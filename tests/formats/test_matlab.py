@@ -10,6 +10,7 @@ import h5py
 import numpy as np
 import pytest
 import scipy.io
+from chunkcheck import collect
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -17,21 +18,6 @@ from aetool.errors import FormatError
 from aetool.formats import registry
 from aetool.formats.base import Signal
 from aetool.formats.matlab import MatReader, mat_version
-
-
-def collect(reader, header, chunk_samples):
-    """Reassemble every channel from iter_chunks, checking each sample comes exactly once."""
-    parts: dict[str, dict[int, np.ndarray]] = {c.name: {} for c in header.channels}
-    for chunk in reader.iter_chunks(header, chunk_samples=chunk_samples):
-        assert len(chunk.data) <= chunk_samples
-        assert chunk.start not in parts[chunk.channel]
-        parts[chunk.channel][chunk.start] = chunk.data
-    out = {}
-    for name, blocks in parts.items():
-        arr = np.concatenate([blocks[k] for k in sorted(blocks)])
-        assert len(arr) == header.channel(name).n_samples
-        out[name] = arr
-    return out
 
 
 def make_signals(n: int = 3001) -> list[Signal]:

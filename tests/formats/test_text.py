@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from chunkcheck import collect
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -15,21 +16,6 @@ from aetool.errors import FormatError
 from aetool.formats import registry
 from aetool.formats.base import Signal
 from aetool.formats.text import TextReader, sniff, time_unit
-
-
-def collect(reader, header, chunk_samples):
-    """Reassemble every channel from iter_chunks, checking each sample comes exactly once."""
-    parts: dict[str, dict[int, np.ndarray]] = {c.name: {} for c in header.channels}
-    for chunk in reader.iter_chunks(header, chunk_samples=chunk_samples):
-        assert len(chunk.data) <= chunk_samples
-        assert chunk.start not in parts[chunk.channel]
-        parts[chunk.channel][chunk.start] = chunk.data
-    out = {}
-    for name, blocks in parts.items():
-        arr = np.concatenate([blocks[k] for k in sorted(blocks)])
-        assert len(arr) == header.channel(name).n_samples
-        out[name] = arr
-    return out
 
 
 def bench_signals(n: int = 5003, fs: float = 100_000.0) -> list[Signal]:

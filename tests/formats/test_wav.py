@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from chunkcheck import collect
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.io import wavfile
@@ -16,21 +17,6 @@ from aetool.errors import FormatError
 from aetool.formats import registry
 from aetool.formats.base import Signal
 from aetool.formats.wav import WavReader
-
-
-def collect(reader, header, chunk_samples):
-    """Reassemble every channel from iter_chunks, checking each sample comes exactly once."""
-    parts: dict[str, dict[int, np.ndarray]] = {c.name: {} for c in header.channels}
-    for chunk in reader.iter_chunks(header, chunk_samples=chunk_samples):
-        assert len(chunk.data) <= chunk_samples
-        assert chunk.start not in parts[chunk.channel]
-        parts[chunk.channel][chunk.start] = chunk.data
-    out = {}
-    for name, blocks in parts.items():
-        arr = np.concatenate([blocks[k] for k in sorted(blocks)])
-        assert len(arr) == header.channel(name).n_samples
-        out[name] = arr
-    return out
 
 
 def random_data(dtype: str, n: int, c: int, seed: int = 0, bits: int | None = None) -> np.ndarray:
