@@ -1,7 +1,7 @@
 """WAVE files: multichannel PCM and IEEE float, plain RIFF and RF64 (> 4 GiB).
 
-The chunk headers are parsed here (they are small) and the ``data`` chunk is memory-mapped, so
-a multi-gigabyte AE capture is never read whole. Supported sample formats: PCM 8 (unsigned),
+The chunk headers are parsed here (they are small) and the ``data`` chunk is read in bounded
+blocks, so a multi-gigabyte AE capture is never read whole. Supported sample formats: PCM 8 (unsigned),
 16, 24 and 32 bit, IEEE float 32 and 64 bit, in ``WAVE_FORMAT_PCM`` / ``WAVE_FORMAT_IEEE_FLOAT``
 or ``WAVE_FORMAT_EXTENSIBLE`` form. RF64 (EBU Tech 3306) and BW64 files carry the real sizes in
 a ``ds64`` chunk, which is honoured for the RIFF and ``data`` sizes.
@@ -38,6 +38,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    read_block,
     single_rate_shape,
 )
 
@@ -287,24 +288,25 @@ class WavReader(FormatReader):
             private={"wav": info},
         )
 
-    def _frames(self, header: SourceHeader, start: int, stop: int) -> np.ndarray:
-        """Frames ``start:stop`` as an (n, channels) array of the raw dtype."""
+    def _frames(self, header: SourceHeader, start: int, stop: int, fh: Any = None) -> np.ndarray:
+        """Frames ``start:stop`` as an (n, channels) array of the raw dtype.
+
+        Plain block reads rather than a memory map, so resident memory stays bounded by the
+        block size however large the file (see :func:`aetool.formats.base.read_block`).
+        """
         info = header.private["wav"]
-        n, c = info["frames"], info["channels"]
-        width = info["width"]
-        try:
-            mm = np.memmap(
-                header.path, dtype=np.uint8, mode="r", offset=info["offset"], shape=(n * c * width,)
-            )
-        except (OSError, ValueError) as exc:
-            raise FormatError(f"{header.path}: cannot map the data chunk ({exc})") from exc
-        try:
-            raw = mm[start * c * width : stop * c * width]
-            if width == 3:
-                return _int24(np.asarray(raw).reshape(-1, c, 3))
-            return np.asarray(raw).view(info["disk"]).reshape(-1, c).astype(_raw_dtype(info))
-        finally:
-            del mm
+        c, width = info["channels"], info["width"]
+        if fh is None:
+            with open(header.path, "rb") as own:
+                return self._frames(header, start, stop, own)
+        offset = info["offset"] + start * c * width
+        if width == 3:
+            raw = read_block(fh, header.path, offset, np.dtype(np.uint8), (stop - start) * c * 3)
+            return _int24(raw.reshape(-1, c, 3))
+        raw = read_block(fh, header.path, offset, np.dtype(info["disk"]), (stop - start) * c)
+        frames = raw.reshape(-1, c)
+        target = _raw_dtype(info)
+        return frames if frames.dtype == target else frames.astype(target)
 
     def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
         ch = header.channel(name)
@@ -320,11 +322,12 @@ class WavReader(FormatReader):
         names = list(names) if names is not None else [c.name for c in header.channels]
         wanted = [header.channel(n) for n in names]
         step = max(1, min(chunk_samples, BLOCK_BYTES // info["block_align"]))
-        for start in range(0, info["frames"], step):
-            stop = min(start + step, info["frames"])
-            block = self._frames(header, start, stop)  # one sequential read of all channels
-            for ch in wanted:
-                yield Chunk(ch.name, start, np.ascontiguousarray(block[:, ch.index]))
+        with open(header.path, "rb") as fh:
+            for start in range(0, info["frames"], step):
+                stop = min(start + step, info["frames"])
+                block = self._frames(header, start, stop, fh)  # one sequential read of all channels
+                for ch in wanted:
+                    yield Chunk(ch.name, start, np.ascontiguousarray(block[:, ch.index]))
 
     def write(
         self,
