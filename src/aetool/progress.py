@@ -8,14 +8,17 @@ from typing import Any
 from tqdm.auto import tqdm
 
 
-def progress(total: float | None = None, desc: str = "", unit: str = "it", **kwargs: Any) -> tqdm:
+def progress(
+    total: float | None = None, desc: str = "", unit: str = "it", enabled: bool = True, **kwargs: Any
+) -> tqdm:
     """A tqdm bar on stderr that appears only if the work takes longer than one second.
 
-    ``AETOOL_PROGRESS=0`` (or a non-interactive run with ``disable=None``) keeps it quiet.
+    ``enabled=False`` (an API call that asked for no bar) or ``AETOOL_PROGRESS=0`` gives a
+    silent bar with the same interface, so callers never branch on it.
     """
     import os
 
-    disable = os.environ.get("AETOOL_PROGRESS", "1") == "0"
+    disable = not enabled or os.environ.get("AETOOL_PROGRESS", "1") == "0"
     return tqdm(
         total=total,
         desc=desc,

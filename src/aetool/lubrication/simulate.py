@@ -31,6 +31,7 @@ from aetool.lubrication.film import nodes as face_nodes
 from aetool.lubrication.flowfactors import sigma_ratio_factor
 from aetool.lubrication.result import SimulationResult
 from aetool.lubrication.viscosity import liner_temperature, temperature_factor
+from aetool.progress import progress
 
 MODELS = ("original",)
 PLANNED = ("improved1", "improved2", "all")
@@ -197,25 +198,6 @@ def setup(case: Case, pressure: CylinderPressure, step_deg: float, n_nodes: int)
     )
 
 
-class _NoBar:
-    def __enter__(self) -> _NoBar:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-    def update(self, n: int) -> None:
-        return None
-
-
-def _bar(show: bool, total: int, desc: str) -> Any:
-    if not show:
-        return _NoBar()
-    from aetool.progress import progress
-
-    return progress(total=total, desc=desc, unit="step")
-
-
 def _field_indices(angles: tuple[float, ...], step_deg: float, n_steps: int) -> NDArray:
     idx = sorted({round(a / step_deg) % n_steps for a in angles})
     return np.asarray(idx, dtype=np.int64)
@@ -304,7 +286,7 @@ def simulate(
     chunk = max(1, n_steps // 48)
     total = (num.warmup_cycles + 1) * n_steps
     h_end_warm = float("nan")
-    with _bar(show_progress, total, f"simulate {model}") as bar:
+    with progress(total=total, desc=f"simulate {model}", unit="step", enabled=show_progress) as bar:
         for cycle in range(num.warmup_cycles + 1):
             record = cycle == num.warmup_cycles
             for k0 in range(0, n_steps, chunk):
