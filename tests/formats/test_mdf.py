@@ -12,7 +12,7 @@ import pytest
 asammdf = pytest.importorskip("asammdf")
 
 from aetool.errors import FormatError  # noqa: E402
-from aetool.formats.base import Signal  # noqa: E402
+from aetool.formats.base import Signal, rate_from_step  # noqa: E402
 from aetool.formats.mdf import MdfReader  # noqa: E402
 from aetool.formats.registry import detect  # noqa: E402
 
@@ -85,7 +85,7 @@ def test_demo_multirate_time_bases(reader):
         t = ref.get_master(gi)
         for ch in chans:  # channels of one group share one time base
             assert (ch.fs_hz, ch.t0_s, ch.n_samples) == (chans[0].fs_hz, t[0], len(t))
-            assert ch.fs_hz == 1.0 / np.median(np.diff(t))
+            assert ch.fs_hz == rate_from_step(np.median(np.diff(t)))
             assert "warning" not in ch.attrs
         # the uniform grid is asammdf's time stamps up to the recorder's clock drift
         # (15 µs over the 12.4 s), which the reader measures and records

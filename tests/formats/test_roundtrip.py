@@ -55,7 +55,8 @@ def test_write_detect_ingest_compare(tmp_path, fmt):
     reader = get_reader(fmt)
     sigs = signals(reader.single_rate)
     if fmt == "vallen":
-        sigs = sigs[:1]  # an AE system records AE channels
+        # an AE system records numbered AE channels
+        sigs = [Signal("ch1", sigs[0].data, sigs[0].fs_hz, unit="V", scale=sigs[0].scale)]
     if fmt == "wav":
         # WAV carries full-scale fractions, not units or offsets: the channel map supplies those
         sigs = [Signal(s.name, s.data, s.fs_hz) for s in sigs]

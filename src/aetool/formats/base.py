@@ -179,6 +179,15 @@ class FormatReader:
         return f"aetool {__version__}"
 
 
+def rate_from_step(step_s: float) -> float:
+    """Sample rate in Hz from a sample interval, snapped to a whole number of Hz when the
+    interval is that rate's reciprocal to within floating-point rounding (a stored increment
+    of 1e-5 s is 100 kHz, not 99999.99999999999 Hz)."""
+    fs = 1.0 / float(step_s)
+    nearest = round(fs)
+    return float(nearest) if nearest > 0 and abs(fs - nearest) <= 1e-9 * fs else fs
+
+
 def single_rate_shape(fmt: str, signals: Sequence[Signal]) -> tuple[int, float]:
     """``(n_samples, fs_hz)`` shared by all ``signals``, for formats with one time base.
 

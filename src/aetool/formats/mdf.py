@@ -44,6 +44,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    rate_from_step,
     require,
 )
 
@@ -353,7 +354,7 @@ class MdfReader(FormatReader):
                     f"the uniform grid strays up to {deviation:.3g} s); fs_hz is 1/median step, "
                     f"exact times in channel 'time@{label}'"
                 )
-            common = dict(n_samples=n, fs_hz=1.0 / step, t0_s=t0, timebase=label)
+            common = dict(n_samples=n, fs_hz=rate_from_step(step), t0_s=t0, timebase=label)
             for ci, ch in enumerate(group.channels):
                 if ci not in shapes and ch.name in elements_of:
                     continue

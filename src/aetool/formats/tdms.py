@@ -38,6 +38,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    rate_from_step,
     require,
 )
 
@@ -212,7 +213,7 @@ class TdmsReader(FormatReader):
                     continue
                 inc = props.get("wf_increment")
                 if inc is not None and float(inc) > 0:
-                    fs = 1.0 / float(inc)
+                    fs = rate_from_step(float(inc))
                 elif fs_default is not None:
                     fs = float(fs_default)
                 else:

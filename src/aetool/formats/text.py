@@ -48,6 +48,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    rate_from_step,
     single_rate_shape,
 )
 
@@ -406,7 +407,7 @@ class TextReader(FormatReader):
                         f"{path}: time goes backwards or stands still: first row {t0:.9g} s, "
                         f"last row (line {info['skip'] + n}) {t_last:.9g} s"
                     )
-                fs = _snap((n - 1) / (t_last - t0))
+                fs = rate_from_step((t_last - t0) / (n - 1))
                 if fs_given is not None and abs(fs - fs_given) > 0.01 * fs_given:
                     raise FormatError(
                         f"{path}: the time column gives {fs:.9g} Hz but [time] fs_hz = {fs_given}: "
@@ -586,12 +587,6 @@ class TextReader(FormatReader):
                 frame = pd.DataFrame(block, columns=columns)
                 frame.to_csv(fh, sep=delimiter, header=False, index=False, lineterminator="\n")
         return [path]
-
-
-def _snap(fs: float) -> float:
-    """A rate within 1e-9 of a whole number of Hz is that number (printed times carry no more)."""
-    nearest = round(fs)
-    return float(nearest) if nearest > 0 and abs(fs - nearest) <= 1e-9 * fs else fs
 
 
 class _TimeCheck:

@@ -39,6 +39,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    rate_from_step,
     require,
 )
 
@@ -313,7 +314,7 @@ class VallenReader(FormatReader):
             mv = fac.pop()
             scale, unit = (float(mv) * 1e-3, "V") if mv is not None else (1.0, "")
             channels.append(SourceChannel(
-                name=col, dtype="float64", n_samples=int(t.size), fs_hz=1.0 / step,
+                name=col, dtype="float64", n_samples=int(t.size), fs_hz=rate_from_step(step),
                 t0_s=float(t[0]), unit=unit, scale=scale, index=first_index + len(channels),
                 timebase="parametric", attrs={**attrs, "source": "pridb parametric"},
             ))
