@@ -343,7 +343,8 @@ class MdfReader(FormatReader):
             acq = getattr(group.channel_group, "acq_name", "")
             if acq:
                 g_attrs["mdf_acq_name"] = str(acq)
-            deviation = _grid_deviation(mdf, gi, n, t0, step)
+            fs = rate_from_step(step)
+            deviation = _grid_deviation(mdf, gi, n, t0, 1.0 / fs)  # of the grid actually stored
             g_attrs["time_jitter_max_s"] = jitter
             g_attrs["time_grid_max_dev_s"] = deviation
             irregular = jitter > _JITTER_TOLERANCE * step or deviation > 0.5 * step
@@ -354,7 +355,7 @@ class MdfReader(FormatReader):
                     f"the uniform grid strays up to {deviation:.3g} s); fs_hz is 1/median step, "
                     f"exact times in channel 'time@{label}'"
                 )
-            common = dict(n_samples=n, fs_hz=rate_from_step(step), t0_s=t0, timebase=label)
+            common = dict(n_samples=n, fs_hz=fs, t0_s=t0, timebase=label)
             for ci, ch in enumerate(group.channels):
                 if ci not in shapes and ch.name in elements_of:
                     continue
