@@ -281,3 +281,28 @@ def test_flipped_bytes_never_leak_library_errors(tmp_path, reader, fname):
             failures += 1
     # TDMS has no checksum, so flips in sample data go unnoticed; a broken lead-in never does
     assert failures > 0
+
+
+def test_multi_segment_file_streams_segment_by_segment(tmp_path, monkeypatch):
+    """A file written in many segments reads back exactly, in blocks no larger than asked."""
+    from aetool.formats import tdms as tdms_module
+
+    monkeypatch.setattr(tdms_module, "SEGMENT_SAMPLES", 1000)
+    rng = np.random.default_rng(7)
+    ae = rng.integers(-30000, 30000, 10_501).astype(np.int16)
+    slow = rng.normal(size=1_051)
+    path = tmp_path / "multi.tdms"
+    TdmsReader().write(path, [Signal("AE", ae, 1e6, unit="V", scale=1 / 32768),
+                              Signal("P", slow, 1e5, unit="bar")])
+    with nptdms.TdmsFile.open(path) as f:
+        assert len(f._reader._segments) == 11
+        np.testing.assert_array_equal(f["aetool"]["AE"][:], ae / 32768)
+    reader = TdmsReader()
+    header = reader.read_header(path)
+    got = {c.name: [] for c in header.channels}
+    for chunk in reader.iter_chunks(header, chunk_samples=700):
+        assert len(chunk.data) <= 700
+        assert chunk.start == sum(len(b) for b in got[chunk.channel])
+        got[chunk.channel].append(chunk.data)
+    np.testing.assert_array_equal(np.concatenate(got["aetool/AE"]), ae)
+    np.testing.assert_array_equal(np.concatenate(got["aetool/P"]), slow)

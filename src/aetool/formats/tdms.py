@@ -110,6 +110,10 @@ def _linear_chain(scaling: Any, index: int) -> tuple[float, float, int | None] |
     return slope, intercept, None
 
 
+#: samples per channel per segment written by :meth:`TdmsReader.write`
+SEGMENT_SAMPLES = 1 << 20
+
+
 class TdmsReader(FormatReader):
     """Reader and writer of NI TDMS files (``.tdms``)."""
 
@@ -318,18 +322,53 @@ class TdmsReader(FormatReader):
         names: Sequence[str] | None = None,
         chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
     ) -> Iterator[Chunk]:
+        """Stream each channel in the file's own data chunks (npTDMS ``data_chunks``).
+
+        npTDMS reads a whole stored chunk to serve any range inside it, so reading by offset
+        block by block would read a large segment many times over; walking the stored chunks
+        reads every byte once, and memory stays bounded by the file's own chunk size.
+        """
         wanted = list(names) if names is not None else [c.name for c in header.channels]
         for name in wanted:
             header.channel(name)  # unknown names fail before anything is read
         tdms = self._open(header.path)  # one open (metadata parse) for every block
         try:
             for name in wanted:
-                n = header.channel(name).n_samples
-                for start in range(0, n, chunk_samples):
-                    stop = min(start + chunk_samples, n)
-                    yield Chunk(name, start, self._read(tdms, header, name, start, stop))
+                yield from self._stream_channel(tdms, header, name, chunk_samples)
         finally:
             tdms.close()
+
+    def _stream_channel(self, tdms: Any, header: SourceHeader, name: str, chunk_samples: int) -> Iterator[Chunk]:
+        ch = header.channel(name)
+        group, channel, mode, scaler, dtype = header.private[name]
+        position = 0
+        try:
+            for stored in tdms[group][channel].data_chunks():
+                if mode == "evaluated":
+                    data = np.asarray(stored[:])
+                else:
+                    raw = stored._raw_data  # the unscaled samples; no public accessor exists
+                    data = raw.scaler_data[scaler] if raw.data is None else raw.data
+                if stored.offset != position:
+                    raise FormatError(
+                        f"{header.path}: channel {name!r}: stored chunk at {stored.offset}, expected {position}"
+                    )
+                data = np.asarray(data).astype(dtype, copy=False)
+                for start in range(0, len(data), chunk_samples):
+                    block = data[start : start + chunk_samples]
+                    yield Chunk(name, position + start, block)
+                position += len(data)
+        except FormatError:
+            raise
+        except Exception as exc:
+            raise FormatError(
+                f"{header.path}: cannot read channel {name!r} ({type(exc).__name__}: {exc})"
+            ) from exc
+        if position != ch.n_samples:
+            raise FormatError(
+                f"{header.path}: channel {name!r}: {position} of {ch.n_samples} samples in the file "
+                "(truncated?)"
+            )
 
     # -- writer -----------------------------------------------------------------------------
 
@@ -379,7 +418,22 @@ class TdmsReader(FormatReader):
                         "NI_Scale[0]_Linear_Input_Source": types.Uint32(_RAW_SOURCE),
                     }
                 )
-            objects.append(ChannelObject(group, chan, np.ascontiguousarray(sig.data), props))
+            objects.append((group, chan, props, sig.data))
+        # segments of at most SEGMENT_SAMPLES per channel, as a DAQ logger writes them: readers
+        # (ours included) then stream the file segment by segment with bounded memory
+        longest = max((len(o[3]) for o in objects if isinstance(o, tuple)), default=0)
+        n_segments = max(1, -(-longest // SEGMENT_SAMPLES))
         with TdmsWriter(str(path)) as writer:
-            writer.write_segment(objects)
+            for k in range(n_segments):
+                segment = []
+                for obj in objects:
+                    if not isinstance(obj, tuple):  # root and group objects: once
+                        if k == 0:
+                            segment.append(obj)
+                        continue
+                    group, chan, props, data = obj
+                    a, b = (len(data) * k) // n_segments, (len(data) * (k + 1)) // n_segments
+                    block = np.ascontiguousarray(data[a:b])
+                    segment.append(ChannelObject(group, chan, block, props if k == 0 else {}))
+                writer.write_segment(segment)
         return [path]
