@@ -44,10 +44,12 @@ _HASH_BLOCK = 8 << 20
 def sha256_of(paths: Sequence[Path]) -> str:
     """sha256 over the bytes of ``paths`` in order (one file: the file's own sha256)."""
     digest = hashlib.sha256()
+    buffer = bytearray(_HASH_BLOCK)  # reused: a fresh 8 MiB object per read costs page faults
+    view = memoryview(buffer)
     for path in paths:
-        with open(path, "rb") as fh:
-            while block := fh.read(_HASH_BLOCK):
-                digest.update(block)
+        with open(path, "rb", buffering=0) as fh:
+            while n := fh.readinto(buffer):
+                digest.update(view[:n])
     return digest.hexdigest()
 
 

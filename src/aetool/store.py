@@ -22,6 +22,7 @@ import fcntl
 import json
 import os
 import shutil
+import threading
 import uuid
 from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
@@ -104,6 +105,29 @@ def _fsync_path(path: Path) -> None:
         os.close(fd)
 
 
+class _WriteBehind(threading.Thread):
+    """Flushes a file to disk in the background while it is being written.
+
+    The transaction must fsync before its atomic rename; flushing as the data arrives lets the
+    disk work in parallel with reading and hashing, so the final fsync has little left to do.
+    """
+
+    def __init__(self, path: Path, interval_s: float = 0.2):
+        super().__init__(daemon=True)
+        self.path, self.interval_s = path, interval_s
+        self._stop_event = threading.Event()
+        self.start()
+
+    def run(self) -> None:
+        while not self._stop_event.wait(self.interval_s):
+            with contextlib.suppress(OSError):  # the final fsync reports real failures
+                _fsync_path(self.path)
+
+    def stop(self) -> None:
+        self._stop_event.set()
+        self.join()
+
+
 @contextlib.contextmanager
 def _locked(path: Path) -> Iterator[None]:
     """An exclusive lock beside the store, so that two writers never race (the later one
@@ -139,6 +163,7 @@ def transaction(path: str | Path) -> Iterator[h5py.File]:
     with _locked(path):
         _remove_stale_temporaries(path)
         tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
+        flusher: _WriteBehind | None = None
         try:
             if path.exists():
                 shutil.copyfile(path, tmp)
@@ -148,11 +173,15 @@ def transaction(path: str | Path) -> Iterator[h5py.File]:
                     f.attrs["created"] = datetime.now(UTC).isoformat(timespec="seconds")
                 f.attrs["aetool_version"] = __version__
                 f.require_group("recordings")
+                flusher = _WriteBehind(tmp)
                 yield f
+            flusher.stop()
             _fsync_path(tmp)
             os.replace(tmp, path)
             _fsync_path(path.parent)
         except BaseException as exc:
+            if flusher is not None:
+                flusher.stop()
             with contextlib.suppress(OSError):
                 tmp.unlink()
             if isinstance(exc, OSError) and not isinstance(exc, FileNotFoundError):
