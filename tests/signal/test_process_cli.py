@@ -162,3 +162,26 @@ def test_clipped_ae_warns_and_keeps_going(tmp_path, capsys):
     r = json.loads(out)["recordings"][0]
     assert r["clipped_fraction"] > 0
     assert any("clipped" in w for w in r["warnings"])
+
+
+@pytest.mark.filterwarnings("ignore:AE channel")
+def test_threads_and_precision_do_not_change_results():
+    from aetool.signal.pipeline import run
+
+    rec, _ = make_recording(rpm=1800.0, cycles=4.3, fs=1e6, ae_int16=True)
+    base = PipelineConfig(chunk_samples=50000)
+    a = run(rec, PipelineConfig(**{**base.__dict__, "threads": False, "dtype": "float64"}), progress=False)
+    b = run(rec, PipelineConfig(**{**base.__dict__, "threads": True, "dtype": "float64"}), progress=False)
+    c = run(rec, PipelineConfig(**{**base.__dict__, "threads": True, "dtype": "float32"}), progress=False)
+    np.testing.assert_array_equal(a.ae.values, b.ae.values)
+    np.testing.assert_allclose(c.ae.values, a.ae.values, rtol=1e-3, atol=1e-5 * np.nanmax(a.ae.values))
+    assert a.events.to_json()[1]["peak_deg"] == pytest.approx(c.events.to_json()[1]["peak_deg"], abs=0.01)
+    # chunked equals one block (denoising thresholds are estimated per block, so compare the
+    # high-pass → binning → STFT path; the denoiser's own chunking is tested on fixed thresholds)
+    from aetool.signal.pipeline import DenoiseConfig
+
+    off = {**base.__dict__, "threads": False, "dtype": "float64", "denoise": DenoiseConfig(enabled=False)}
+    e = run(rec, PipelineConfig(**off), progress=False)
+    d = run(rec, PipelineConfig(**{**off, "chunk_samples": rec.channel("ae").n_samples}), progress=False)
+    np.testing.assert_allclose(d.ae.values, e.ae.values, rtol=1e-6)
+    np.testing.assert_allclose(d.stft["mean_psd"], e.stft["mean_psd"], rtol=1e-4)

@@ -91,3 +91,47 @@ def rechunk(stream: BlockStream, size: int) -> BlockStream:
             have = rest.size
     if have:
         yield start, np.concatenate(buf)
+
+
+def threaded(stream: BlockStream, maxsize: int = 2) -> BlockStream:
+    """Run an upstream block stream in a worker thread, ``maxsize`` blocks ahead.
+
+    The heavy stages (``sosfilt``, PyWavelets, ``scipy.fft``) release the GIL, so stages in
+    different threads overlap on a multi-core machine; the bounded queue keeps memory at
+    ``maxsize`` blocks. An exception upstream is re-raised here.
+    """
+    import queue
+    import threading
+
+    q: queue.Queue = queue.Queue(maxsize=maxsize)
+    done = object()
+    stop = threading.Event()
+
+    def work() -> None:
+        try:
+            for item in stream:
+                while not stop.is_set():
+                    try:
+                        q.put(item, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+            q.put(done)
+        except BaseException as exc:  # handed to the consumer
+            q.put(exc)
+
+    worker = threading.Thread(target=work, name="aetool-stream", daemon=True)
+    worker.start()
+    try:
+        while True:
+            item = q.get()
+            if item is done:
+                return
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+    finally:
+        stop.set()
+        worker.join(timeout=5.0)

@@ -3,6 +3,8 @@
 One pass over the AE channel, in blocks of ``chunk_samples``:
 raw block → clipping check → high-pass (zero-phase, streamed) → wavelet denoising (overlapping
 blocks) → (a) RMS per crank-angle bin and cycle, (b) STFT segments mapped to crank angle.
+With ``threads = true`` the three stages (read + high-pass, denoising, products) run in their
+own threads, two blocks apart (the libraries release the GIL): results are identical.
 Memory is bounded by a few blocks plus the products (cycles × bins), whatever the recording's
 length. Before it: crank angle θ(t) from the encoder (also streamed). After it: events in the
 crank-angle windows, the pressure and speed on the angle grid.
@@ -29,6 +31,7 @@ import numpy as np
 from aetool.errors import InputError
 from aetool.provenance import history_entry
 from aetool.recording import Channel, Recording
+from aetool.signal._stream import threaded
 from aetool.signal.angle import CycleMatrix, EnergyBinner, bins_per_cycle, speed_matrix
 from aetool.signal.crank import CrankAngle, CrankSettings, crank_angle
 from aetool.signal.denoise import DenoiseSettings, block_margin, denoise_blocks
@@ -145,6 +148,8 @@ class PipelineConfig:
 
     chunk_samples: int = DEFAULT_CHUNK
     channel: str = ""
+    dtype: str = "float32"
+    threads: bool = True
     crank: Mapping[str, Any] = field(default_factory=dict)
     highpass: HighpassConfig = field(default_factory=HighpassConfig)
     denoise: DenoiseConfig = field(default_factory=DenoiseConfig)
@@ -156,6 +161,8 @@ class PipelineConfig:
     def __post_init__(self) -> None:
         if not 4096 <= int(self.chunk_samples) <= 1 << 30:
             raise _bad("pipeline", "chunk_samples", self.chunk_samples, "expected 4096–2**30 samples")
+        if self.dtype not in ("float32", "float64"):
+            raise _bad("pipeline", "dtype", self.dtype, "expected 'float32' or 'float64'")
         known = set(CrankSettings.__dataclass_fields__) - {"chunk_samples"}
         extra = sorted(set(self.crank) - known)
         if extra:
@@ -233,9 +240,13 @@ def parse_config(text: str, path: Path | None = None) -> PipelineConfig:
         if extra:
             raise InputError(f"pipeline: unknown table [{extra[0]}] (expected {sorted(known)})")
         top = data.get("pipeline", {})
-        unknown = sorted(set(top) - {"chunk_samples", "channel"})
+        unknown = sorted(set(top) - {"chunk_samples", "channel", "dtype", "threads"})
         if unknown:
-            raise InputError(f"pipeline [pipeline]: unknown key {unknown[0]!r} (expected chunk_samples, channel)")
+            raise InputError(
+                f"pipeline [pipeline]: unknown key {unknown[0]!r} (expected chunk_samples, channel, dtype, threads)")
+        threads = top.get("threads", True)
+        if not isinstance(threads, bool):
+            raise _bad("pipeline", "threads", threads, "expected true or false")
         chunk = top.get("chunk_samples", DEFAULT_CHUNK)
         if isinstance(chunk, bool) or not isinstance(chunk, int):
             raise _bad("pipeline", "chunk_samples", chunk, "expected an integer number of samples")
@@ -243,7 +254,9 @@ def parse_config(text: str, path: Path | None = None) -> PipelineConfig:
         if not isinstance(channel, str):
             raise _bad("pipeline", "channel", channel, "expected a channel name")
         kwargs = {name: _section(name, cls, data[name]) for name, cls in _SECTIONS.items() if name in data}
-        return PipelineConfig(chunk_samples=chunk, channel=channel, crank=dict(data.get("crank", {})), **kwargs)
+        dtype = top.get("dtype", "float32")
+        return PipelineConfig(chunk_samples=chunk, channel=channel, dtype=dtype, threads=threads,
+                              crank=dict(data.get("crank", {})), **kwargs)
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None
 
@@ -449,8 +462,16 @@ def run(recording: Recording, config: PipelineConfig | None = None, progress: bo
     if cfg.highpass.enabled:
         stream = highpass_blocks(stream, n, fs, cfg.highpass.cutoff_hz, cfg.highpass.order,
                                  cfg.highpass.zero_phase, core=chunk)
+    if cfg.dtype == "float32":
+        # after the recursive filter (kept in float64), the wavelet transform and the STFT run in
+        # float32: its 24-bit mantissa is finer than a 16-bit ADC's steps, and halves their cost
+        stream = ((s, b.astype(np.float32)) for s, b in stream)
+    if cfg.threads:
+        stream = threaded(stream)
     if cfg.denoise.enabled:
         stream = denoise_blocks(stream, n, dn_settings, core=chunk)
+        if cfg.threads:
+            stream = threaded(stream)
     binner = EnergyBinner(ca, fs, ae.t0_s, cfg.angle.bin_deg)
     stft_stream = spectrum = None
     if cfg.stft.enabled:

@@ -298,8 +298,8 @@ class AngleSpectrum:
         starts = np.flatnonzero(np.concatenate(([True], flat[1:] != flat[:-1])))
         ucell = flat[starts]
         counts = np.diff(np.concatenate((starts, [flat.size])))
-        pw = power[:, idx].T.astype(np.float64)  # (segments, freqs)
-        sums = np.add.reduceat(pw, starts, axis=0)
+        pw = power if idx.size == power.shape[1] else power[:, idx]
+        sums = np.add.reduceat(pw, starts, axis=1).T.astype(np.float64)  # (cells, freqs)
         uk = ucell % self.nb
         uc = ucell // self.nb
         np.add.at(self.psd_sum, uk, sums)
