@@ -173,3 +173,16 @@ def test_bad_setting_is_named():
         rec.crank_angle(gaps=3)
     with pytest.raises(InputError, match="unknown setting 'bogus'"):
         rec.crank_angle(bogus=1)
+
+
+def test_speed_channel_without_marker_uses_the_pressure_peak():
+    rec, truth = make_recording(rpm=1800.0, cycles=4.2, ae=False, encoder=False)
+    fs = 100e3
+    t = np.arange(int(4.2 * 120 / 1800 * fs)) / fs
+    chans = {**rec.channels, "Speed": Channel("Speed", "speed", truth.rpm_at(t) / 60.0, fs, "Hz")}
+    ca = crank_angle(Recording("s", chans, crank=rec.crank))
+    assert ca.accuracy == "low"
+    # the test pressure peaks 5° after firing TDC, which this method takes as TDC
+    err = ca.angle_at(t[1000:-1000]) - truth.theta(t[1000:-1000])
+    assert np.median(err) == pytest.approx(-5.0, abs=0.5)
+    assert any("pressure peak" in w for w in ca.diagnostics["warnings"])

@@ -698,7 +698,11 @@ def _pressure_peak_phase(p: Channel, t: np.ndarray, a: np.ndarray, chunk: int) -
             i = int(np.argmax(np.where(m, block, -np.inf)))
             if cyc not in best or block[i] > best[cyc][0]:
                 best[cyc] = (float(block[i]), float(aa[i]))
-    angles = np.array([v[1] for v in best.values()]) * (2 * np.pi / 720.0)
+    values = np.array([v[0] for v in best.values()])
+    angles = np.array([v[1] for v in best.values()])
+    # a partial cycle at either end may miss its peak: keep cycles whose maximum is a real peak
+    low = np.min(values)
+    angles = angles[values - low >= 0.8 * (np.median(values) - low)] * (2 * np.pi / 720.0)
     return float(np.angle(np.mean(np.exp(1j * angles))) * 720.0 / (2 * np.pi)) % 720.0
 
 
