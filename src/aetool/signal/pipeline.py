@@ -40,7 +40,7 @@ from aetool.signal.filters import design_highpass, highpass_blocks, lookahead_sa
 from aetool.signal.resample import angle_grid
 from aetool.signal.spectral import AngleSpectrum, StftStream, make_stft
 
-DEFAULT_CHUNK = 1 << 22
+DEFAULT_CHUNK = 1 << 20
 
 
 def _bad(section: str, key: str, value: Any, why: str) -> InputError:
