@@ -6,7 +6,9 @@ run-up, so the ground truth is exact at every instant. Firing TDC is at 360° mo
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -107,3 +109,22 @@ def make_recording(rpm: float = 1800.0, cycles: float = 6.2, fs: float = 1e6, te
              "phase": phase, "threshold": "auto", **(crank_extra or {})}
     rec = Recording(id="synthetic", channels=channels, crank=crank, rpm=rpm, torque_Nm=40.0)
     return rec, truth
+
+
+def write_store(path: Path, recordings) -> Path:
+    """Write in-memory recordings into an aetool store (schema 1 layout)."""
+    from aetool.store import transaction
+
+    with transaction(path) as f:
+        for rec in recordings:
+            g = f["recordings"].create_group(rec.id)
+            g.attrs["crank"] = json.dumps(dict(rec.crank))
+            if rec.rpm is not None:
+                g.attrs["rpm"] = rec.rpm
+            g.attrs["format"] = "memory"
+            chans = g.create_group("channels")
+            for ch in rec.channels.values():
+                ds = chans.create_dataset(ch.name, data=np.asarray(ch.data))
+                ds.attrs.update({"role": ch.role, "fs_hz": ch.fs_hz, "unit": ch.unit, "scale": ch.scale,
+                                 "offset": ch.offset, "t0_s": ch.t0_s})
+    return path

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import pywt
+from aesig_helpers import make_recording
 from scipy import signal as sps
 
 from aetool.errors import InputError
@@ -23,6 +24,13 @@ from aetool.signal.denoise import (
 from aetool.signal.filters import design_highpass, highpass_array, lookahead_samples
 
 RNG = np.random.default_rng(42)
+
+
+@pytest.fixture(scope="module")
+def rec1800():
+    """1800 rpm, 60-2 wheel, 1 MS/s, bursts at 361° and 380°."""
+    return make_recording(rpm=1800.0, cycles=8.3, fs=1e6)
+
 X = RNG.standard_normal(60001) + 3.0 * np.sin(2 * np.pi * 500.0 * np.arange(60001) / 2e6)
 
 

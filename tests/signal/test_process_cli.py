@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from aesig_helpers import make_recording
+from aesig_helpers import make_recording, write_store
 
 from aetool.cli import main
 from aetool.errors import InputError
@@ -51,8 +51,6 @@ def test_bad_config_values_are_named(text, match):
 
 @pytest.fixture(scope="module")
 def good_store(tmp_path_factory):
-    from conftest import write_store
-
     rec, _ = make_recording(rpm=1800.0, cycles=6.3, fs=1e6, ae_int16=True)
     rec2, _ = make_recording(rpm=1000.0, cycles=4.3, fs=1e6, seed=5)
     rec2 = Recording("second", rec2.channels, crank=rec2.crank, rpm=1000.0)
@@ -99,8 +97,6 @@ def test_process_one_id_with_windows(good_store, tmp_path, capsys):
 
 
 def _bad_store(tmp_path, rec):
-    from conftest import write_store
-
     return write_store(tmp_path / "bad.h5", [rec])
 
 
