@@ -210,3 +210,20 @@ def test_real_ae_waveform_denoise_equals_skimage():
                                               rescale_sigma=True)
     np.testing.assert_allclose(wavelet_denoise(y, wavelet="db4", level=4, sigma_mode="finest"), ref, atol=1e-10)
     assert pywt.dwt_max_level(y.size, 8) >= 4
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(200, 20000), chunk=st.integers(64, 9000), seed=st.integers(0, 10_000))
+def test_chunking_never_changes_results(n, chunk, seed):
+    x = np.random.default_rng(seed).standard_normal(n)
+    sos = design_highpass(50e3, 1e6, 4)
+    if n > 3 * (2 * sos.shape[0] + 1):
+        ref = sps.sosfiltfilt(sos, x)
+        y = highpass_array(x, 1e6, 50e3, 4, zero_phase=True, chunk_samples=chunk)
+        assert np.max(np.abs(y - ref)) <= 1e-6 * np.max(np.abs(ref))
+    s = DenoiseSettings(wavelet="db4", level=3, threshold=0.5)
+    np.testing.assert_allclose(denoise_array(x, s, chunk_samples=chunk), wavelet_denoise(x, s), atol=1e-12)

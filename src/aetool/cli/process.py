@@ -44,6 +44,7 @@ def _print_text(records: list[dict]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from aetool.errors import InputError
     from aetool.signal.pipeline import load_config
     from aetool.signal.pipeline import run as run_pipeline
     from aetool.store import open_store, transaction, write_tree
@@ -56,7 +57,13 @@ def run(args: argparse.Namespace) -> int:
             recording = store.recording(rec_id)
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                result = run_pipeline(recording, config, progress=True)
+                try:
+                    result = run_pipeline(recording, config, progress=True)
+                except InputError as exc:
+                    if f"'{rec_id}'" in str(exc):
+                        raise
+                    # name the recording: a store holds many, and nothing is written on error
+                    raise InputError(f"{args.store}: recording {rec_id!r}: {exc}") from None
             for w in caught:
                 print(f"aetool: warning: {rec_id}: {w.message}", file=sys.stderr)
             results.append(result)

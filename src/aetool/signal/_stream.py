@@ -74,25 +74,6 @@ def overlap_map(stream: BlockStream, n_total: int, func: Callable[[np.ndarray, i
             buf0 = keep_from
 
 
-def rechunk(stream: BlockStream, size: int) -> BlockStream:
-    """Blocks of exactly ``size`` samples (the last may be shorter)."""
-    buf: list[np.ndarray] = []
-    have = 0
-    start = 0
-    for _, block in stream:
-        buf.append(block)
-        have += block.size
-        while have >= size:
-            cat = np.concatenate(buf)
-            yield start, cat[:size]
-            start += size
-            rest = cat[size:]
-            buf = [rest] if rest.size else []
-            have = rest.size
-    if have:
-        yield start, np.concatenate(buf)
-
-
 def threaded(stream: BlockStream, maxsize: int = 2) -> BlockStream:
     """Run an upstream block stream in a worker thread, ``maxsize`` blocks ahead.
 
