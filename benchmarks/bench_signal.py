@@ -20,6 +20,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -66,6 +67,19 @@ def recording(ae, enc, p, fs_p):
     return Recording("bench", chans, crank=crank, rpm=RPM)
 
 
+REPEAT = 3
+
+
+def best_of(func: Any, repeat: int = REPEAT) -> tuple[float, Any]:
+    """Fastest wall time of ``repeat`` calls and the last call's result."""
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = func()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
 def throughput(seconds: float) -> dict:
     import pywt
     from scipy import signal as sps
@@ -79,32 +93,32 @@ def throughput(seconds: float) -> dict:
     rec = recording(ae, enc, p, 50e3)
     cfg = PipelineConfig()
     run(rec, cfg, progress=False)  # warm-up: numba kernel load, FFT plans
-    t0 = time.perf_counter()
-    res = run(rec, cfg, progress=False)
-    t_path = time.perf_counter() - t0
+    # best of REPEAT runs, for the path and for each bare call alike: on a shared machine the
+    # fastest run is the one least disturbed by other work
+    t_path, res = best_of(lambda: run(rec, cfg, progress=False))
 
     x = ae.astype(np.float64) / 32767
     bare = {}
-    t0 = time.perf_counter()
     sos = sps.butter(cfg.highpass.order, cfg.highpass.cutoff_hz, "highpass", fs=FS, output="sos")
-    y = sps.sosfiltfilt(sos, x)
-    bare["sosfiltfilt"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    c = pywt.wavedec(y, cfg.denoise.wavelet, level=cfg.denoise.level)
-    y = pywt.waverec(c, cfg.denoise.wavelet)[:n]
-    bare["wavedec+waverec"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    bare["sosfiltfilt"], y = best_of(lambda: sps.sosfiltfilt(sos, x))
+
+    def wavelets() -> np.ndarray:
+        c = pywt.wavedec(y, cfg.denoise.wavelet, level=cfg.denoise.level)
+        return pywt.waverec(c, cfg.denoise.wavelet)[:n]
+
+    bare["wavedec+waverec"], y = best_of(wavelets)
     ca = res.crank
-    theta = np.interp(np.arange(n) / FS, ca.knot_times_s, ca.knot_angles_deg)
-    b = np.floor(theta / cfg.angle.bin_deg).astype(np.int64)
-    b -= b[0]
-    np.bincount(b, weights=y * y)
-    np.bincount(b)
-    bare["np.interp+bincount"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
+
+    def binning() -> None:
+        theta = np.interp(np.arange(n) / FS, ca.knot_times_s, ca.knot_angles_deg)
+        b = np.floor(theta / cfg.angle.bin_deg).astype(np.int64)
+        b -= b[0]
+        np.bincount(b, weights=y * y)
+        np.bincount(b)
+
+    bare["np.interp+bincount"], _ = best_of(binning)
     sft = sps.ShortTimeFFT(sps.get_window(cfg.stft.window, cfg.stft.nperseg), cfg.stft.hop, FS)
-    sft.stft(y)
-    bare["ShortTimeFFT.stft"] = time.perf_counter() - t0
+    bare["ShortTimeFFT.stft"], _ = best_of(lambda: sft.stft(y))
     t_bare = sum(bare.values())
     return {"seconds_of_signal": seconds, "samples": n, "path_s": t_path, "realtime_factor": seconds / t_path,
             "bare_s": t_bare, "bare": bare, "path_over_bare": t_path / t_bare,

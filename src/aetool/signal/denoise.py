@@ -96,10 +96,20 @@ class DenoiseSettings:
 
 def mad_sigma(coeffs: np.ndarray) -> float:
     """Noise σ from detail coefficients: median(|d|) / 0.6745, zeros excluded (as skimage)."""
-    d = np.abs(coeffs[coeffs != 0])
-    if d.size == 0:
+    d = np.abs(coeffs)  # our own copy: partitioned in place below (np.median would copy again)
+    nonzero = np.count_nonzero(d)
+    if nonzero == 0:
         return 0.0
-    return float(np.median(d) / _MAD_NORMAL)
+    if nonzero != d.size:
+        d = d[d != 0]
+    k = d.size // 2
+    if d.size % 2:
+        d.partition(k)
+        median = d[k]
+    else:
+        d.partition((k - 1, k))
+        median = (d[k - 1] + d[k]) / 2
+    return float(median / _MAD_NORMAL)
 
 
 def universal_threshold(sigma: float, n: int) -> float:

@@ -158,7 +158,8 @@ def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
             yf.append(y)
             yf_len += y.size
             fed += block.size
-            tail = np.concatenate((tail, block))[-(padlen + 1):]
+            # only the last padlen+1 raw samples are needed (for the end extension)
+            tail = np.concatenate((tail, block[-(padlen + 1):]))[-(padlen + 1):]
         x_buf.clear()
 
     forward_all_buffered()

@@ -19,9 +19,11 @@ The configuration file's every key and default is documented in
 from __future__ import annotations
 
 import html
+import itertools
 import tomllib
 import warnings
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -437,10 +439,19 @@ def run(recording: Recording, config: PipelineConfig | None = None, progress: bo
     warn: list[str] = []
     chunk = int(cfg.chunk_samples)
 
-    ca = crank_angle(recording, **{**cfg.crank, "chunk_samples": chunk})
-    history.append(history_entry("crank_angle", {**ca.settings, "source": ca.source, **versions}))
-    warn.extend(ca.diagnostics.get("warnings", []))
+    # the crank angle is decoded on a thread of its own while the AE blocks start through the
+    # filters: only the binning and the STFT's angle axis need it
+    pool = ThreadPoolExecutor(1, thread_name_prefix="aetool-crank")
+    crank_future = pool.submit(crank_angle, recording, **{**cfg.crank, "chunk_samples": chunk})
+    try:
+        return _run_with_crank(recording, cfg, crank_future, progress, versions, history, warn, chunk)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
+
+def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Future, progress: bool,
+                    versions: dict[str, str], history: list[dict[str, Any]], warn: list[str],
+                    chunk: int) -> ProcessResult:
     ae: Channel = recording[cfg.channel] if cfg.channel else recording.channel("ae")
     n = ae.n_samples
     fs = ae.fs_hz
@@ -451,9 +462,7 @@ def run(recording: Recording, config: PipelineConfig | None = None, progress: bo
         for s in range(0, n, chunk):
             raw = ae.raw(s, min(n, s + chunk))
             clip.add(raw)
-            x = raw.astype(np.float64)
-            if ae.scale != 1.0:
-                x *= ae.scale
+            x = np.multiply(raw, ae.scale, dtype=np.float64)  # widen and scale in one pass
             if ae.offset != 0.0:
                 x += ae.offset
             yield s, x
@@ -472,6 +481,16 @@ def run(recording: Recording, config: PipelineConfig | None = None, progress: bo
         stream = denoise_blocks(stream, n, dn_settings, core=chunk)
         if cfg.threads:
             stream = threaded(stream)
+    first = next(stream, None)  # starts the filter threads; they run ahead while the crank decodes
+    try:
+        ca = crank_future.result()
+    except BaseException:
+        stream.close()
+        raise
+    history.append(history_entry("crank_angle", {**ca.settings, "source": ca.source, **versions}))
+    warn.extend(ca.diagnostics.get("warnings", []))
+    if first is not None:
+        stream = itertools.chain([first], stream)
     binner = EnergyBinner(ca, fs, ae.t0_s, cfg.angle.bin_deg)
     stft_stream = spectrum = None
     if cfg.stft.enabled:

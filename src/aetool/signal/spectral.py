@@ -68,12 +68,48 @@ class StftStream:
         self.b0 = 0
 
     def _compute(self, p0: int, p1: int) -> tuple[np.ndarray, np.ndarray]:
+        sft, h, m = self.sft, self.sft.hop, self.sft.m_num
+        first = np.arange(p0, p1) * h - sft.m_num_mid - self.b0  # buffer index of each segment's start
+        inside = np.flatnonzero((first >= 0) & (first + m <= self.buf.size))
+        if inside.size == 0:
+            return np.arange(p0, p1), self._stft_power(p0, p1)
+        i0, i1 = int(inside[0]), int(inside[-1]) + 1
+        parts = []
+        if i0 > 0:  # segments reaching before the signal: sft's own zero padding
+            parts.append(self._stft_power(p0, p0 + i0))
+        parts.append(self._frames_power(first[i0], i1 - i0))
+        if i1 < p1 - p0:
+            parts.append(self._stft_power(p0 + i1, p1))
+        return np.arange(p0, p1), parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+
+    def _stft_power(self, p0: int, p1: int) -> np.ndarray:
         h = self.sft.hop
         s = self.sft.stft(self.buf, p0=p0 - self.b0 // h, p1=p1 - self.b0 // h)
         power = np.empty(s.shape, dtype=np.float32)
         np.square(s.real, out=power, casting="same_kind")
         power += np.square(s.imag).astype(np.float32)
-        return np.arange(p0, p1), power
+        return power
+
+    def _frames_power(self, start: int, count: int) -> np.ndarray:
+        """|S|² of ``count`` whole segments from buffer index ``start``, all in one FFT call.
+
+        ``ShortTimeFFT.stft`` transforms segment by segment in Python (≈ 20 µs each, which
+        dominated the signal path); segments that lie wholly inside the buffer are the same
+        windowed FFT done as one 2-D ``rfft``, with the window (already scaled to PSD by
+        ``scale_to``) and the ``onesided2X`` doubling of ``sft``. Tests check it equals
+        ``sft.stft``.
+        """
+        from scipy import fft
+
+        sft, h, m = self.sft, self.sft.hop, self.sft.m_num
+        frames = np.lib.stride_tricks.sliding_window_view(self.buf[start : start + (count - 1) * h + m], m)[::h]
+        spec = fft.rfft(frames * sft.win.astype(frames.dtype, copy=False), n=sft.mfft, axis=-1)
+        power = np.empty((spec.shape[1], spec.shape[0]), dtype=np.float32)
+        np.square(spec.real.T, out=power, casting="same_kind")
+        power += np.square(spec.imag.T).astype(np.float32)
+        # onesided2X with PSD scaling: every bin but DC (and Nyquist for an even FFT) counts twice
+        power[1 : (None if sft.mfft % 2 else -1)] *= 2.0
+        return power
 
     def add(self, block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         sft = self.sft
@@ -302,8 +338,14 @@ class AngleSpectrum:
         sums = np.add.reduceat(pw, starts, axis=1).T.astype(np.float64)  # (cells, freqs)
         uk = ucell % self.nb
         uc = ucell // self.nb
-        np.add.at(self.psd_sum, uk, sums)
-        np.add.at(self.psd_count, uk, counts)
+        # the same bin recurs once per cycle in a block: sum per bin first (np.add.at on rows
+        # of 513 frequencies is slow), then one fancy-indexed add over unique bins
+        order = np.argsort(uk, kind="stable")
+        uk_sorted = uk[order]
+        first = np.flatnonzero(np.concatenate(([True], uk_sorted[1:] != uk_sorted[:-1])))
+        bins = uk_sorted[first]
+        self.psd_sum[bins] += np.add.reduceat(sums[order], first, axis=0)
+        self.psd_count[bins] += np.add.reduceat(counts[order], first)
         for b, sel in enumerate(self.band_sel):
             e = sums[:, sel].sum(axis=1) * self.df
             self.band_sum[b, uc, uk] += e
