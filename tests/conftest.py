@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
 import pytest
 
+from support import REALDATA, SAMPLES
+
 os.environ.setdefault("AETOOL_PROGRESS", "0")  # keep test logs free of progress bars
 os.environ.setdefault("MPLBACKEND", "Agg")
-
-REPO = Path(__file__).resolve().parents[1]
-REALDATA = REPO.parent / "shared" / "realdata"
-SAMPLES = REPO / "acquisition_formats" / "samples"
 
 
 @pytest.fixture(scope="session")
@@ -30,11 +27,6 @@ def samples_dir() -> Path:
     if not any(SAMPLES.glob("qch1125_*")):
         pytest.skip("bundled samples not generated yet")
     return SAMPLES
-
-
-def file_digest(path: Path) -> str:
-    """sha256 of a file, for byte-identical checks."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 @pytest.fixture

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from aetool.io import ingest
 from aetool.store import open_store
-from conftest import SAMPLES, file_digest
+from support import SAMPLES, file_digest
 
 SAMPLE_FILES = sorted(p for p in SAMPLES.glob("qch1125_*") if p.suffix in {".wav", ".bin", ".csv", ".tdms", ".mf4", ".mat"})
 

@@ -11,7 +11,7 @@ import pytest
 
 from aetool.formats.base import Signal
 from aetool.formats.registry import get_reader
-from conftest import file_digest
+from support import file_digest
 
 
 def write_binary(path: Path, n: int = 10_000, nan_at: slice | None = None) -> dict[str, np.ndarray]:

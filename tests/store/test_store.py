@@ -18,7 +18,7 @@ import pytest
 from aetool.errors import StoreError
 from aetool.io import ingest, read
 from aetool.store import open_store
-from conftest import file_digest
+from support import file_digest
 
 sys.path.insert(0, str(Path(__file__).parent))
 import memreader
