@@ -1,14 +1,13 @@
 """``aetool demo [--out DIR]``: the main job on the bundled data, end to end.
 
-Ingests the four bundled bench samples (1000/1800 rpm × 10/40 N·m) into one store and prints
-the store summary; the later stages (processing, simulation, validation, report) run on top
-of that store when their modules are installed.
+Ingests the four bundled bench samples (1000/1800 rpm × 10/40 N·m) into one store, processes
+them (crank angle, high-pass, denoising, AE per crank-angle bin, events), runs the solver at
+each operating point and writes a report with one figure per operating point.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 from pathlib import Path
 
 from aetool.cli._common import add_json_flag, print_json
@@ -48,16 +47,14 @@ def run(args: argparse.Namespace) -> int:
         ingest([path], store, channel_map=cmap)
     with open_store(store) as s:
         summary = s.summary()
-    payload = {"store": str(store), "recordings": summary["recordings"]}
-    if importlib.util.find_spec("aetool.demo_chain") is not None:
-        from aetool.demo_chain import run_chain
+    from aetool.demo_chain import run_chain
 
-        payload.update(run_chain(store, out))
+    payload = {"store": str(store), "recordings": summary["recordings"], **run_chain(store, out)}
     if args.json:
         print_json(payload)
     else:
         print(format_summary(summary))
-        for key in ("report",):
-            if key in payload:
-                print(f"{key}: {payload[key]}")
+        print()
+        print(Path(payload["report"]).read_text(encoding="utf-8").split("\n\n![")[0])
+        print(f"\nreport: {payload['report']}")
     return 0

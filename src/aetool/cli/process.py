@@ -44,33 +44,15 @@ def _print_text(records: list[dict]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from aetool.errors import InputError
-    from aetool.signal.pipeline import load_config
-    from aetool.signal.pipeline import run as run_pipeline
-    from aetool.store import open_store, transaction, write_tree
+    from aetool.signal.pipeline import load_config, process_store
 
-    config = load_config(args.config).with_windows(args.window)
-    results = []
-    with open_store(args.store) as store:
-        ids = [args.rec_id] if args.rec_id else store.ids
-        for rec_id in ids:
-            recording = store.recording(rec_id)
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                try:
-                    result = run_pipeline(recording, config, progress=True)
-                except InputError as exc:
-                    if f"'{rec_id}'" in str(exc):
-                        raise
-                    # name the recording: a store holds many, and nothing is written on error
-                    raise InputError(f"{args.store}: recording {rec_id!r}: {exc}") from None
-            for w in caught:
-                print(f"aetool: warning: {rec_id}: {w.message}", file=sys.stderr)
-            results.append(result)
-    with transaction(args.store) as f:
-        for result in results:
-            group = f["recordings"][result.recording_id]
-            write_tree(group, "processed", result.to_tree())
+    config = load_config(args.config)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = process_store(args.store, [args.rec_id] if args.rec_id else None, config,
+                                progress=True, windows=args.window)
+    for w in caught:
+        print(f"aetool: warning: {w.message}", file=sys.stderr)
     records = [r.summary() for r in results]
     if args.json:
         print_json({"recordings": records})

@@ -540,3 +540,34 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
     speed = speed_matrix(ca, cfg.angle.channel_bin_deg)
     return ProcessResult(recording.id, ca, matrix, events, pressure, speed, stft_products, frac, tuple(warn),
                          tuple(history), cfg)
+
+
+def process_store(
+    store_path: str | Path,
+    rec_ids: Sequence[str] | None = None,
+    config: PipelineConfig | None = None,
+    progress: bool = True,
+    windows: Sequence[Sequence[float]] | None = None,
+) -> list[ProcessResult]:
+    """Run the pipeline on recordings of a store and write ``/recordings/<id>/processed``.
+
+    All recordings are processed first (reading the store), then written in one atomic
+    transaction: a failure on any recording leaves the store as it was. Warnings raised while
+    processing are collected into each result's ``warnings`` and re-issued.
+    """
+    from aetool.store import open_store, transaction, write_tree
+
+    cfg = (config or PipelineConfig()).with_windows(windows)
+    results = []
+    with open_store(store_path) as store:
+        for rec_id in (list(rec_ids) if rec_ids else store.ids):
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                result = run(store.recording(rec_id), cfg, progress=progress)
+            for w in caught:
+                warnings.warn(f"{rec_id}: {w.message}", stacklevel=2)
+            results.append(result)
+    with transaction(store_path) as f:
+        for result in results:
+            write_tree(f["recordings"][result.recording_id], "processed", result.to_tree())
+    return results
