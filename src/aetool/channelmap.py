@@ -58,13 +58,15 @@ class CrankSpec:
 
     teeth: int = 60
     missing: int = 2
+    #: gaps per revolution: 1 (60-2, 36-1) or 2 (36-2-2 style)
+    gaps: int = 1
     tdc_offset_deg: float = 0.0
     edge: str = "rising"
     phase: str = "pressure"
     threshold: float | str = "auto"
-    #: crank angle (0–720°, combustion TDC at 360°) of the cam marker's edge, for phase = "cam";
-    #: None: the cam pulse is taken to fall in the revolution that ends at combustion TDC
-    cam_edge_deg: float | None = None
+    #: crank angle (0–720°, combustion TDC at 360°) of the cam marker's rising edge, for
+    #: phase = "cam"; None: the decoder's default (the edge lies in the revolution 0–360°)
+    cam_angle_deg: float | None = None
 
     def __post_init__(self) -> None:
         if self.teeth < 2:
@@ -77,8 +79,10 @@ class CrankSpec:
             raise InputError(f"[crank] phase = {self.phase!r}: expected 'pressure', 'cam' or 'none'")
         if not (self.threshold == "auto" or isinstance(self.threshold, int | float)):
             raise InputError(f"[crank] threshold = {self.threshold!r}: expected a number or 'auto'")
-        if self.cam_edge_deg is not None and not 0 <= self.cam_edge_deg < 720:
-            raise InputError(f"[crank] cam_edge_deg = {self.cam_edge_deg}: expected 0 ≤ angle < 720 deg")
+        if self.cam_angle_deg is not None and not 0 <= self.cam_angle_deg < 720:
+            raise InputError(f"[crank] cam_angle_deg = {self.cam_angle_deg}: expected 0 ≤ angle < 720 deg")
+        if self.gaps not in (1, 2):
+            raise InputError(f"[crank] gaps = {self.gaps}: expected 1 or 2 gaps per revolution")
 
 
 @dataclass(frozen=True)

@@ -143,7 +143,7 @@ class CrankSettings:
     def from_recording(cls, recording: Recording, **overrides: Any) -> CrankSettings:
         """The recording's ``[crank]`` table with ``overrides`` (``None`` values ignored)."""
         known = set(cls.__dataclass_fields__)
-        table = {k: v for k, v in dict(recording.crank or {}).items() if k in known}
+        table = {k: v for k, v in dict(recording.crank or {}).items() if k in known and v is not None}
         table.update({k: v for k, v in overrides.items() if v is not None})
         unknown = sorted(set(overrides) - known)
         if unknown:

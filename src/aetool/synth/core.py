@@ -555,6 +555,7 @@ def channel_map_toml(
         f"tdc_offset_deg = {cfg.tdc_offset_deg!r}",
         'edge = "rising"',
         'phase = "pressure"',
+        f"cam_angle_deg = {float(cfg.cam_edge_deg)!r}",
         'threshold = "auto"',
         "",
         "[engine]",
