@@ -295,14 +295,14 @@ class TextReader(FormatReader):
         parses as NaN (the store masks it), and in the time column it is reported by line.
         """
         newlines, last = 0, b""
-        with open(path, "rb") as fh:
-            while block := fh.read(16 << 20):
-                newlines += block.count(b"\n")
-                last = (
-                    (last + block)[-SNIFF_BYTES:]
-                    if len(block) < SNIFF_BYTES
-                    else block[-SNIFF_BYTES:]
-                )
+        buffer = bytearray(16 << 20)  # one reused buffer: fresh 16 MiB objects cost page faults
+        view = memoryview(buffer)
+        with open(path, "rb", buffering=0) as fh:
+            while n := fh.readinto(buffer):
+                block = view[:n]
+                newlines += buffer.count(b"\n", 0, n)
+                tail = bytes(block[-SNIFF_BYTES:])
+                last = (last + tail)[-SNIFF_BYTES:] if n < SNIFF_BYTES else tail
         # lines up to and including the last one with content; trailing blank lines are no rows
         content = last.rstrip(b" \t\r\n")
         return newlines - last[len(content) :].count(b"\n") + 1 - info["skip"]
