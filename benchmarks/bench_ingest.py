@@ -7,7 +7,7 @@ Ratios (higher is better for throughput):
 - binary / WAV / TDMS ingest: t(bare h5py write of the same arrays, same chunking) / t(ingest)
   — target ≥ 0.5
 - CSV ingest: t(pandas.read_csv of the whole file) / t(ingest) — target ≥ 0.8
-- peak RSS of a subprocess ingesting a ≥ 2 GB binary and a ≥ 2 GB WAV recording — target < 500 MB
+- peak RSS (VmHWM) of a subprocess ingesting a ≥ 2 GB binary and a ≥ 2 GB WAV recording — target < 500 MB
 - compression: write time and size of none / gzip / lzf / blosc on bench-like AE data
 Each timing is the best of ``--repeat`` runs (noisy machines: the best run is the least
 disturbed one).
@@ -131,12 +131,15 @@ def bench_csv(n: int, repeat: int, tmp: Path) -> dict:
             "ingest_MBps": size / 1e6 / t_ingest, "ratio": t_pandas / t_ingest, "target": 0.8}
 
 
+# VmHWM (peak RSS of this process image), not ru_maxrss: Linux carries ru_maxrss over from the
+# forking parent across execve, so a child of a large benchmark process would report its parent's
 PEAK_SCRIPT = """
-import os, resource, sys, json
+import os, sys, json
 os.environ["AETOOL_PROGRESS"] = "0"
 from aetool.io import ingest
 ingest([sys.argv[1]], sys.argv[2])
-print(json.dumps({"maxrss_kB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0]
+print(json.dumps({"maxrss_kB": int(hwm.split()[1])}))
 """
 
 
@@ -242,7 +245,7 @@ def main() -> None:
                   f"  size ratio {r['size_ratio']:.2f}")
         if not args.skip_memory:
             gb = 0.3 if args.quick else args.memory_gb
-            print(f"peak memory ingesting a {gb:g} GB recording (subprocess ru_maxrss)")
+            print(f"peak memory ingesting a {gb:g} GB recording (subprocess VmHWM)")
             for fmt in ("binary", "wav"):
                 r = bench_memory(fmt, gb, tmp)
                 ok = "ok" if r["peak_rss_MB"] < r["target_MB"] else "ABOVE TARGET"
