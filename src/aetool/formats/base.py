@@ -206,18 +206,27 @@ def single_rate_shape(fmt: str, signals: Sequence[Signal]) -> tuple[int, float]:
     return n, fs
 
 
-def read_block(fh: Any, path: Path, offset: int, dtype: np.dtype, count: int) -> np.ndarray:
+def read_block(
+    fh: Any, path: Path, offset: int, dtype: np.dtype, count: int, out: np.ndarray | None = None
+) -> np.ndarray:
     """Read exactly ``count`` items of ``dtype`` at byte ``offset`` of the open file ``fh``.
 
     Plain reads, not a memory map: pages of a mapping held for a whole pass count in the
     process's resident memory, so streaming a 2 GB file through one map looks like 2 GB RSS.
-    A short read (the file was truncated after its header was parsed) is a :class:`FormatError`.
+    ``out`` (at least ``count`` items of ``dtype``) is filled and a view of it returned: a
+    reader that streams reuses one buffer, as a fresh large array per block costs a page fault
+    per 4 KiB page. A short read (the file was truncated after its header was parsed) is a
+    :class:`FormatError`.
     """
+    dtype = np.dtype(dtype)
+    if out is None or out.dtype != dtype or out.size < count:
+        out = np.empty(count, dtype=dtype)
+    target = out[:count]
     fh.seek(offset)
-    out = np.fromfile(fh, dtype=dtype, count=count)
-    if out.shape[0] != count:
-        raise FormatError(f"{path}: file ends early ({out.shape[0]} of {count} values at byte {offset})")
-    return out
+    got = fh.readinto(memoryview(target).cast("B"))
+    if got != count * dtype.itemsize:
+        raise FormatError(f"{path}: file ends early ({got // dtype.itemsize} of {count} values at byte {offset})")
+    return target
 
 
 def require(path: Path, condition: bool, message: str) -> None:

@@ -290,8 +290,9 @@ class BinaryReader(FormatReader):
 
     @staticmethod
     def _native(block: np.ndarray) -> np.ndarray:
-        """A contiguous native-byte-order copy."""
-        return np.ascontiguousarray(block, dtype=block.dtype.newbyteorder("="))
+        """A contiguous native-byte-order copy (always a copy: blocks are read into a reused
+        buffer, so a view would change under the consumer's feet)."""
+        return np.array(block, dtype=block.dtype.newbyteorder("="), order="C", copy=True)
 
     def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
         ch = header.channel(name)
@@ -326,11 +327,13 @@ class BinaryReader(FormatReader):
         n, c, dtype = layout["n_samples"], layout["channels"], layout["dtype"]
         frame = c * dtype.itemsize
         step = max(1, min(chunk_samples, BLOCK_BYTES // frame))
+        buffer = np.empty(step * c, dtype=dtype)  # reused for every block
         with self._open(header) as fh:
             for start in range(0, n, step):
                 stop = min(start + step, n)
                 offset = layout["header_bytes"] + start * frame
-                block = read_block(fh, header.path, offset, dtype, (stop - start) * c).reshape(-1, c)
+                block = read_block(fh, header.path, offset, dtype, (stop - start) * c, out=buffer)
+                block = block.reshape(-1, c)
                 for ch in wanted:
                     yield Chunk(ch.name, start, self._native(block[:, ch.index]))
 

@@ -288,7 +288,9 @@ class WavReader(FormatReader):
             private={"wav": info},
         )
 
-    def _frames(self, header: SourceHeader, start: int, stop: int, fh: Any = None) -> np.ndarray:
+    def _frames(
+        self, header: SourceHeader, start: int, stop: int, fh: Any = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
         """Frames ``start:stop`` as an (n, channels) array of the raw dtype.
 
         Plain block reads rather than a memory map, so resident memory stays bounded by the
@@ -298,12 +300,12 @@ class WavReader(FormatReader):
         c, width = info["channels"], info["width"]
         if fh is None:
             with open(header.path, "rb") as own:
-                return self._frames(header, start, stop, own)
+                return self._frames(header, start, stop, own, out)
         offset = info["offset"] + start * c * width
         if width == 3:
-            raw = read_block(fh, header.path, offset, np.dtype(np.uint8), (stop - start) * c * 3)
+            raw = read_block(fh, header.path, offset, np.dtype(np.uint8), (stop - start) * c * 3, out)
             return _int24(raw.reshape(-1, c, 3))
-        raw = read_block(fh, header.path, offset, np.dtype(info["disk"]), (stop - start) * c)
+        raw = read_block(fh, header.path, offset, np.dtype(info["disk"]), (stop - start) * c, out)
         frames = raw.reshape(-1, c)
         target = _raw_dtype(info)
         return frames if frames.dtype == target else frames.astype(target)
@@ -322,12 +324,18 @@ class WavReader(FormatReader):
         names = list(names) if names is not None else [c.name for c in header.channels]
         wanted = [header.channel(n) for n in names]
         step = max(1, min(chunk_samples, BLOCK_BYTES // info["block_align"]))
+        buffer: np.ndarray | None = None  # read_block reuses it for every block
         with open(header.path, "rb") as fh:
             for start in range(0, info["frames"], step):
                 stop = min(start + step, info["frames"])
-                block = self._frames(header, start, stop, fh)  # one sequential read of all channels
+                if buffer is None:
+                    width = 1 if info["width"] == 3 else 0
+                    buffer = np.empty(step * info["channels"] * (3 if width else 1),
+                                      dtype=np.uint8 if width else np.dtype(info["disk"]))
+                block = self._frames(header, start, stop, fh, buffer)  # one sequential read of all channels
                 for ch in wanted:
-                    yield Chunk(ch.name, start, np.ascontiguousarray(block[:, ch.index]))
+                    # a copy, never a view: the block lives in the reused read buffer
+                    yield Chunk(ch.name, start, np.array(block[:, ch.index], order="C", copy=True))
 
     def write(
         self,
