@@ -173,10 +173,24 @@ class FormatReader:
         raise NotImplementedError(f"format {self.name!r} cannot be written")
 
     def version(self) -> str:
-        """Name and version of the library doing the reading, stored as provenance."""
+        """Name and version of the library doing the reading, stored as provenance: the first
+        of ``requires`` (``"npTDMS 1.13.0"``), or aetool itself for its own parsers."""
+        from importlib.metadata import metadata
+
+        if self.requires:
+            meta = metadata(self.requires[0])  # the distribution's own spelling: npTDMS
+            return f"{meta['Name']} {meta['Version']}"
         from aetool._version import __version__
 
         return f"aetool {__version__}"
+
+    def check_range(self, header: SourceHeader, name: str, start: int, stop: int) -> SourceChannel:
+        """The channel ``name``, after checking ``start:stop`` lies inside it."""
+        ch = header.channel(name)
+        if not 0 <= start <= stop <= ch.n_samples:
+            raise FormatError(f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}")
+        return ch
+
 
 
 def rate_from_step(step_s: float) -> float:

@@ -243,11 +243,6 @@ class MdfReader(FormatReader):
     requires: ClassVar[tuple[str, ...]] = ("asammdf",)
     writable: ClassVar[bool] = True
 
-    def version(self) -> str:
-        from importlib.metadata import version
-
-        return f"asammdf {version('asammdf')}"
-
     def can_read(self, path: Path) -> bool:
         try:
             with open(path, "rb") as fh:
@@ -404,11 +399,7 @@ class MdfReader(FormatReader):
     # -- samples ----------------------------------------------------------------------------
 
     def _read(self, mdf: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        ch = header.channel(name)
-        if not 0 <= start <= stop <= ch.n_samples:
-            raise FormatError(
-                f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}"
-            )
+        self.check_range(header, name, start, stop)
         mode, gi, ci, element, dtype = header.private[name]
         if stop == start:
             return np.empty(0, dtype=dtype)

@@ -123,11 +123,6 @@ class TdmsReader(FormatReader):
     requires: ClassVar[tuple[str, ...]] = ("nptdms",)
     writable: ClassVar[bool] = True
 
-    def version(self) -> str:
-        from importlib.metadata import version
-
-        return f"npTDMS {version('npTDMS')}"
-
     def can_read(self, path: Path) -> bool:
         try:
             with open(path, "rb") as fh:
@@ -281,11 +276,7 @@ class TdmsReader(FormatReader):
     # -- samples ----------------------------------------------------------------------------
 
     def _read(self, tdms: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        ch = header.channel(name)
-        if not 0 <= start <= stop <= ch.n_samples:
-            raise FormatError(
-                f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}"
-            )
+        self.check_range(header, name, start, stop)
         group, channel, mode, scaler, dtype = header.private[name]
         try:
             obj = tdms[group][channel]

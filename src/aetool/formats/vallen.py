@@ -121,11 +121,6 @@ class VallenReader(FormatReader):
     requires: ClassVar[tuple[str, ...]] = ("vallenae",)
     writable: ClassVar[bool] = True
 
-    def version(self) -> str:
-        from importlib.metadata import version
-
-        return f"vallenae {version('vallenae')}"
-
     def can_read(self, path: Path) -> bool:
         path = Path(path)
         if path.suffix.lower() not in _SIBLING or not _is_sqlite(path):
@@ -324,11 +319,7 @@ class VallenReader(FormatReader):
     # -- samples ----------------------------------------------------------------------------
 
     def _check(self, header: SourceHeader, name: str, start: int, stop: int) -> dict[str, Any]:
-        ch = header.channel(name)
-        if not 0 <= start <= stop <= ch.n_samples:
-            raise FormatError(
-                f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}"
-            )
+        self.check_range(header, name, start, stop)
         return header.private[name]
 
     def _read_tra(self, db: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
