@@ -33,53 +33,9 @@ def test_baseline_matches_kernels(case):
     n = st.crank_deg.size
     out = np.full((n, K.N_OUT), np.nan)
     status = np.zeros(n, dtype=np.int64)
-    x0, tdx, lnf, dlnf = c["tab"]
 
     def kernel(k0, k1, rec):
-        K.run_steps(
-            k0,
-            k1,
-            rec,
-            st.dt,
-            num.h_min_lower,
-            num.h_min_upper,
-            st.U,
-            st.vp,
-            st.P0,
-            st.PN,
-            st.load,
-            st.tf,
-            st.deform,
-            st.profile,
-            st.weights,
-            c["dx"],
-            c["p_cav"],
-            c["sigma"],
-            c["vr"],
-            c["gt_k"],
-            x0,
-            tdx,
-            lnf,
-            dlnf,
-            c["use_fit"],
-            c["ln_eta0"],
-            c["Z"],
-            c["jfo"],
-            c["mu_f"],
-            num.tol_pressure,
-            num.max_newton,
-            num.tol_film,
-            num.tol_force,
-            num.max_balance,
-            np.zeros(0, dtype=np.int64),
-            out,
-            status,
-            np.zeros((0, 4, 1, 101)),
-            P,
-            r,
-            m_old,
-            u,
-        )
+        S.run_steps(st, num, k0, k1, rec, out, status, P, r, m_old, u)
 
     kernel(0, 330, False)  # to 330°, then both march through firing TDC
     stb = {

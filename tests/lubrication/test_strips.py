@@ -23,51 +23,7 @@ def _run(case, st, deform, weights, k1=120, h_init=None):
     u = np.array([math.log(h_init)] * 2 + [0.0])
     out = np.full((st.crank_deg.size, K.N_OUT), np.nan)
     status = np.zeros(st.crank_deg.size, dtype=np.int64)
-    x0, tdx, lnf, dlnf = c["tab"]
-    K.run_steps(
-        0,
-        k1,
-        True,
-        st.dt,
-        num.h_min_lower,
-        num.h_min_upper,
-        st.U,
-        st.vp,
-        st.P0,
-        st.PN,
-        st.load,
-        st.tf,
-        deform,
-        st.profile,
-        weights,
-        c["dx"],
-        c["p_cav"],
-        c["sigma"],
-        c["vr"],
-        c["gt_k"],
-        x0,
-        tdx,
-        lnf,
-        dlnf,
-        c["use_fit"],
-        c["ln_eta0"],
-        c["Z"],
-        c["jfo"],
-        c["mu_f"],
-        num.tol_pressure,
-        num.max_newton,
-        num.tol_film,
-        num.tol_force,
-        num.max_balance,
-        np.zeros(0, dtype=np.int64),
-        out,
-        status,
-        np.zeros((0, 4, ns, n)),
-        P,
-        r,
-        m_old,
-        u,
-    )
+    S.run_steps(st, num, 0, k1, True, out, status, P, r, m_old, u, deform=deform, weights=weights)
     return out[:k1], status[:k1]
 
 

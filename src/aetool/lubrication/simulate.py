@@ -203,6 +203,47 @@ def _field_indices(angles: tuple[float, ...], step_deg: float, n_steps: int) -> 
     return np.asarray(idx, dtype=np.int64)
 
 
+
+def run_steps(
+    st: Any,
+    num: Any,
+    k0: int,
+    k1: int,
+    record: bool,
+    out: NDArray,
+    status: NDArray,
+    P: NDArray,
+    r: NDArray,
+    m_old: NDArray,
+    u_hist: NDArray,
+    field_idx: NDArray | None = None,
+    fields: NDArray | None = None,
+    deform: NDArray | None = None,
+    weights: NDArray | None = None,
+) -> None:
+    """March the compiled stepper over steps ``k0:k1`` (the kernel's argument list in one place).
+
+    ``st`` is the :func:`setup` state and ``num`` the case's numerics; ``P``, ``r``, ``m_old``
+    (strips × nodes) and ``u_hist`` carry the state from call to call. ``deform`` and
+    ``weights`` override the setup's liner deformation and strip weights (the strip tests).
+    """
+    c = st.consts
+    x0, tdx, lnf, dlnf = c["tab"]
+    deform = st.deform if deform is None else deform
+    weights = st.weights if weights is None else weights
+    if field_idx is None:
+        field_idx = np.zeros(0, dtype=np.int64)
+    if fields is None:
+        fields = np.zeros((0, 4, P.shape[0], P.shape[1]))
+    K.run_steps(
+        k0, k1, record, st.dt, num.h_min_lower, num.h_min_upper, st.U, st.vp, st.P0, st.PN, st.load,
+        st.tf, deform, st.profile, weights, c["dx"], c["p_cav"], c["sigma"], c["vr"], c["gt_k"],
+        x0, tdx, lnf, dlnf, c["use_fit"], c["ln_eta0"], c["Z"], c["jfo"], c["mu_f"],
+        num.tol_pressure, num.max_newton, num.tol_film, num.tol_force, num.max_balance,
+        field_idx, out, status, fields, P, r, m_old, u_hist,
+    )
+
+
 def simulate(
     case: Case | str | Path | dict[str, Any],
     model: str = "original",
@@ -282,7 +323,6 @@ def simulate(
         m_old,
     )
     u_hist = np.array([math.log(num.initial_h)] * 2 + [0.0])
-    x0, tdx, lnf, dlnf = c["tab"]
     chunk = max(1, n_steps // 48)
     total = (num.warmup_cycles + 1) * n_steps
     h_end_warm = float("nan")
@@ -291,50 +331,7 @@ def simulate(
             record = cycle == num.warmup_cycles
             for k0 in range(0, n_steps, chunk):
                 k1 = min(n_steps, k0 + chunk)
-                K.run_steps(
-                    k0,
-                    k1,
-                    record,
-                    st.dt,
-                    num.h_min_lower,
-                    num.h_min_upper,
-                    st.U,
-                    st.vp,
-                    st.P0,
-                    st.PN,
-                    st.load,
-                    st.tf,
-                    st.deform,
-                    st.profile,
-                    st.weights,
-                    c["dx"],
-                    c["p_cav"],
-                    c["sigma"],
-                    c["vr"],
-                    c["gt_k"],
-                    x0,
-                    tdx,
-                    lnf,
-                    dlnf,
-                    c["use_fit"],
-                    c["ln_eta0"],
-                    c["Z"],
-                    c["jfo"],
-                    c["mu_f"],
-                    num.tol_pressure,
-                    num.max_newton,
-                    num.tol_film,
-                    num.tol_force,
-                    num.max_balance,
-                    field_idx,
-                    out,
-                    status,
-                    fields,
-                    P,
-                    r,
-                    m_old,
-                    u_hist,
-                )
+                run_steps(st, num, k0, k1, record, out, status, P, r, m_old, u_hist, field_idx, fields)
                 bar.update(k1 - k0)
             if cycle == num.warmup_cycles - 1:
                 h_end_warm = math.exp(u_hist[0])
