@@ -40,16 +40,9 @@ def kernel_runner(case, st):
     n = st.crank_deg.size
     out = np.full((n, K.N_OUT), np.nan)
     status = np.zeros(n, dtype=np.int64)
-    x0, tdx, lnf, dlnf = c["tab"]
-    fi = np.zeros(0, dtype=np.int64)
-    fields = np.zeros((0, 4, 1, n_nodes))
 
     def run(k0: int, k1: int, record: bool) -> None:
-        K.run_steps(k0, k1, record, st.dt, num.h_min_lower, num.h_min_upper, st.U, st.vp, st.P0, st.PN,
-                    st.load, st.tf, st.deform, st.profile, st.weights, c["dx"], c["p_cav"], c["sigma"], c["vr"],
-                    c["gt_k"], x0, tdx, lnf, dlnf, c["use_fit"], c["ln_eta0"], c["Z"], c["jfo"], c["mu_f"],
-                    num.tol_pressure, num.max_newton, num.tol_film, num.tol_force, num.max_balance,
-                    fi, out, status, fields, P, r, m_old, u)
+        S.run_steps(st, num, k0, k1, record, out, status, P, r, m_old, u)
 
     return run, (P, r, m_old, u), out, status
 
