@@ -257,7 +257,7 @@ def resolve(header: SourceHeader, cmap: ChannelMap | None) -> list[ResolvedChann
             n += 1
             name = f"{base}_{n}"
         taken.add(name)
-        role = guess_role(src.name)
+        role = str(src.attrs.get("role_hint") or guess_role(src.name))
         if cmap is not None and cmap.channels and role in {r.role for r in resolved}:
             role = "other"  # the map already assigned that role explicitly
         resolved.append(ResolvedChannel(src, name, role, src.unit, src.scale, src.offset))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import sqlite3
 from datetime import UTC, datetime
@@ -286,3 +287,12 @@ def test_not_a_vallen_sqlite(tmp_path, reader):
     assert not reader.can_read(path)
     with pytest.raises(FormatError, match=r"other\.tradb"):
         reader.read_header(path)
+
+
+@realdata
+def test_ingest_without_map_gives_ae_role_to_transient_channels(tmp_path, run_cli):
+    """An AE system's waveform channels are AE without a channel map; parametric inputs are not."""
+    code, out, err = run_cli("ingest", BEARING / "bearing.pridb", "-o", tmp_path / "s.h5", "--json")
+    assert code == 0, err
+    roles = {c["name"]: c["role"] for c in json.loads(out)["recordings"][0]["channels"]}
+    assert roles == {"ch1": "ae", "PA0": "other"}

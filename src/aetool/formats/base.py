@@ -50,7 +50,9 @@ class SourceChannel:
         Name of the time base the channel shares with others (MDF channel group, Vallen
         parametric table); channels of one time base have the same length and timing.
     attrs
-        Extra metadata kept with the channel in the store (text, numbers).
+        Extra metadata kept with the channel in the store (text, numbers). ``role_hint``
+        names the role a reader knows the channel plays (a Vallen transient channel is AE),
+        used when no channel map says otherwise.
     """
 
     name: str

@@ -234,7 +234,8 @@ class VallenReader(FormatReader):
                 # sample position, which serves only to place later records on one grid
                 name=name, dtype="int16", n_samples=n_total, fs_hz=float(fs),
                 t0_s=int(recs[0][6]) / timebase,
-                unit="V", scale=tr_mv * 1e-3, offset=0.0, index=len(channels), attrs=ch_attrs,
+                unit="V", scale=tr_mv * 1e-3, offset=0.0, index=len(channels),
+                attrs={**ch_attrs, "role_hint": "ae"},  # an AE system's transient channels are AE
             ))
             private[name] = {
                 "kind": "tra", "chan": chan, "trai": trai, "start": start - first,
