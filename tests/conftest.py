@@ -6,11 +6,18 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from support import REALDATA, SAMPLES
 
 os.environ.setdefault("AETOOL_PROGRESS", "0")  # keep test logs free of progress bars
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# CI runs the property tests with a fixed seed sequence (a red build must be reproducible);
+# local runs explore new examples each time
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture(scope="session")
