@@ -417,3 +417,15 @@ def test_samples_script_reproduces_a_sample(samples_dir, tmp_path):
 def test_replace_keeps_validation():
     with pytest.raises(InputError, match="cycles"):
         replace(SynthConfig(), cycles=-3)
+
+
+@pytest.mark.parametrize("fs_hz", [200e3, 500e3])
+def test_low_sample_rates_keep_the_ae_band_under_nyquist(fs_hz):
+    """Below 1 MS/s the 100–400 kHz AE content cannot be represented: it moves under Nyquist."""
+    from scipy import signal as sps
+
+    result = synthesize(SynthConfig(rpm=1800.0, torque_Nm=40.0, cycles=2, seed=5, fs_hz=fs_hz), single_rate=True)
+    ae = result.signal("AE").data.astype(float)
+    f, pxx = sps.welch(ae, fs=fs_hz, nperseg=4096)
+    assert f[np.argmax(pxx[f > 20e3]) + np.count_nonzero(f <= 20e3)] < 0.5 * fs_hz
+    assert np.isfinite(ae).all() and ae.std() > 0

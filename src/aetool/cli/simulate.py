@@ -31,6 +31,10 @@ def add_parser(subparsers: Any) -> None:
         default=None,
         help="cavitation model (default from the case: jfo)",
     )
+    p.add_argument("--pressure-from", metavar="STORE.h5",
+                   help="cylinder pressure measured on the bench: the store's pressure channel, "
+                        "cycle-averaged on the crank-angle grid (default: the case's own source)")
+    p.add_argument("--id", dest="rec_id", help="recording in --pressure-from (default: the only one)")
     p.add_argument("-o", "--output", required=True, metavar="RUN.h5", help="output HDF5 file")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     p.add_argument(
@@ -50,8 +54,20 @@ def run(args: argparse.Namespace) -> int:
     check_model(args.model)
     case = load_case(args.case)
     check_target(args.output, args.force)  # fail before the run, not after it
+    pressure, pressure_info = None, None
+    if args.pressure_from:
+        from aetool.lubrication.measured import pressure_from_store
+
+        crank_deg, p_pa, info = pressure_from_store(args.pressure_from, args.rec_id)
+        pressure = (crank_deg, p_pa)
+        pressure_info = {"source": "store", "store": str(args.pressure_from), **info}
+        print(f"aetool: cylinder pressure from {args.pressure_from} recording {info['recording']!r} "
+              f"({info['cycles']} cycles, peak {info['peak_bar']:.1f} bar at {info['peak_deg']:.1f} deg)",
+              file=sys.stderr)
     result = simulate(
         case,
+        pressure=pressure,
+        pressure_info=pressure_info,
         model=args.model,
         step_deg=args.step_deg,
         nodes=args.nodes,

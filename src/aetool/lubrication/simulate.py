@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -250,6 +251,7 @@ def simulate(
     step_deg: float | None = None,
     nodes: int | None = None,
     pressure: CylinderPressure | tuple[ArrayLike, ArrayLike] | None = None,
+    pressure_info: Mapping[str, Any] | None = None,
     cavitation: str | None = None,
     show_progress: bool = False,
 ) -> SimulationResult:
@@ -267,7 +269,11 @@ def simulate(
     nodes : int, optional
         Nodes across the ring face; default from the case.
     pressure : CylinderPressure or (crank_deg, p_Pa), optional
-        A measured absolute cylinder-pressure trace over one full cycle instead of the case's.
+        A measured absolute cylinder-pressure trace over one full cycle instead of the case's
+        (e.g. :func:`aetool.lubrication.measured.pressure_from_store`).
+    pressure_info : mapping, optional
+        Where that trace came from (recording, channel, cycles, ...): kept in the result's
+        settings as ``pressure_<key>`` and so in RUN.h5.
     cavitation : {"jfo", "reynolds"}, optional
         Override the case's cavitation model.
     show_progress : bool
@@ -298,6 +304,8 @@ def simulate(
         trace, pinfo = pressure, {}
     else:
         trace, pinfo = from_trace(pressure[0], pressure[1], case.pressure.ambient), {}
+    # where a given trace came from (a store recording, a file) goes into the result's settings
+    pinfo = {**pinfo, **dict(pressure_info or {})}
 
     t0 = time.perf_counter()
     st = setup(case, trace, num.step_deg, num.nodes)

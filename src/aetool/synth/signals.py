@@ -54,7 +54,9 @@ def smooth_step(distance_deg: NDArray, speed_deg_s: NDArray, rise_s: float) -> N
 
 @lru_cache(maxsize=16)
 def _bandpass(fs_hz: float, lo_hz: float, hi_hz: float, order: int) -> tuple[NDArray, float]:
-    sos = sps.butter(order, [lo_hz, min(hi_hz, 0.45 * fs_hz)], btype="bandpass", fs=fs_hz,
+    hi_hz = min(hi_hz, 0.45 * fs_hz)  # the band shrinks under Nyquist at low sample rates
+    lo_hz = min(lo_hz, 0.5 * hi_hz)
+    sos = sps.butter(order, [lo_hz, hi_hz], btype="bandpass", fs=fs_hz,
                      output="sos")
     return sos, _noise_gain(None, sos=sos)  # type: ignore[arg-type]
 
@@ -130,8 +132,11 @@ def burst_waveform(tr: Transient, t_s: NDArray, fs_hz: float, base_seed: int) ->
     property of the burst and not of one noise draw.
     """
     rng = np.random.default_rng([base_seed, *tr.seed])
+    # below ~1.1 MS/s the 100–400 kHz band does not fit under Nyquist: the tones move down
+    # with it (unchanged at and above 1 MS/s)
     hi = min(390e3, 0.45 * fs_hz)
-    f1 = rng.uniform(130e3, min(190e3, hi - 100e3))
+    lo = min(130e3, 0.45 * hi)
+    f1 = rng.uniform(lo, max(lo, min(190e3, hi - 100e3)))
     f = np.array([f1, min(hi, f1 + rng.uniform(90e3, 130e3))])
     ph = rng.uniform(0.0, 2.0 * np.pi, size=2)
     w = np.array([1.0, 0.6])
