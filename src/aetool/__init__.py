@@ -20,8 +20,7 @@ _PUBLIC = {
     "Channel": "aetool.recording:Channel",
     "simulate": "aetool.lubrication.simulate:simulate",
     "load_case": "aetool.lubrication.case:load_case",
-    "validate": "aetool.validate.compare:validate",
-    "synth": "aetool.synth:synthesize",
+    "synthesize": "aetool.synth:synthesize",
 }
 
 __all__ = ["__version__", *_PUBLIC]
