@@ -227,3 +227,20 @@ def test_chunking_never_changes_results(n, chunk, seed):
         assert np.max(np.abs(y - ref)) <= 1e-6 * np.max(np.abs(ref))
     s = DenoiseSettings(wavelet="db4", level=3, threshold=0.5)
     np.testing.assert_allclose(denoise_array(x, s, chunk_samples=chunk), wavelet_denoise(x, s), atol=1e-12)
+
+
+def test_sure_is_an_unbiased_estimate_of_the_soft_threshold_risk():
+    """Stein (1981): E[SURE(t)] = E‖η_t(x) − θ‖² for x = θ + N(0, 1); checked by Monte Carlo
+    against the true risk, which needs θ (SURE itself does not)."""
+    rng = np.random.default_rng(11)
+    theta = np.concatenate([np.zeros(400), rng.uniform(-6, 6, 100)])
+    for t in (0.5, 1.5, 3.0):
+        sure, true = [], []
+        for _ in range(400):
+            x = theta + rng.standard_normal(theta.size)
+            sure.append(sure_risk(x, t))
+            soft = np.sign(x) * np.maximum(np.abs(x) - t, 0.0)
+            true.append(np.sum((soft - theta) ** 2))
+        # the two means agree within a few standard errors of the Monte Carlo
+        se = np.std(np.array(sure) - np.array(true)) / np.sqrt(len(sure))
+        assert abs(np.mean(sure) - np.mean(true)) < 4 * se + 1e-9
