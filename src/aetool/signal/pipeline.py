@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from aetool.errors import InputError
+from aetool.progress import progress as progress_bar
 from aetool.provenance import history_entry
 from aetool.recording import Channel, Recording
 from aetool.signal._stream import threaded
@@ -392,25 +393,6 @@ class ProcessResult:
 # ---------------------------------------------------------------------- run
 
 
-class _NoBar:
-    def __enter__(self) -> _NoBar:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-    def update(self, n: int) -> None:
-        return None
-
-
-def _bar(show: bool, total: int, rec_id: str) -> Any:
-    if not show:
-        return _NoBar()
-    from aetool.progress import progress
-
-    return progress(total=total, desc=f"process {rec_id}", unit="S", unit_scale=True)
-
-
 def _versions() -> dict[str, str]:
     import pywt
     import scipy
@@ -497,7 +479,7 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
         sft = make_stft(fs, cfg.stft.nperseg, cfg.stft.hop, cfg.stft.window)
         stft_stream = StftStream(sft, n)
         spectrum = AngleSpectrum(ca, sft, ae.t0_s, cfg.stft.bin_deg, cfg.stft.bands_hz)
-    with _bar(progress, n, recording.id) as bar:
+    with progress_bar(total=n, desc=f"process {recording.id}", unit="S", unit_scale=True, enabled=progress) as bar:
         for start, block in stream:
             binner.add(start, block)
             if stft_stream is not None:
