@@ -156,8 +156,7 @@ class FormatReader:
     ) -> Iterator[Chunk]:
         """Yield raw blocks of the named channels (all if ``None``), each at most
         ``chunk_samples`` long, in any order; every sample of every channel exactly once."""
-        wanted = list(names) if names is not None else [c.name for c in header.channels]
-        for name in wanted:
+        for name in self.wanted(header, names):
             ch = header.channel(name)
             for start in range(0, ch.n_samples, chunk_samples):
                 stop = min(start + chunk_samples, ch.n_samples)
@@ -185,6 +184,15 @@ class FormatReader:
         from aetool._version import __version__
 
         return f"aetool {__version__}"
+
+    @staticmethod
+    def wanted(header: SourceHeader, names: Sequence[str] | None) -> list[str]:
+        """The channel names asked for (all if ``None``), each checked to exist before any
+        sample is read."""
+        wanted = list(names) if names is not None else [c.name for c in header.channels]
+        for name in wanted:
+            header.channel(name)
+        return wanted
 
     def check_range(self, header: SourceHeader, name: str, start: int, stop: int) -> SourceChannel:
         """The channel ``name``, after checking ``start:stop`` lies inside it."""
@@ -243,6 +251,17 @@ def read_block(
     if got != count * dtype.itemsize:
         raise FormatError(f"{path}: file ends early ({got // dtype.itemsize} of {count} values at byte {offset})")
     return target
+
+
+def check_file(path: Path, is_format: bool, what: str, min_bytes: int = 1) -> None:
+    """The checks every reader makes before handing a file to its library: it exists, is not
+    empty, passes the format's content probe (``is_format``, with ``what`` the message when it
+    does not) and holds at least ``min_bytes``."""
+    require(path, path.is_file(), "no such file")
+    size = path.stat().st_size
+    require(path, size > 0, "file is empty")
+    require(path, is_format, what)
+    require(path, size >= min_bytes, f"truncated file ({size} bytes, shorter than a header)")
 
 
 def require(path: Path, condition: bool, message: str) -> None:

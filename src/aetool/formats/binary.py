@@ -320,10 +320,7 @@ class BinaryReader(FormatReader):
             # each channel is contiguous: the per-channel default reads it sequentially
             yield from super().iter_chunks(header, names, chunk_samples)
             return
-        wanted = [
-            header.channel(n)
-            for n in (names if names is not None else [c.name for c in header.channels])
-        ]
+        wanted = [header.channel(n) for n in self.wanted(header, names)]
         n, c, dtype = layout["n_samples"], layout["channels"], layout["dtype"]
         frame = c * dtype.itemsize
         step = max(1, min(chunk_samples, BLOCK_BYTES // frame))

@@ -496,7 +496,7 @@ class MatReader(FormatReader):
         names: Sequence[str] | None = None,
         chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
     ) -> Iterator[Chunk]:
-        names = list(names) if names is not None else [c.name for c in header.channels]
+        names = self.wanted(header, names)
         entries = [header.private["mat"][header.channel(n).name] for n in names]
         n = header.channels[0].n_samples
         mat = _open(header.path)

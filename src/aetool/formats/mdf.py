@@ -44,6 +44,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    check_file,
     rate_from_step,
     require,
 )
@@ -254,10 +255,7 @@ class MdfReader(FormatReader):
         from asammdf import MDF
 
         path = Path(path)
-        require(path, path.is_file(), "no such file")
-        require(path, path.stat().st_size > 0, "file is empty")
-        require(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)")
-        require(path, path.stat().st_size >= 64, "truncated MDF file (shorter than its ID block)")
+        check_file(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)", 64)
         logger = logging.getLogger("asammdf")
         level = logger.level
         logger.setLevel(logging.CRITICAL)  # asammdf logs (and swallows) some parse errors
@@ -446,9 +444,7 @@ class MdfReader(FormatReader):
         names: Sequence[str] | None = None,
         chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
     ) -> Iterator[Chunk]:
-        wanted = list(names) if names is not None else [c.name for c in header.channels]
-        for name in wanted:
-            header.channel(name)
+        wanted = self.wanted(header, names)
         mdf = self._open(header.path)
         try:
             for name in wanted:

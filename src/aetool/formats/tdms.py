@@ -38,6 +38,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    check_file,
     rate_from_step,
     require,
 )
@@ -136,10 +137,7 @@ class TdmsReader(FormatReader):
         from nptdms import TdmsFile
 
         path = Path(path)
-        require(path, path.is_file(), "no such file")
-        require(path, path.stat().st_size > 0, "file is empty")
-        require(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)")
-        require(path, path.stat().st_size >= 28, "truncated TDMS file (shorter than a lead-in)")
+        check_file(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)", 28)
         logger = logging.getLogger("nptdms")
         collect = _Collect()
         logger.addHandler(collect)
@@ -319,9 +317,7 @@ class TdmsReader(FormatReader):
         block by block would read a large segment many times over; walking the stored chunks
         reads every byte once, and memory stays bounded by the file's own chunk size.
         """
-        wanted = list(names) if names is not None else [c.name for c in header.channels]
-        for name in wanted:
-            header.channel(name)  # unknown names fail before anything is read
+        wanted = self.wanted(header, names)
         tdms = self._open(header.path)  # one open (metadata parse) for every block
         try:
             for name in wanted:

@@ -501,7 +501,7 @@ class TextReader(FormatReader):
         """All wanted channels of each block together; the time column is checked as it
         streams (a gap or step → :class:`FormatError` naming the line and the times)."""
         info = header.private["text"]
-        names = list(names) if names is not None else [c.name for c in header.channels]
+        names = self.wanted(header, names)
         wanted = [header.channel(n) for n in names]
         if not wanted:
             return

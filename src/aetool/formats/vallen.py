@@ -39,6 +39,7 @@ from aetool.formats.base import (
     Signal,
     SourceChannel,
     SourceHeader,
+    check_file,
     rate_from_step,
     require,
 )
@@ -90,9 +91,7 @@ def _pair(path: Path) -> tuple[Path, Path | None]:
     path = Path(path)
     suffix = path.suffix.lower()
     require(path, suffix in _SIBLING, "expected a .pridb or .tradb file")
-    require(path, path.is_file(), "no such file")
-    require(path, path.stat().st_size > 0, "file is empty")
-    require(path, _is_sqlite(path), "not a Vallen database (not an SQLite file)")
+    check_file(path, _is_sqlite(path), "not a Vallen database (not an SQLite file)")
     _check_size(path)
     sibling = path.with_suffix(_SIBLING[suffix])
     if suffix == ".pridb":
@@ -400,9 +399,7 @@ class VallenReader(FormatReader):
         names: Sequence[str] | None = None,
         chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
     ) -> Iterator[Chunk]:
-        wanted = list(names) if names is not None else [c.name for c in header.channels]
-        for name in wanted:
-            header.channel(name)
+        wanted = self.wanted(header, names)
         db = self._open_tradb(header)
         try:
             for name in wanted:

@@ -321,7 +321,7 @@ class WavReader(FormatReader):
         chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
     ) -> Iterator[Chunk]:
         info = header.private["wav"]
-        names = list(names) if names is not None else [c.name for c in header.channels]
+        names = self.wanted(header, names)
         wanted = [header.channel(n) for n in names]
         step = max(1, min(chunk_samples, BLOCK_BYTES // info["block_align"]))
         buffer: np.ndarray | None = None  # read_block reuses it for every block
