@@ -19,18 +19,22 @@ larger than 1.5× the median step (a gap), no step off the median by more than 1
 step's rate, less sensitive to the rounding of printed times — snapped to a whole number of Hz
 when it is within 1e-9 of one (printed time stamps cannot carry more).
 
-Reading is chunked with ``pandas.read_csv(chunksize=..., engine="c")``: :meth:`read_header` scans
-only the time column (or the first column) to count rows and check the time axis, and
-:meth:`TextReader.iter_chunks` parses the channel columns block by block, yielding all channels
-of one block together. Channels are float64: a column's type cannot be known before the whole
-file is read, and float64 holds every integer below 2**53 exactly, so integer-valued columns
-(ADC codes, TTL levels) keep their values. Empty fields and ``nan`` parse as NaN, ``inf`` as
-infinity; both are kept (the store records runs of non-finite samples).
+Reading streams line-aligned byte blocks through a compiled parser on two threads
+(:mod:`aetool.formats.textstream`); lines it does not parse (quoted fields, ``NA``, words) are
+handed to ``pandas.read_csv``, so what is read is what pandas reads, with numbers correctly
+rounded (equal to Python's ``float()``). :meth:`read_header` counts rows by counting line ends
+(no parsing) and checks the head of the time column; :meth:`TextReader.iter_chunks` parses the
+channel columns block by block, yielding all channels of one block together and checking the
+rest of the time column as it goes. Channels are float64: a column's type cannot be known
+before the whole file is read, and float64 holds every integer below 2**53 exactly, so
+integer-valued columns (ADC codes, TTL levels) keep their values. Empty fields and ``nan``
+parse as NaN, ``inf`` as infinity; both are kept (the store records runs of non-finite samples).
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import re
 from collections.abc import Iterator, Mapping, Sequence
@@ -41,6 +45,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
+from aetool.formats import textstream
 from aetool.formats.base import (
     DEFAULT_CHUNK_SAMPLES,
     Chunk,
@@ -54,15 +59,12 @@ from aetool.formats.base import (
 
 SNIFF_BYTES = 64 << 10
 SNIFF_LINES = 50
-#: rows per block of a one-column scan (8 MiB of float64)
-SCAN_ROWS = 1 << 20
 #: rows of the time column that read_header checks (the rest is checked while streaming)
 HEAD_ROWS = 1 << 16
-#: bytes of parsed float64 values per block in iter_chunks
-BLOCK_BYTES = 64 << 20
-#: rows per parsed block at most: pandas' C parser is fastest on blocks of ~2**18 rows (it
-#: concatenates its internal pieces for larger ones; measured 15-20 % faster than 2**21)
-MAX_BLOCK_ROWS = 1 << 18
+#: bytes read per block for a few rows (the header's look at the time column, read_range)
+SMALL_BLOCK = 1 << 20
+#: bytes per block of values written by TextReader.write
+WRITE_BLOCK = 64 << 20
 #: jitter and gap limits of a time column, relative to the median step
 JITTER = 0.01
 GAP = 1.5
@@ -72,6 +74,8 @@ _TIME_NAME = re.compile(
     r"\s*[_ ]?\s*[\[\(]?\s*(s|sec|ms|us|µs|μs|ns)?\s*[\]\)]?\s*$",
     re.IGNORECASE,
 )
+#: what pandas reads as missing by default (besides "nan"), with the empty field
+_NA_WORDS = {"", "NA", "N/A", "n/a", "NULL", "null", "None", "<NA>", "#N/A", "#NA", "-NaN", "-nan"}
 _UNIT_SECONDS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6, "ns": 1e-9}
 
 
@@ -160,12 +164,20 @@ def sniff(path: Path) -> dict[str, Any]:
     except csv.Error as exc:
         raise FormatError(f"{path}: cannot split line {skip + 1} ({exc})") from exc
     decimal = "."
-    if (
-        sep == ";"
-        and any("," in f for f in sample)
-        and all(_is_number(f, ",") or not f.strip() for f in sample)
-    ):
-        decimal = ","
+    if sep == ";":
+        # the first sampled row of numbers with a comma decides (rows of integers before it
+        # have none; the first row may be the header)
+        for line in body:
+            try:
+                fields = _split(line, sep)
+            except csv.Error:
+                break
+            numbers = all(_is_number(f, ",") or f.strip() in _NA_WORDS for f in fields)
+            if numbers and any("," in f for f in fields):
+                decimal = ","
+                break
+            if not numbers and line is not body[0]:
+                break
     has_header = any(f.strip() and not _is_number(f, decimal) for f in first)
     if not has_header:
         sample = first
@@ -183,6 +195,7 @@ def sniff(path: Path) -> dict[str, Any]:
                 raise FormatError(
                     f"{path}: line {skip + k + 1} has {count} fields, the first row has {n_cols}"
                 )
+    lengths = sorted(len(ln) + 1 for ln in lines[skip + 1 :][:SNIFF_LINES] if ln.strip())
     meta: dict[str, Any] = {}
     for line in preamble:
         if line.startswith("aetool:"):
@@ -198,6 +211,7 @@ def sniff(path: Path) -> dict[str, Any]:
         "skip": skip + (1 if has_header else 0),  # lines before the first data row
         "header": [f.strip() for f in first] if has_header else None,
         "n_cols": n_cols,
+        "line_bytes": float(lengths[len(lengths) // 2]) if lengths else 16.0,
         "meta": meta if isinstance(meta, dict) else {},
     }
 
@@ -233,12 +247,13 @@ class TextReader(FormatReader):
 
     # ------------------------------------------------------------------ parsing helpers
 
-    def _reader(self, path: Path, info: Mapping[str, Any], *, stream: bool, **extra: Any):
-        """``pandas.read_csv`` with the sniffed dialect.
+    def _reader(self, source: Any, info: Mapping[str, Any], **extra: Any) -> Any:
+        """``pandas.read_csv`` of ``source`` (lines without a header) with the sniffed dialect.
 
-        Streaming reads let pandas take the header row (``header=0``: cheaper than passing
-        ``names``); range reads skip straight to their first row without one. Columns are
-        always addressed by position (``usecols`` of indices).
+        Raises
+        ------
+        FormatError
+            Without the file's name: the caller knows where the lines came from.
         """
         import pandas as pd
 
@@ -250,59 +265,49 @@ class TextReader(FormatReader):
             "dtype": np.float64,
             # a blank line is a row (NaN): row numbers stay line numbers, counts stay counts
             "skip_blank_lines": False,
+            "header": None,
         }
-        if stream:
-            kwargs["skiprows"] = info["preamble"]
-            kwargs["header"] = 0 if info["header"] is not None else None
-        else:
-            kwargs["header"] = None
         kwargs.update(extra)
         try:
-            return pd.read_csv(path, **kwargs)
+            return pd.read_csv(source, **kwargs)
         except (ValueError, OSError, pd.errors.ParserError) as exc:
-            raise FormatError(f"{path}: cannot parse as delimited text ({_one_line(exc)})") from exc
+            raise FormatError(_one_line(exc)) from exc
 
-    def _blocks(
-        self, path: Path, info: Mapping[str, Any], rows: int, usecols: list[int], nrows: int
-    ) -> Iterator[tuple[int, list[np.ndarray]]]:
-        """(first row, one float64 array per column in usecols order); errors name the line."""
-        import pandas as pd
+    def _stream(
+        self, path: Path, info: Mapping[str, Any], usecols: list[int], nrows: int,
+        start: int = 0, block_bytes: int | None = None, threads: int | None = None,
+    ) -> Iterator[tuple[int, np.ndarray]]:
+        """(first row, ``(len(usecols), rows)`` float64) blocks of data rows ``start`` on."""
+        dialect = textstream.Dialect(
+            info["sep"], info["decimal"], info["n_cols"], info.get("line_bytes", 16.0)
+        )
 
-        reader = self._reader(path, info, stream=True, chunksize=rows, usecols=usecols, nrows=nrows)
-        row = 0
-        with reader:
-            while True:
-                try:
-                    df = next(reader)
-                except StopIteration:
-                    return
-                except (ValueError, pd.errors.ParserError) as exc:
-                    raise FormatError(
-                        f"{path}: cannot parse the rows from line {info['skip'] + row + 1} on "
-                        f"({_one_line(exc)})"
-                    ) from exc
-                # one contiguous float64 array per column (pandas keeps one block per column)
-                yield (
-                    row,
-                    [np.ascontiguousarray(df.iloc[:, k].to_numpy()) for k in range(df.shape[1])],
-                )
-                row += len(df)
+        def foreign(data: bytes, n_lines: int) -> np.ndarray:
+            # lines the compiled parser leaves alone: pandas reads them as it would the file
+            names = list(range(info["n_cols"]))
+            df = self._reader(io.BytesIO(data), info, usecols=usecols, names=names)
+            if len(df) != n_lines:
+                raise FormatError(f"{len(df)} rows in {n_lines} lines: lines of blanks?")
+            return df.to_numpy(dtype=np.float64).T
+
+        offset = textstream.data_offset(path, info["skip"] + start)
+        first_line = info["skip"] + start + 1
+        for row, values in textstream.iter_blocks(
+            path, dialect, usecols, nrows, offset, foreign, first_line, block_bytes, threads
+        ):
+            yield start + row, values
 
     def _count_rows(self, path: Path, info: Mapping[str, Any]) -> int:
-        """Data rows: newlines counted in 16 MiB blocks (no parsing), less blank lines at the end.
+        """Data rows: line ends counted (no parsing), less blank lines at the end.
 
         Blank lines inside the data are rows too (``skip_blank_lines=False``): a missing row
         parses as NaN (the store masks it), and in the time column it is reported by line.
         """
-        newlines, last = 0, b""
-        buffer = bytearray(16 << 20)  # one reused buffer: fresh 16 MiB objects cost page faults
-        view = memoryview(buffer)
-        with open(path, "rb", buffering=0) as fh:
-            while n := fh.readinto(buffer):
-                block = view[:n]
-                newlines += buffer.count(b"\n", 0, n)
-                tail = bytes(block[-SNIFF_BYTES:])
-                last = (last + tail)[-SNIFF_BYTES:] if n < SNIFF_BYTES else tail
+        newlines = textstream.count_newlines(path)
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            fh.seek(max(0, size - SNIFF_BYTES))
+            last = fh.read()
         # lines up to and including the last one with content; trailing blank lines are no rows
         content = last.rstrip(b" \t\r\n")
         return newlines - last[len(content) :].count(b"\n") + 1 - info["skip"]
@@ -391,8 +396,7 @@ class TextReader(FormatReader):
             raise FormatError(f"{path}: no data rows")
         t0 = 0.0
         if t_idx is not None:
-            head = self._reader(path, info, stream=True, nrows=min(n, HEAD_ROWS), usecols=[t_idx])
-            head = head.iloc[:, 0].to_numpy()
+            head = self._read_rows(path, info, [t_idx], 0, min(n, HEAD_ROWS))[0]
             t0 = float(head[0]) * t_unit
             if n < 2:
                 if fs_given is None:
@@ -464,8 +468,27 @@ class TextReader(FormatReader):
 
     # ------------------------------------------------------------------ samples
 
+    def _read_rows(
+        self, path: Path, info: Mapping[str, Any], usecols: list[int], start: int, stop: int
+    ) -> np.ndarray:
+        """Rows ``start:stop`` of the columns ``usecols``, ``(len(usecols), rows)`` float64."""
+        parts = [
+            values
+            for _, values in self._stream(
+                path, info, usecols, stop - start, start,
+                min(SMALL_BLOCK, textstream.BLOCK_BYTES), threads=0,
+            )
+        ]
+        block = np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0] if parts else None
+        if block is None or block.shape[1] != stop - start:
+            got = 0 if block is None else block.shape[1]
+            raise FormatError(
+                f"{path}: file changed since its header was read ({got} rows at {start})"
+            )
+        return block
+
     def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        """Rows ``start:stop`` of one column (pandas skips to ``start`` without converting)."""
+        """Rows ``start:stop`` of one column (line ends are counted to ``start``, not parsed)."""
         ch = header.channel(name)
         info = header.private["text"]
         stop = min(stop, header.private["rows"])
@@ -473,19 +496,7 @@ class TextReader(FormatReader):
             return np.empty(0, dtype=np.float64)
         t_idx, t_unit, _, fs = header.private["time"]
         cols = sorted({ch.index} | ({t_idx} if t_idx is not None else set()))
-        df = self._reader(
-            header.path,
-            info,
-            stream=False,
-            skiprows=info["skip"] + start,
-            nrows=stop - start,
-            usecols=cols,
-        )
-        block = df.to_numpy(dtype=np.float64).T
-        if block.shape[1] != stop - start:
-            raise FormatError(
-                f"{header.path}: file changed since its header was read ({block.shape[1]} rows at {start})"
-            )
+        block = self._read_rows(header.path, info, cols, start, stop)
         if t_idx is not None:
             _TimeCheck(header.path, info["skip"], t_unit, 1.0 / fs).feed(
                 start, block[cols.index(t_idx)]
@@ -511,18 +522,19 @@ class TextReader(FormatReader):
         check = (
             _TimeCheck(header.path, info["skip"], t_unit, 1.0 / fs) if t_idx is not None else None
         )
-        rows = max(1, min(chunk_samples, MAX_BLOCK_ROWS, BLOCK_BYTES // (8 * len(cols))))
         total = 0
-        for row, block in self._blocks(header.path, info, rows, cols, header.private["rows"]):
+        for row, block in self._stream(header.path, info, cols, header.private["rows"]):
             if check is not None:
                 check.feed(row, block[pos[t_idx]])
-            for ch in wanted:
-                yield Chunk(ch.name, row, block[pos[ch.index]])
-            total = row + len(block[0])
+            for lo in range(0, block.shape[1], chunk_samples):
+                hi = min(lo + chunk_samples, block.shape[1])
+                for ch in wanted:
+                    yield Chunk(ch.name, row + lo, block[pos[ch.index], lo:hi])
+            total = row + block.shape[1]
         if total != header.private["rows"]:
             raise FormatError(
                 f"{header.path}: {total} data rows, but {header.private['rows']} lines were "
-                "counted (blank lines of spaces, or the file changed since its header was read)"
+                "counted (the file changed since its header was read)"
             )
 
     # ------------------------------------------------------------------ writing
@@ -572,7 +584,7 @@ class TextReader(FormatReader):
             },
         }
         columns = (["time_s"] if time_column else []) + names
-        step = max(1, BLOCK_BYTES // (24 * len(columns)))
+        step = max(1, WRITE_BLOCK // (24 * len(columns)))
         with open(path, "w", encoding="utf-8", newline="") as fh:
             fh.write("# aetool: " + json.dumps(meta) + "\n")
             if header:
@@ -600,17 +612,21 @@ class _TimeCheck:
         """Check rows ``row : row + len(t)`` (continuing from the previous call)."""
         if len(t) == 0:
             return
+        from aetool.formats._textparse import first_bad_step
+
+        # one compiled pass on the hot path: a NaN, a backward step, a gap and jitter all fail
+        prev = np.nan if self.last is None else self.last
+        if first_bad_step(t, self.unit, prev, self.step, JITTER * self.step) < 0:
+            self.last = float(t[-1]) * self.unit
+            return
+        # the failure, described from the plain arrays
         t = t * self.unit if self.unit != 1.0 else t
         if self.last is not None:
             prev, cur, base = np.concatenate(([self.last], t[:-1])), t, row
         else:
             prev, cur, base = t[:-1], t[1:], row + 1  # base: row of cur[0]
-        self.last = float(t[-1])
         d = cur - prev
-        # one pass on the hot path: a NaN, a backward step, a gap and jitter all fail this test
         ok = np.abs(d - self.step) <= JITTER * self.step
-        if ok.all() and (base > row or np.isfinite(t[0])):
-            return
         if not np.isfinite(t).all():
             i = int(np.argmax(~np.isfinite(t)))
             raise FormatError(
