@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import queue
 import threading
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -45,31 +46,61 @@ def sha256_of(paths: Sequence[Path]) -> str:
     """sha256 over the bytes of ``paths`` in order (one file: the file's own sha256)."""
     digest = hashlib.sha256()
     buffer = bytearray(_HASH_BLOCK)  # reused: a fresh 8 MiB object per read costs page faults
-    view = memoryview(buffer)
     for path in paths:
-        with open(path, "rb", buffering=0) as fh:
-            while n := fh.readinto(buffer):
-                digest.update(view[:n])
+        _hash_file(digest, path, buffer)
     return digest.hexdigest()
 
 
+def _hash_file(
+    digest: Any, path: Path, buffer: bytearray, stop: threading.Event | None = None
+) -> None:
+    view = memoryview(buffer)
+    with open(path, "rb", buffering=0) as fh:
+        while (n := fh.readinto(buffer)) and not (stop is not None and stop.is_set()):
+            digest.update(view[:n])
+
+
 class _Hasher(threading.Thread):
-    """sha256 of the source files on a background thread."""
+    """sha256 of the source files on a background thread.
+
+    It starts on the file given before its header is read (the header may name sibling files,
+    :meth:`extend` adds them), so hashing overlaps the reader's own first pass over the file.
+    """
 
     def __init__(self, paths: Sequence[Path]):
         super().__init__(daemon=True)
         self.paths = list(paths)
+        self._queue: queue.SimpleQueue[Path | None] = queue.SimpleQueue()
+        for path in self.paths:
+            self._queue.put(path)
         self.result: str | None = None
         self.error: BaseException | None = None
+        self._cancelled = threading.Event()
         self.start()
 
+    def cancel(self) -> None:
+        """Stop hashing (the ingest failed before it needed the value)."""
+        self._cancelled.set()
+        self._queue.put(None)
+
+    def extend(self, paths: Sequence[Path]) -> None:
+        """Hash ``paths`` after the ones given so far."""
+        for path in paths:
+            self.paths.append(path)
+            self._queue.put(path)
+
     def run(self) -> None:
-        try:
-            self.result = sha256_of(self.paths)
-        except BaseException as exc:  # reported by value()
-            self.error = exc
+        digest = hashlib.sha256()
+        buffer = bytearray(_HASH_BLOCK)
+        while (path := self._queue.get()) is not None:
+            try:
+                _hash_file(digest, path, buffer, self._cancelled)
+            except BaseException as exc:  # reported by value()
+                self.error = exc
+        self.result = digest.hexdigest()
 
     def value(self) -> str:
+        self._queue.put(None)
         self.join()
         if self.error is not None:
             raise InputError(f"{self.paths[0]}: cannot read for hashing ({self.error})")
@@ -102,21 +133,34 @@ class _Plan:
 def _plan(inputs: Sequence[Path], fmt: str | None, cmap: ChannelMap | None, rec_id: str | None) -> list[_Plan]:
     if rec_id is not None and len(inputs) > 1:
         raise InputError(f"--id {rec_id!r} names one recording but {len(inputs)} inputs were given")
-    plans = []
+    plans: list[_Plan] = []
+    hashers: list[_Hasher] = []
     ids: set[str] = set()
-    for path in inputs:
-        path = Path(path)
-        reader = detect(path, fmt)
-        options = cmap.reader_options if cmap is not None else {}
-        header = reader.read_header(path, options)
-        if not header.channels:
-            raise FormatError(f"{path}: no channels found")
-        resolved = resolve(header, cmap)
-        this_id = rec_id or path.stem
-        if this_id in ids:
-            raise InputError(f"{path}: recording id {this_id!r} given twice in one ingest; use --id")
-        ids.add(this_id)
-        plans.append(_Plan(path, reader, header, resolved, this_id, _Hasher(source_files(header))))
+    try:
+        for path in inputs:
+            path = Path(path)
+            reader = detect(path, fmt)
+            options = cmap.reader_options if cmap is not None else {}
+            hashers.append(_Hasher([path]))
+            header = reader.read_header(path, options)
+            files = source_files(header)
+            if files[0].resolve() != path.resolve():  # a sibling comes first: hash in that order
+                hashers[-1].cancel()
+                hashers[-1] = _Hasher(files)
+            else:
+                hashers[-1].extend(files[1:])
+            if not header.channels:
+                raise FormatError(f"{path}: no channels found")
+            resolved = resolve(header, cmap)
+            this_id = rec_id or path.stem
+            if this_id in ids:
+                raise InputError(f"{path}: recording id {this_id!r} given twice in one ingest; use --id")
+            ids.add(this_id)
+            plans.append(_Plan(path, reader, header, resolved, this_id, hashers[-1]))
+    except BaseException:
+        for hasher in hashers:
+            hasher.cancel()
+        raise
     return plans
 
 
@@ -161,6 +205,9 @@ def _write_recording(
             dtype=dtype,
             chunks=chunk_length(dtype, src.n_samples) if src.n_samples else None,
             **(compression_options(compression, dtype) if src.n_samples else {}),
+            # uncompressed blocks go straight to the file: HDF5's chunk cache would only add a
+            # copy (a filter needs whole chunks, so compressed datasets keep it)
+            **({"rdcc_nbytes": 0} if compression == "none" else {}),
         )
         write_attrs(
             ds,
@@ -298,34 +345,38 @@ def ingest(
     compression_options(compression, np.dtype("int16"))  # validate the name before any work
     cmap = _as_channel_map(channel_map)
     plans = _plan([Path(p) for p in inputs], fmt, cmap, rec_id)
-    existing = _existing(store_path)
-    by_sha = {info["sha256"]: rid for rid, info in existing.items()}
-    todo: list[_Plan] = []
-    unchanged: list[dict[str, str]] = []
-    for plan in plans:
-        if plan.rec_id in existing and not force:
-            # a re-ingest of the same file is the common case: settle it before copying anything
-            sha = plan.hasher.value()
-            if existing[plan.rec_id]["sha256"] == sha:
-                unchanged.append({"id": plan.rec_id, "source": str(plan.path), "sha256": sha})
-                continue
-            raise StoreError(
-                f"{store_path}: recording {plan.rec_id!r} already holds another source "
-                f"({existing[plan.rec_id]['source']}); use --force to replace it or --id to add it"
-            )
-        todo.append(plan)
-    results: list[dict[str, Any]] = []
-    if todo:
-        total = sum(rc.source.n_samples * np.dtype(rc.source.dtype).itemsize for p in todo for rc in p.resolved)
-        try:
-            with progress(total=total, desc="ingest", unit="B", unit_scale=True) as bar, transaction(store_path) as f:
-                results, more_unchanged = _write_all(f, todo, cmap, compression, chunk_samples, bar, by_sha, force)
-                if not results:
-                    raise _NothingToDo(more_unchanged)
-        except _NothingToDo as nothing:
-            # every input was in the store already: roll back so the store stays byte-identical
-            more_unchanged = nothing.args[0]
-        unchanged.extend(more_unchanged)
+    try:
+        existing = _existing(store_path)
+        by_sha = {info["sha256"]: rid for rid, info in existing.items()}
+        todo: list[_Plan] = []
+        unchanged: list[dict[str, str]] = []
+        for plan in plans:
+            if plan.rec_id in existing and not force:
+                # a re-ingest of the same file is the common case: settle it before copying anything
+                sha = plan.hasher.value()
+                if existing[plan.rec_id]["sha256"] == sha:
+                    unchanged.append({"id": plan.rec_id, "source": str(plan.path), "sha256": sha})
+                    continue
+                raise StoreError(
+                    f"{store_path}: recording {plan.rec_id!r} already holds another source "
+                    f"({existing[plan.rec_id]['source']}); use --force to replace it or --id to add it"
+                )
+            todo.append(plan)
+        results: list[dict[str, Any]] = []
+        if todo:
+            total = sum(rc.source.n_samples * np.dtype(rc.source.dtype).itemsize for p in todo for rc in p.resolved)
+            try:
+                with progress(total=total, desc="ingest", unit="B", unit_scale=True) as bar, transaction(store_path) as f:
+                    results, more_unchanged = _write_all(f, todo, cmap, compression, chunk_samples, bar, by_sha, force)
+                    if not results:
+                        raise _NothingToDo(more_unchanged)
+            except _NothingToDo as nothing:
+                # every input was in the store already: roll back so the store stays byte-identical
+                more_unchanged = nothing.args[0]
+            unchanged.extend(more_unchanged)
+    finally:  # a hash no one asked for (the ingest failed) stops reading the file
+        for plan in plans:
+            plan.hasher.cancel()
     return {"store": str(store_path), "recordings": results, "unchanged": unchanged}
 
 

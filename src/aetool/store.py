@@ -112,16 +112,21 @@ class _WriteBehind(threading.Thread):
     disk work in parallel with reading and hashing, so the final fsync has little left to do.
     """
 
-    def __init__(self, path: Path, interval_s: float = 0.2):
+    def __init__(self, path: Path, interval_s: float = 0.05):
+        # 50 ms: a fast ingest (a CSV streams at ~300 MB/s) leaves at most that much unflushed
         super().__init__(daemon=True)
         self.path, self.interval_s = path, interval_s
         self._stop_event = threading.Event()
         self.start()
 
     def run(self) -> None:
-        while not self._stop_event.wait(self.interval_s):
-            with contextlib.suppress(OSError):  # the final fsync reports real failures
-                _fsync_path(self.path)
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            while not self._stop_event.wait(self.interval_s):
+                with contextlib.suppress(OSError):  # the final fsync reports real failures
+                    os.fdatasync(fd)  # data only: the final fsync does the metadata once
+        finally:
+            os.close(fd)
 
     def stop(self) -> None:
         self._stop_event.set()
