@@ -6,7 +6,9 @@
 Ratios (higher is better for throughput):
 - binary / WAV / TDMS ingest: t(bare h5py write of the same arrays, same chunking) / t(ingest)
   — target ≥ 0.5
-- CSV ingest: t(pandas.read_csv of the whole file) / t(ingest) — target ≥ 0.8
+- CSV ingest: t(pandas.read_csv of the whole file) / t(ingest) — target ≥ 0.8; also the reader
+  alone (header read, then every block parsed, nothing written) against the same pandas call,
+  and ingest against the same work done with pandas (read_csv, h5py write + fsync, sha256)
 - peak RSS (VmHWM) of a subprocess ingesting a ≥ 2 GB binary and a ≥ 2 GB WAV recording — target < 500 MB
 - compression: write time and size of none / gzip / lzf / blosc on bench-like AE data
 Each timing is the best of ``--repeat`` runs (noisy machines: the best run is the least
@@ -112,7 +114,11 @@ def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp:
 
 
 def bench_csv(n: int, repeat: int, tmp: Path) -> dict:
+    import resource
+
     import pandas as pd
+
+    from aetool.formats.text import TextReader
 
     rng = np.random.default_rng(2)
     fs = 100_000.0
@@ -122,13 +128,43 @@ def bench_csv(n: int, repeat: int, tmp: Path) -> dict:
     src = tmp / "bench.csv"
     pd.DataFrame(data).to_csv(src, index=False, float_format="%.9g")
     store = tmp / "csv.h5"
+
+    def cpu() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+
+    c0, w0 = cpu(), time.perf_counter()
     t_pandas = best_of(repeat, lambda: pd.read_csv(src, engine="c"))
+    pandas_cores = (cpu() - c0) / (time.perf_counter() - w0)  # pandas 3 parses on more than one
     t_ingest = best_of(repeat, lambda: ingest([src], store), lambda: store.unlink(missing_ok=True))
+    reader = TextReader()
+    header = reader.read_header(src)
+
+    def parse_only() -> None:
+        for _ in reader.iter_chunks(header):
+            pass
+
+    t_parse = best_of(repeat, parse_only)
+    base = tmp / "bare.h5"
+
+    def same_work() -> None:
+        # what ingest does, built from pandas: parse the whole file, write the columns with
+        # h5py (store chunking, fsync) and hash the source
+        from aetool.io import sha256_of
+
+        frame = pd.read_csv(src, engine="c")
+        bare_h5py(base, [frame[c].to_numpy() for c in frame.columns[1:]])
+        sha256_of([src])
+
+    t_same = best_of(repeat, same_work, lambda: base.unlink(missing_ok=True))
+    base.unlink(missing_ok=True)
     size = src.stat().st_size
     store.unlink(missing_ok=True)
     src.unlink()
     return {"format": "csv", "MB": size / 1e6, "pandas_read_csv_MBps": size / 1e6 / t_pandas,
-            "ingest_MBps": size / 1e6 / t_ingest, "ratio": t_pandas / t_ingest, "target": 0.8}
+            "ingest_MBps": size / 1e6 / t_ingest, "ratio": t_pandas / t_ingest, "target": 0.8,
+            "ratio_parse_only": t_pandas / t_parse, "pandas_cores": pandas_cores,
+            "ratio_same_work": t_same / t_ingest}
 
 
 # VmHWM (peak RSS of this process image), not ru_maxrss: Linux carries ru_maxrss over from the
@@ -215,18 +251,24 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--memory-gb", type=float, default=2.1)
     parser.add_argument("--skip-memory", action="store_true")
+    parser.add_argument("--formats", default="binary,wav,tdms,csv",
+                        help="comma-separated formats to time (default: all four)")
     args = parser.parse_args()
     n = 2_000_000 if args.quick else 25_000_000  # samples per channel (4 channels int16: 200 MB)
     rows = []
     with tempfile.TemporaryDirectory(dir=os.environ.get("AETOOL_BENCH_DIR")) as d:
         tmp = Path(d)
+        formats = args.formats.split(",")
         for fmt, suffix in (("binary", ".bin"), ("wav", ".wav"), ("tdms", ".tdms")):
+            if fmt not in formats:
+                continue
             try:
                 rows.append(bench_format(fmt, suffix, n, 4, args.repeat, tmp))
             except Exception as exc:  # a format whose reader is missing is reported, not fatal
                 rows.append({"format": fmt, "error": str(exc)})
         try:
-            rows.append(bench_csv(n // 10 if not args.quick else 200_000, args.repeat, tmp))
+            if "csv" in formats:
+                rows.append(bench_csv(n // 10 if not args.quick else 200_000, args.repeat, tmp))
         except Exception as exc:
             rows.append({"format": "csv", "error": str(exc)})
         print("ingest throughput (ratio = baseline time / ingest time)")
@@ -237,6 +279,10 @@ def main() -> None:
             base = r.get("bare_h5py_MBps", r.get("pandas_read_csv_MBps"))
             ok = "ok" if r["ratio"] >= r["target"] else "BELOW TARGET"
             extra = f"  (vs h5py without fsync {r['ratio_vs_no_fsync']:.2f})" if "ratio_vs_no_fsync" in r else ""
+            if "ratio_parse_only" in r:
+                extra = (f"  (reader alone {r['ratio_parse_only']:.2f}; vs pandas + h5py + fsync + "
+                         f"sha256 {r['ratio_same_work']:.2f}; pandas kept {r['pandas_cores']:.1f} "
+                         "cores busy)")
             print(f"  {r['format']:<7} {r['MB']:8.1f} MB  baseline {base:8.1f} MB/s  ingest {r['ingest_MBps']:8.1f} MB/s"
                   f"  ratio {r['ratio']:.2f} (target ≥ {r['target']})  {ok}{extra}")
         print("compression of AE-like int16 (1 MiB chunks)")
