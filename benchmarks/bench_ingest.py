@@ -6,7 +6,9 @@
 Ratios (higher is better for throughput):
 - binary / WAV / TDMS ingest: t(bare h5py write of the same arrays, same chunking) / t(ingest)
   — target ≥ 0.5
-- CSV ingest: t(pandas.read_csv of the whole file) / t(ingest) — target ≥ 0.8; also the reader
+- CSV ingest: t(pandas.read_csv of the whole file) / t(ingest) — target ≥ 0.8 — for an 82 MB
+  scope export and a 605 MB recording-sized file (pandas' cost grows faster than the size); for
+  the small one also the reader
   alone (header read, then every block parsed, nothing written) against the same pandas call,
   and ingest against the same work done with pandas (read_csv, h5py write + fsync, sha256)
 - peak RSS (VmHWM) of a subprocess ingesting a ≥ 2 GB binary and a ≥ 2 GB WAV recording — target < 500 MB
@@ -113,20 +115,48 @@ def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp:
     }
 
 
-def bench_csv(n: int, repeat: int, tmp: Path) -> dict:
-    import resource
+def bench_csv(n: int, repeat: int, tmp: Path, copies: int = 10) -> list[dict]:
+    """CSV against ``pandas.read_csv`` of the same file, at two sizes.
 
+    The small file is a scope export: ``n`` rows of a time column and three channels. The
+    recording-sized one holds ``copies`` times its rows (the three channels repeated, the rate
+    from a channel map's ``[time] fs_hz``, as for exports without a time column): the size of
+    the binary, WAV and TDMS recordings, where pandas' whole-file read has to hold it all.
+    """
     import pandas as pd
-
-    from aetool.formats.text import TextReader
 
     rng = np.random.default_rng(2)
     fs = 100_000.0
     t = np.arange(n) / fs
     data = {"time_s": t, "AE": rng.normal(0, 0.01, n), "Encoder": (np.sin(2 * np.pi * 1000 * t) > 0) * 5.0,
             "Pressure": 1 + 60 * np.exp(-(((t * 30) % 1 - 0.5) ** 2) * 200)}
-    src = tmp / "bench.csv"
-    pd.DataFrame(data).to_csv(src, index=False, float_format="%.9g")
+    small = tmp / "bench.csv"
+    pd.DataFrame(data).to_csv(small, index=False, float_format="%.9g")
+    rows = [bench_csv_file(small, None, repeat, tmp, detail=True)]
+    if copies > 1:
+        big = tmp / "recording.csv"
+        lines = small.read_bytes().split(b"\n")
+        body = b"\n".join(line.split(b",", 1)[-1] for line in lines[1:] if line) + b"\n"
+        with open(big, "wb") as fh:
+            fh.write(b"AE,Encoder,Pressure\n")
+            for _ in range(copies):
+                fh.write(body)
+        cmap = tmp / "recording.toml"
+        cmap.write_text(f"[time]\nfs_hz = {fs}\n")
+        rows.append(bench_csv_file(big, cmap, repeat, tmp, detail=False))
+        big.unlink()
+    small.unlink()
+    return rows
+
+
+def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, detail: bool) -> dict:
+    import resource
+
+    import pandas as pd
+
+    from aetool.channelmap import load_channel_map
+    from aetool.formats.text import TextReader
+
     store = tmp / "csv.h5"
 
     def cpu() -> float:
@@ -136,15 +166,22 @@ def bench_csv(n: int, repeat: int, tmp: Path) -> dict:
     c0, w0 = cpu(), time.perf_counter()
     t_pandas = best_of(repeat, lambda: pd.read_csv(src, engine="c"))
     pandas_cores = (cpu() - c0) / (time.perf_counter() - w0)  # pandas 3 parses on more than one
-    t_ingest = best_of(repeat, lambda: ingest([src], store), lambda: store.unlink(missing_ok=True))
+    t_ingest = best_of(repeat, lambda: ingest([src], store, channel_map=cmap),
+                       lambda: store.unlink(missing_ok=True))
+    size = src.stat().st_size
+    row = {"format": "csv", "MB": size / 1e6, "pandas_read_csv_MBps": size / 1e6 / t_pandas,
+           "ingest_MBps": size / 1e6 / t_ingest, "ratio": t_pandas / t_ingest, "target": 0.8,
+           "pandas_cores": pandas_cores}
+    store.unlink(missing_ok=True)
+    if not detail:
+        return row
     reader = TextReader()
-    header = reader.read_header(src)
+    header = reader.read_header(src, load_channel_map(cmap).reader_options if cmap else None)
 
     def parse_only() -> None:
         for _ in reader.iter_chunks(header):
             pass
 
-    t_parse = best_of(repeat, parse_only)
     base = tmp / "bare.h5"
 
     def same_work() -> None:
@@ -156,15 +193,10 @@ def bench_csv(n: int, repeat: int, tmp: Path) -> dict:
         bare_h5py(base, [frame[c].to_numpy() for c in frame.columns[1:]])
         sha256_of([src])
 
-    t_same = best_of(repeat, same_work, lambda: base.unlink(missing_ok=True))
+    row["ratio_parse_only"] = t_pandas / best_of(repeat, parse_only)
+    row["ratio_same_work"] = best_of(repeat, same_work, lambda: base.unlink(missing_ok=True)) / t_ingest
     base.unlink(missing_ok=True)
-    size = src.stat().st_size
-    store.unlink(missing_ok=True)
-    src.unlink()
-    return {"format": "csv", "MB": size / 1e6, "pandas_read_csv_MBps": size / 1e6 / t_pandas,
-            "ingest_MBps": size / 1e6 / t_ingest, "ratio": t_pandas / t_ingest, "target": 0.8,
-            "ratio_parse_only": t_pandas / t_parse, "pandas_cores": pandas_cores,
-            "ratio_same_work": t_same / t_ingest}
+    return row
 
 
 # VmHWM (peak RSS of this process image), not ru_maxrss: Linux carries ru_maxrss over from the
@@ -268,7 +300,8 @@ def main() -> None:
                 rows.append({"format": fmt, "error": str(exc)})
         try:
             if "csv" in formats:
-                rows.append(bench_csv(n // 10 if not args.quick else 200_000, args.repeat, tmp))
+                small = n // 10 if not args.quick else 200_000
+                rows.extend(bench_csv(small, args.repeat, tmp, copies=10 if not args.quick else 2))
         except Exception as exc:
             rows.append({"format": "csv", "error": str(exc)})
         print("ingest throughput (ratio = baseline time / ingest time)")
@@ -283,6 +316,8 @@ def main() -> None:
                 extra = (f"  (reader alone {r['ratio_parse_only']:.2f}; vs pandas + h5py + fsync + "
                          f"sha256 {r['ratio_same_work']:.2f}; pandas kept {r['pandas_cores']:.1f} "
                          "cores busy)")
+            elif "pandas_cores" in r:
+                extra = f"  (recording-sized; pandas kept {r['pandas_cores']:.1f} cores busy)"
             print(f"  {r['format']:<7} {r['MB']:8.1f} MB  baseline {base:8.1f} MB/s  ingest {r['ingest_MBps']:8.1f} MB/s"
                   f"  ratio {r['ratio']:.2f} (target ≥ {r['target']})  {ok}{extra}")
         print("compression of AE-like int16 (1 MiB chunks)")
