@@ -327,7 +327,7 @@ def _parse_rows(buf, pos, end, sep, dec, colmap, out, row, cap, slow, nslow):  #
     Each field first meets a fast path written out in this loop: ``[-]digits[.digits][e±dd]``
     right before the delimiter, at most 19 significant digits. Anything else goes to
     :func:`_general_field`. Numba passes a helper's tuple of results through memory, so the
-    common case is kept free of calls (measured 25 % faster per field than one general path).
+    common case is kept free of calls (measured about 20 % faster than one general path).
     """
     n_cols = len(colmap)
     ws = sep == WHITESPACE
