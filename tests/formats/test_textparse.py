@@ -203,6 +203,29 @@ def test_file_reads_as_pandas_reads_it(tmp_path_factory, monkeypatch, rows, sep,
         np.testing.assert_array_equal(streamed, got[k])
 
 
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    rows=st.lists(st.lists(tokens.filter(lambda t: t.strip() == t and t), min_size=3, max_size=3),
+                  min_size=1, max_size=60),
+    blanks=st.lists(st.sampled_from([" ", "  ", "\t", " \t "]), min_size=4, max_size=4),
+)
+def test_whitespace_delimited_file_reads_as_pandas_reads_it(tmp_path_factory, rows, blanks):
+    """Runs of blanks as the delimiter, blanks at the start and end of lines."""
+    lead, sep, sep2, trail = blanks
+    lines = [lead + sep.join(r[:2]) + sep2 + r[2] + trail for r in rows]
+    path = tmp_path_factory.mktemp("txt") / "f.txt"
+    path.write_text("a b c\n" + "\n".join(lines) + "\n")
+    reader = TextReader()
+    header = reader.read_header(path, {"time": {"fs_hz": 1.0}})
+    assert header.attrs["delimiter"] == "whitespace"
+    got = np.array([np.concatenate([c.data for c in reader.iter_chunks(header, [n])]) for n in "abc"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = pd.read_csv(path, sep=r"\s+", dtype=np.float64).to_numpy().T
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(ref))
+    np.testing.assert_allclose(got, ref, rtol=2.3e-16, atol=0)
+
+
 def test_blocks_equal_one_pass_and_long_lines(tmp_path: Path, monkeypatch):
     """Block boundaries anywhere (tiny blocks, a line longer than a block) change nothing."""
     rng = np.random.default_rng(1)
