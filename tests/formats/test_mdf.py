@@ -218,6 +218,29 @@ def test_array_channel_is_flattened(tmp_path, reader):
             np.testing.assert_array_equal(got, arr[10:20, i, j])
 
 
+@pytest.mark.parametrize("byte_offset", [12, 9, 100_000])
+def test_array_channel_outside_its_record_is_refused_before_reading(tmp_path, reader, byte_offset):
+    """A corrupt offset on an array channel is caught from the array's declared extent (its
+    element size times its dimensions), before asammdf reads a sample: its C code would read
+    past the record."""
+    import struct
+
+    arr = np.arange(300, dtype=np.int16).reshape(50, 3, 2)
+    rec = np.rec.fromarrays([arr], dtype=[("Arr", "<i2", (3, 2))])
+    mdf = asammdf.MDF(version="4.10")
+    mdf.append([asammdf.Signal(rec, np.arange(50) * 0.01, name="Arr")])
+    good = tmp_path / "array.mf4"
+    mdf.save(good, overwrite=True)
+    address = next(ch.address for ch in asammdf.MDF(good).groups[0].channels if ch.name == "Arr")
+    data = bytearray(good.read_bytes())
+    links = struct.unpack_from("<Q", data, address + 16)[0]
+    struct.pack_into("<I", data, address + 24 + 8 * links + 4, byte_offset)  # cn_byte_offset
+    bad = tmp_path / "bad.mf4"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(FormatError, match=r"bad\.mf4: group0 channel 'Arr' lies outside its record"):
+        reader.read_header(bad)
+
+
 def test_mdf3_linear_conversion(tmp_path, reader):
     mdf = asammdf.MDF(version="3.30")
     raw = np.arange(-10, 10, dtype=np.int16)

@@ -186,18 +186,24 @@ def _group_timing(mdf: Any, gi: int, n: int) -> tuple[float, float, float, float
     return t0, step, jitter, dmin, records
 
 
-def _check_layout(path: Path, label: str, group: Any, skip: set[str]) -> None:
+def _check_layout(
+    path: Path, label: str, group: Any, skip: set[str], shapes: Mapping[int, tuple[int, ...]]
+) -> None:
     """Every fixed-length MDF 4 channel must lie inside its group's record.
 
     asammdf trusts the offsets and its C extension reads out of bounds (a segfault, not an
     exception) where a corrupt byte offset points past the record. ``skip``: array element
-    channels that are read through their array.
+    channels that are read through their array; ``shapes``: the per-record shape of each array
+    channel (by index), whose extent is its element size times the number of elements.
     """
     record = int(group.channel_group.samples_byte_nr)
-    for ch in group.channels:
+    for ci, ch in enumerate(group.channels):
         if ch.name in skip or int(getattr(ch, "channel_type", 0)) in (1, 3, 6):  # VLSD, virtual: no record bytes
             continue
-        end = int(ch.byte_offset) + (int(getattr(ch, "bit_offset", 0)) + int(ch.bit_count) + 7) // 8
+        bits = int(getattr(ch, "bit_offset", 0)) + int(ch.bit_count)
+        if ci in shapes:
+            bits = int(ch.bit_count) * int(np.prod(shapes[ci]))
+        end = int(ch.byte_offset) + (bits + 7) // 8
         if end > record:
             raise FormatError(
                 f"{path}: {label} channel {ch.name!r} lies outside its record (ends at byte "
@@ -205,19 +211,36 @@ def _check_layout(path: Path, label: str, group: Any, skip: set[str]) -> None:
             )
 
 
-def _array_shapes(mdf: Any, gi: int, group: Any) -> dict[int, tuple[int, ...]]:
-    """Per-record shape of every array (CA) channel of group ``gi``, by channel index."""
+def _array_dims(group: Any) -> dict[int, tuple[int, ...]]:
+    """Per-record shape of every array (CA) channel, by channel index, from its array block
+    (no samples read: the layout is checked before asammdf reads anything)."""
     shapes: dict[int, tuple[int, ...]] = {}
     deps = getattr(group, "channel_dependencies", None) or []
     for ci, dep in enumerate(deps):
-        if not dep or not any(type(d).__name__ == "ChannelArrayBlock" for d in dep):
-            continue
+        blocks = [d for d in dep or [] if type(d).__name__ == "ChannelArrayBlock"]
+        if blocks:
+            ca = blocks[0]
+            shapes[ci] = tuple(int(ca[f"dim_size_{i}"]) for i in range(int(ca.dims)))
+    return shapes
+
+
+def _array_shapes(
+    mdf: Any, gi: int, group: Any, dims: Mapping[int, tuple[int, ...]], path: Path, label: str
+) -> dict[int, tuple[int, ...]]:
+    """The array shapes asammdf reads (one record each), which must be the declared ones."""
+    shapes: dict[int, tuple[int, ...]] = {}
+    for ci, declared in dims.items():
         first, _ = mdf.get(group=gi, index=ci, raw=True, samples_only=True, record_count=1)
         first = np.asarray(first)
         if first.dtype.names:
             first = first[first.dtype.names[0]]
         if first.ndim > 1:
             shapes[ci] = tuple(int(k) for k in first.shape[1:])
+            if int(np.prod(shapes[ci])) != int(np.prod(declared)):
+                raise FormatError(
+                    f"{path}: {label} array channel {group.channels[ci].name!r} reads as "
+                    f"{shapes[ci]} but declares {declared}: corrupt file"
+                )
     return shapes
 
 
@@ -313,15 +336,16 @@ class MdfReader(FormatReader):
                 why = "fewer than 2 records" if n < 2 else "no time master"
                 skipped.extend(f"{ch.name} ({label}: {why})" for ch in group.channels)
                 continue
-            shapes = _array_shapes(mdf, gi, group)
+            dims = _array_dims(group)
             # asammdf also lists an array's elements as channels "A[i][j]"; the composite is
             # the authority (the element channels it writes itself can carry wrong offsets)
             elements_of = {
                 group.channels[ci].name + "".join(f"[{i}]" for i in el)
-                for ci, shape in shapes.items() for el in np.ndindex(*shape)
+                for ci, shape in dims.items() for el in np.ndindex(*shape)
             }
             if version >= "4.00":
-                _check_layout(path, label, group, elements_of)
+                _check_layout(path, label, group, elements_of, dims)
+            shapes = _array_shapes(mdf, gi, group, dims, path, label)
             t0, step, jitter, dmin, records = _group_timing(mdf, gi, n)
             if records != n:
                 raise FormatError(
