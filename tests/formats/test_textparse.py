@@ -271,3 +271,59 @@ def test_kernels_run_as_plain_python():
             assert kernel.decimal_to_float.py_func(np.uint64(w), q) == kernel.decimal_to_float(
                 np.uint64(w), q
             )
+
+
+JUNK = [b"\0", b'"', b"\r", b"\n", b",", b"\t", b" ", b"e", b"-", b".", b"nan", b"inf", b"9" * 40,
+        b"1e999", b"\xff", b"NA"]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(edits=st.lists(st.tuples(st.integers(0, 3), st.floats(0, 1), st.sampled_from(JUNK),
+                                st.integers(1, 40)), min_size=1, max_size=5),
+       block=st.sampled_from([64, 1 << 20]))
+def test_damaged_text_is_a_clean_error_or_what_pandas_reads(tmp_path_factory, monkeypatch, edits,
+                                                            block):
+    """Flipped bits, inserted junk, cut lines: a one-line FormatError, or the values pandas
+    reads from the same damaged file with the same dialect — never a crash (the kernels have
+    no bounds checks, so this is what guards them)."""
+    rng = np.random.default_rng(3)
+    lines = ["time_s,AE,Enc"] + [f"{i / 1e5!r},{rng.standard_normal()!r},{i % 2 * 5}"
+                                 for i in range(400)]
+    data = bytearray(("\n".join(lines) + "\n").encode())
+    for op, where, junk, length in edits:
+        if not data:
+            break
+        pos = int(where * (len(data) - 1))
+        if op == 0:
+            data[pos] ^= 0x20
+        elif op == 1:
+            data[pos:pos] = junk
+        elif op == 2:
+            del data[pos : pos + length]
+        else:
+            del data[max(pos, 1) :]
+    path = tmp_path_factory.mktemp("bad") / "f.csv"
+    path.write_bytes(bytes(data))
+    monkeypatch.setattr(textstream, "BLOCK_BYTES", block)
+    reader = TextReader()
+    try:
+        header = reader.read_header(path)
+        got = {c.name: [] for c in header.channels}
+        for chunk in reader.iter_chunks(header):
+            got[chunk.channel].append(chunk.data)
+    except FormatError as exc:
+        assert str(path) in str(exc) and "\n" not in str(exc)
+        return
+    info = header.private["text"]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ref = pd.read_csv(path, sep=info["sep"] or r"\s+", decimal=info["decimal"],
+                              skiprows=info["preamble"], header=0 if info["header"] else None,
+                              dtype=np.float64, skip_blank_lines=False, encoding=info["encoding"])
+    except Exception:
+        return  # pandas refuses what we read: nothing to compare with
+    for ch in header.channels:
+        values = np.concatenate(got[ch.name])
+        expected = ref.iloc[: len(values), ch.index].to_numpy()
+        np.testing.assert_allclose(values, expected, rtol=2.3e-16, atol=0)
