@@ -60,7 +60,7 @@ from aetool.formats.base import (
 SNIFF_BYTES = 64 << 10
 SNIFF_LINES = 50
 #: rows of the time column that read_header checks (the rest is checked while streaming)
-HEAD_ROWS = 1 << 16
+HEAD_ROWS = 1 << 13
 #: bytes read per block for a few rows (the header's look at the time column, read_range)
 SMALL_BLOCK = 1 << 20
 #: bytes per block of values written by TextReader.write
