@@ -105,6 +105,10 @@ def _fsync_path(path: Path) -> None:
         os.close(fd)
 
 
+#: flushes a file's data without its metadata where the system can (macOS has no fdatasync)
+_datasync = getattr(os, "fdatasync", os.fsync)
+
+
 class _WriteBehind(threading.Thread):
     """Flushes a file to disk in the background while it is being written.
 
@@ -124,7 +128,7 @@ class _WriteBehind(threading.Thread):
         try:
             while not self._stop_event.wait(self.interval_s):
                 with contextlib.suppress(OSError):  # the final fsync reports real failures
-                    os.fdatasync(fd)  # data only: the final fsync does the metadata once
+                    _datasync(fd)  # data only: the final fsync does the metadata once
         finally:
             os.close(fd)
 
