@@ -327,3 +327,14 @@ def test_damaged_text_is_a_clean_error_or_what_pandas_reads(tmp_path_factory, mo
         values = np.concatenate(got[ch.name])
         expected = ref.iloc[: len(values), ch.index].to_numpy()
         np.testing.assert_allclose(values, expected, rtol=2.3e-16, atol=0)
+
+
+def test_a_line_without_end_is_refused_not_buffered(tmp_path: Path, monkeypatch):
+    monkeypatch.setattr(textstream, "BLOCK_BYTES", 1024)
+    monkeypatch.setattr(textstream, "MAX_LINE_BYTES", 64 << 10)
+    path = tmp_path / "f.csv"
+    path.write_bytes(b"a,b\n1,2\n3," + b"4" * (200 << 10) + b"\n5,6\n")
+    reader = TextReader()
+    header = reader.read_header(path, {"time": {"fs_hz": 1.0}})
+    with pytest.raises(FormatError, match=r"f\.csv: no line end in the \d+ bytes after byte 8"):
+        list(reader.iter_chunks(header))

@@ -35,6 +35,8 @@ FOREIGN_LINES = 4096
 SLOW_FIELDS = 1 << 14
 #: bytes after a block's end in its buffer (the kernel's sentinel goes there)
 PAD = 8
+#: a longer line is no delimited text (a binary file that passed the probe, a corrupt file)
+MAX_LINE_BYTES = 64 << 20
 
 Foreign = Callable[[bytes, int], np.ndarray]
 
@@ -209,23 +211,30 @@ def iter_blocks(
 
         def submit() -> None:
             nonlocal carry, eof
-            # a line longer than half a block makes the block bigger, not the read wrong
-            want = max(block_bytes, len(carry) + block_bytes // 2)
-            buf = free.pop() if free else np.empty(block_bytes + PAD, dtype=np.uint8)
-            if len(buf) < want + PAD:
-                buf = np.empty(want + PAD, dtype=np.uint8)
-            size = len(carry)
-            buf[:size] = carry
-            view = memoryview(buf)
-            while size < want and (n := fh.readinto(view[size:want])):
-                size += n
-            eof = size < want
-            end = size if eof else _after_last_newline(buf, size)
-            carry = buf[end:size].copy()
-            if end:
-                pending.append((pool.submit(parse, buf, end), buf))
-            elif not eof:
-                submit()  # no line end in the whole block yet: read on
+            while True:
+                if len(carry) > MAX_LINE_BYTES:
+                    raise FormatError(
+                        f"{path}: no line end in the {len(carry)} bytes after byte "
+                        f"{fh.tell() - len(carry)}: not line-oriented text"
+                    )
+                # a line longer than half a block makes the block bigger, not the read wrong
+                want = max(block_bytes, len(carry) + block_bytes // 2)
+                buf = free.pop() if free else np.empty(block_bytes + PAD, dtype=np.uint8)
+                if len(buf) < want + PAD:
+                    buf = np.empty(want + PAD, dtype=np.uint8)
+                size = len(carry)
+                buf[:size] = carry
+                view = memoryview(buf)
+                while size < want and (n := fh.readinto(view[size:want])):
+                    size += n
+                eof = size < want
+                end = size if eof else _after_last_newline(buf, size)
+                carry = buf[end:size].copy()
+                if end:
+                    pending.append((pool.submit(parse, buf, end), buf))
+                if end or eof:
+                    return
+                # no line end in the whole block yet: read on into a bigger one
 
         try:
             while not eof and len(pending) < in_flight:
