@@ -25,7 +25,9 @@ import numpy as np
 
 from aetool.errors import FormatError
 
-#: bytes per parsed block (about 0.25 M rows of four columns)
+#: bytes per parsed block (about 65 000 rows of four columns). Small enough that a block's
+#: float64 array stays under numpy's 4 MiB huge-page threshold: zeroing fresh 2 MiB pages
+#: cost more system time here than the parse gained from larger blocks (measured).
 BLOCK_BYTES = 2 << 20
 #: blocks read ahead of the consumer
 IN_FLIGHT = 4
@@ -143,9 +145,8 @@ def iter_blocks(
     ``values`` is a fresh ``(len(usecols), rows)`` float64 array whose k-th row is file column
     ``usecols[k]``. Stops after ``nrows`` rows. ``first_line`` is the 1-based line number of
     row 0, for messages; ``block_bytes`` the read size (default :data:`BLOCK_BYTES`; smaller
-    for a few rows); ``threads``
-    the parsing threads (default: up to two; 0 parses in the calling thread, one block at a
-    time, for a few rows).
+    for a few rows); ``threads`` the parsing threads (default: up to two; 0 parses in the
+    calling thread, one block at a time, for a few rows).
 
     Raises
     ------
