@@ -297,17 +297,22 @@ class TextReader(FormatReader):
         ):
             yield start + row, values
 
-    def _count_rows(self, path: Path, info: Mapping[str, Any]) -> int:
-        """Data rows: line ends counted (no parsing), less blank lines at the end.
+    @staticmethod
+    def _tail(path: Path) -> bytes:
+        """The file's last 64 KiB (its last lines: the row count's end and the last time)."""
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            fh.seek(max(0, size - SNIFF_BYTES))
+            return fh.read()
+
+    def _count_rows(self, path: Path, info: Mapping[str, Any], last: bytes) -> int:
+        """Data rows: line ends counted (no parsing), less blank lines at the end (``last``
+        is the file's tail).
 
         Blank lines inside the data are rows too (``skip_blank_lines=False``): a missing row
         parses as NaN (the store masks it), and in the time column it is reported by line.
         """
         newlines = textstream.count_newlines(path)
-        size = path.stat().st_size
-        with open(path, "rb") as fh:
-            fh.seek(max(0, size - SNIFF_BYTES))
-            last = fh.read()
         # lines up to and including the last one with content; trailing blank lines are no rows
         content = last.rstrip(b" \t\r\n")
         return newlines - last[len(content) :].count(b"\n") + 1 - info["skip"]
@@ -348,12 +353,11 @@ class TextReader(FormatReader):
             "[time] source = the time column) in the channel map"
         )
 
-    def _last_time(self, path: Path, info: Mapping[str, Any], t_idx: int, n: int) -> float:
-        """The time on the last data row, from the file's last 64 KiB."""
-        size = path.stat().st_size
-        with open(path, "rb") as fh:
-            fh.seek(max(0, size - SNIFF_BYTES))
-            tail = fh.read().decode(info["encoding"], errors="replace")
+    def _last_time(
+        self, path: Path, info: Mapping[str, Any], t_idx: int, n: int, last: bytes
+    ) -> float:
+        """The time on the last data row, from the file's tail ``last``."""
+        tail = last.decode(info["encoding"], errors="replace")
         lines = [ln for ln in tail.split("\n") if ln.strip()]
         line_no = info["skip"] + n
         try:
@@ -391,7 +395,8 @@ class TextReader(FormatReader):
         ):
             raise FormatError(f"{path}: [time] fs_hz = {fs_given!r}: expected a sample rate > 0 Hz")
         t_idx, t_unit = self._time_column(path, info, names, time_opts)
-        n = self._count_rows(path, info)
+        last = self._tail(path)
+        n = self._count_rows(path, info, last)
         if n <= 0:
             raise FormatError(f"{path}: no data rows")
         t0 = 0.0
@@ -405,7 +410,7 @@ class TextReader(FormatReader):
                     )
                 fs = float(fs_given)
             else:
-                t_last = self._last_time(path, info, t_idx, n) * t_unit
+                t_last = self._last_time(path, info, t_idx, n, last) * t_unit
                 if not t_last > t0:
                     raise FormatError(
                         f"{path}: time goes backwards or stands still: first row {t0:.9g} s, "
