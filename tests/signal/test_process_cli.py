@@ -12,10 +12,11 @@ from aesig_helpers import make_recording, write_store
 from aetool.cli import main
 from aetool.errors import InputError
 from aetool.recording import Recording
+from aetool.resources import pipeline_template_path
 from aetool.signal.pipeline import PipelineConfig, load_config, parse_config
 from aetool.store import open_store
 
-PIPELINE_TOML = Path(__file__).resolve().parents[2] / "acquisition_formats" / "pipeline.toml"
+PIPELINE_TOML = pipeline_template_path()  # the shipped template (aetool/data/pipeline.toml)
 
 
 def _run(argv, capsys):

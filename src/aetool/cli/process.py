@@ -4,7 +4,8 @@ Writes ``/recordings/<id>/processed/`` (one atomic store transaction for all rec
 with ``--json``, prints ``{"recordings": [{"id", "rpm_mean", "cycles", "events": [...],
 "revolution_rpm": [...], "combustion": {...}}]}``. A recording without AE gets the crank
 angle, speed, pressure per cycle and the combustion metrics; its AE products are skipped
-(``"skipped"`` says why).
+(``"skipped"`` says why). ``--print-default-config`` prints the shipped pipeline template
+(``aetool/data/pipeline.toml``) instead, to copy and edit.
 """
 
 from __future__ import annotations
@@ -15,21 +16,36 @@ import warnings
 
 from aetool.cli._common import add_json_flag, print_json
 from aetool.cli.ingest import add_wait_flag
+from aetool.errors import InputError
 from aetool.store import DEFAULT_WAIT_S
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``aetool process`` and its options.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top-level parser's subcommand collection.
+    """
     p = sub.add_parser(
         "process", help="crank angle, high-pass, denoise, angle-domain AE and events",
         description="Process the recordings of a store: crank angle from the encoder, high-pass and "
                     "wavelet denoising of the AE, RMS per crank-angle bin, STFT versus crank angle and AE "
                     "events in crank-angle windows. Results go to /recordings/<id>/processed.",
     )
-    p.add_argument("store", metavar="STORE.h5")
+    p.add_argument("store", metavar="STORE.h5", nargs="?",
+                   help="the store (written in place, atomically)")
     p.add_argument("--id", dest="rec_id", help="recording to process (default: every recording)")
-    p.add_argument("--config", metavar="PIPELINE.toml", help="pipeline settings (acquisition_formats/pipeline.toml)")
+    p.add_argument("--config", metavar="PIPELINE.toml",
+                   help="pipeline settings; keys left out keep their defaults (default: the "
+                        "built-in settings, which --print-default-config prints)")
+    p.add_argument("--print-default-config", action="store_true",
+                   help="print the pipeline template (every key, its default and unit) and exit; "
+                        "no STORE.h5 needed")
     p.add_argument("--window", nargs=2, type=float, action="append", metavar=("LO", "HI"),
-                   help="crank-angle window in degrees (repeatable; default 350 370 and 375 385)")
+                   help="crank-angle window, deg 0-720 (repeatable; replaces the config's "
+                        "[events] windows; default 350 370 and 375 385)")
     add_wait_flag(p, DEFAULT_WAIT_S)
     add_json_flag(p)
     p.set_defaults(run=run)
@@ -65,6 +81,29 @@ def _print_text(records: list[dict]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Process the store's recordings, or print the pipeline template.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``aetool process``.
+
+    Returns
+    -------
+    int
+        0 (bad input raises :class:`aetool.errors.InputError`, exit 2).
+    """
+    if args.print_default_config:
+        from aetool.resources import pipeline_template, pipeline_template_path
+
+        if args.json:
+            print_json({"path": str(pipeline_template_path()), "toml": pipeline_template()})
+        else:
+            sys.stdout.write(pipeline_template())
+        return 0
+    if args.store is None:
+        raise InputError("process: give STORE.h5 (or --print-default-config for the template)")
+
     from aetool.signal.pipeline import load_config, process_store
 
     config = load_config(args.config)

@@ -18,7 +18,7 @@ Every step appends ``{"step", "parameters", "aetool_version"}`` (with the librar
 ``parameters``) to the result's history, after it has succeeded.
 
 The configuration file's every key and default is documented in
-``acquisition_formats/pipeline.toml``.
+the shipped template ``aetool/data/pipeline.toml`` (:func:`aetool.resources.pipeline_template`).
 """
 
 from __future__ import annotations
@@ -152,7 +152,7 @@ class ClippingConfig:
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The whole pipeline configuration (``acquisition_formats/pipeline.toml``)."""
+    """The whole pipeline configuration (template: ``aetool/data/pipeline.toml``)."""
 
     chunk_samples: int = DEFAULT_CHUNK
     channel: str = ""
