@@ -1,6 +1,7 @@
-"""aetool: acoustic-emission bench recordings, the ring–liner lubrication model, and the two compared.
+"""The ``aetool`` command line (reference: ``docs/cli.md``).
 
-The command line has one small module per subcommand. Each subcommand module offers ``add_parser(subparsers)`` and ``run(args) -> int``. Errors of type
+Each subcommand lives in its own module here, offering ``add_parser(subparsers)`` and
+``run(args) -> int``; the work itself is done by the library. Errors of type
 :class:`aetool.errors.InputError` become a one-line message on stderr and exit code 2.
 """
 
@@ -30,6 +31,31 @@ COMMANDS: dict[str, str] = {
 }
 
 
+DESCRIPTION = """\
+aetool takes what an engine test bench records - acoustic emission (AE) at
+0.5-5 MHz, a crank encoder, TDC and cam markers, speed, cylinder pressure -
+from CSV, WAV, raw binary, MATLAB, TDMS, MDF4 or Vallen files into one HDF5
+store; puts it in the crank-angle domain (high-passed, wavelet-denoised AE
+per 0.1 deg bin, STFT, events in crank-angle windows, combustion metrics);
+simulates the piston-ring / cylinder-liner oil film over one engine cycle
+(the Li et al. 2017 mixed-lubrication model, rigid or deforming liner); and
+scores the friction events the model predicts against the measured AE.
+
+typical chain:
+  aetool ingest run1.wav -o bench.h5          files -> store
+  aetool process bench.h5                     crank angle, filters, AE events
+  aetool simulate CASE.toml -o run.h5         the ring-liner film -> RUN.h5
+  aetool validate bench.h5 run.h5             predicted vs measured: a score
+  aetool demo                                 all four on the bundled samples
+"""
+
+EPILOG = (
+    "aetool COMMAND --help lists a command's options with their units and defaults; every "
+    "command takes --json and then prints one JSON object on stdout. Exit codes: 0 ok, 1 a "
+    "check failed, 2 bad input (one line on stderr, nothing written). Reference: docs/cli.md."
+)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that exits with code 2 and a one-line message (its default is 2 as well)."""
 
@@ -37,10 +63,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"aetool: {message}\n")
 
 
+class _TopFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the description's line breaks (the chain reads as a table); wraps the epilog."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text is EPILOG:
+            return argparse.HelpFormatter._fill_text(self, text, width, indent)
+        return super()._fill_text(text, width, indent)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="aetool", description=(__doc__ or "").splitlines()[0],
-                     epilog="aetool COMMAND --help for a command's options; exit codes: 0 ok, "
-                     "1 a check failed, 2 bad input (one line on stderr)")
+    """Build the ``aetool`` parser with every installed subcommand.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The top-level parser; ``parse_args`` yields a namespace whose ``run`` attribute is
+        the chosen subcommand's ``run(args) -> int`` (absent when no command was given).
+    """
+    parser = _Parser(prog="aetool", description=DESCRIPTION, epilog=EPILOG,
+                     formatter_class=_TopFormatter)
     parser.add_argument("--version", action="version", version=f"aetool {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for module_name in COMMANDS.values():
@@ -55,7 +97,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code (0 ok, 1 a check failed, 2 bad input)."""
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0 ok, 1 a check failed, 2 bad input or usage (one line on stderr),
+        130 interrupted.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):

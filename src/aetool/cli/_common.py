@@ -18,10 +18,27 @@ def _default(obj: Any) -> Any:
 
 
 def print_json(payload: dict[str, Any]) -> None:
-    """Print exactly one JSON object on stdout (the ``--json`` contract)."""
+    """Print exactly one JSON object on stdout (the ``--json`` contract).
+
+    Parameters
+    ----------
+    payload : dict
+        The command's result. numpy scalars and arrays become JSON numbers and lists; other
+        objects their ``str``; NaN and infinity are refused (``ValueError``), so a command must
+        turn them into ``null`` first.
+    """
     sys.stdout.write(json.dumps(payload, default=_default, allow_nan=False) + "\n")
     sys.stdout.flush()
 
 
 def add_json_flag(parser: Any) -> None:
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    """Add ``--json``: print one JSON object on stdout instead of text.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    """
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object on stdout instead of text (progress and "
+                             "warnings stay on stderr)")

@@ -15,6 +15,13 @@ from aetool.cli._common import add_json_flag, print_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``aetool crank`` and its options.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top-level parser's subcommand collection.
+    """
     p = sub.add_parser(
         "crank",
         help="check a crank wheel from its encoder; estimate TDC from pressure",
@@ -22,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "teeth, speed, polarity, weakest tooth), suggest the [crank] settings and try them. With "
         "--tdc, estimate tdc_offset_deg from the cylinder pressure.",
     )
-    p.add_argument("store", metavar="STORE.h5")
+    p.add_argument("store", metavar="STORE.h5", help="the store (read only)")
     p.add_argument("--id", dest="rec_id", help="recording (default: every recording)")
     p.add_argument(
         "--tdc", action="store_true", help="estimate tdc_offset_deg from the cylinder pressure"
@@ -37,7 +44,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=0.0,
         metavar="DEG",
-        help="thermodynamic loss angle of the motored peak before TDC, deg (0)",
+        help="thermodynamic loss angle of the motored peak before TDC, deg (with --motored; "
+        "default 0)",
     )
     add_json_flag(p)
     p.set_defaults(run=run)
@@ -84,6 +92,19 @@ def _check(rec, args) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Check each recording's crank wheel and print what was found.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``aetool crank``.
+
+    Returns
+    -------
+    int
+        0 when every recording decodes with the suggested settings, 1 when one does not
+        (bad input raises :class:`aetool.errors.InputError`, exit 2).
+    """
     from aetool.store import open_store
 
     results = []

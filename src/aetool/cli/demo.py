@@ -15,15 +15,32 @@ from aetool.cli._common import add_json_flag, print_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``aetool demo`` and its options.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top-level parser's subcommand collection.
+    """
     p = sub.add_parser("demo", help="run the main job on the bundled samples",
-                       description="Ingest the bundled bench samples and run the analysis chain on them.")
-    p.add_argument("--out", default="aetool-demo", metavar="DIR", help="output folder (default ./aetool-demo)")
+                       description="Ingest the four bundled bench samples (1000/1800 rpm × 10/40 N·m) into "
+                       "DIR/demo.h5, process them, simulate the three lubrication models at each "
+                       "operating point, validate the predicted friction events against the "
+                       "measured AE and write the report (DIR/report/index.html).")
+    p.add_argument("--out", default="aetool-demo", metavar="DIR", help="output folder, created if absent (default ./aetool-demo)")
     add_json_flag(p)
     p.set_defaults(run=run)
 
 
 def bundled_samples() -> list[tuple[Path, Path | None]]:
-    """(recording, channel map) pairs of the bundled samples."""
+    """The bundled bench samples with their channel maps.
+
+    Returns
+    -------
+    list of (pathlib.Path, pathlib.Path or None)
+        ``(recording, channel map)`` per sample in :func:`aetool.resources.samples_dir`,
+        sorted by name; the map is ``None`` where a recording has none beside it.
+    """
     from aetool.resources import samples_dir
 
     folder = samples_dir()
@@ -37,6 +54,18 @@ def bundled_samples() -> list[tuple[Path, Path | None]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the whole chain on the bundled samples and print the report's summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``aetool demo``.
+
+    Returns
+    -------
+    int
+        0 (the demo's validation score is reported, not enforced).
+    """
     from aetool.cli.info import format_summary
     from aetool.io import ingest
     from aetool.store import open_store

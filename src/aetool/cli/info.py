@@ -8,14 +8,34 @@ from aetool.cli._common import add_json_flag, print_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``aetool info`` and its options.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top-level parser's subcommand collection.
+    """
     p = sub.add_parser("info", help="summarise a store", description="List a store's recordings and products.")
-    p.add_argument("store", metavar="STORE.h5")
+    p.add_argument("store", metavar="STORE.h5", help="the store (read only)")
     add_json_flag(p)
     p.set_defaults(run=run)
 
 
 def format_summary(summary: dict) -> str:
-    """Human-readable store summary (one block per recording)."""
+    """Human-readable store summary (one block per recording).
+
+    Parameters
+    ----------
+    summary : dict
+        :meth:`aetool.store.Store.summary` (the ``info --json`` object).
+
+    Returns
+    -------
+    str
+        One header line, then per recording its id, format, operating point [rpm, N·m],
+        source, sha256, one line per channel (role, unit, rate [Hz], samples, duration [s],
+        dtype) and the processed products.
+    """
     lines = [f"store {summary['store']}: {len(summary['recordings'])} recording(s)"]
     for rec in summary["recordings"]:
         op = ""
@@ -35,6 +55,18 @@ def format_summary(summary: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Print the store's summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``aetool info``.
+
+    Returns
+    -------
+    int
+        0 (a missing or damaged store raises :class:`aetool.errors.InputError`, exit 2).
+    """
     from aetool.store import open_store
 
     with open_store(args.store) as store:

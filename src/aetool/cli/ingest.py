@@ -12,7 +12,15 @@ from aetool.store import COMPRESSIONS, DEFAULT_WAIT_S
 
 
 def add_wait_flag(parser: argparse.ArgumentParser, default_s: float) -> None:
-    """``--wait SECONDS``: how long a writer waits for another writer's lock on the store."""
+    """Add ``--wait SECONDS``: how long a writer waits for another writer's lock on the store.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    default_s : float
+        Default wait [s], shown in the help.
+    """
 
     def seconds(text: str) -> float:
         try:
@@ -28,13 +36,26 @@ def add_wait_flag(parser: argparse.ArgumentParser, default_s: float) -> None:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``aetool ingest`` and its options.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top-level parser's subcommand collection.
+    """
     p = sub.add_parser("ingest", help="ingest acquisition files into an HDF5 store",
                        description="Ingest acquisition files into an HDF5 store (atomically: all or nothing).")
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="acquisition files")
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="acquisition files: CSV/text, raw binary (+ descriptor), WAV, MATLAB .mat, "
+                        "TDMS, MDF4, Vallen .pridb/.tradb")
     p.add_argument("-o", "--output", required=True, metavar="STORE.h5", help="the store (created if absent)")
-    p.add_argument("--format", help="format name (default: detect by extension, then content)")
-    p.add_argument("--channels", metavar="MAP.toml", help="channel map (roles, scales, crank wheel)")
-    p.add_argument("--id", dest="rec_id", help="recording id (one input only; default: file stem)")
+    p.add_argument("--format", metavar="NAME",
+                   help="csv, binary, wav, mat, tdms, mdf or vallen, or a plugin's name (default: "
+                        "detect by extension, then content)")
+    p.add_argument("--channels", metavar="MAP.toml",
+                   help="channel map: roles, units, scales, crank wheel, operating point (default: "
+                        "<stem>.channels.toml beside each input, if there is one)")
+    p.add_argument("--id", dest="rec_id", help="recording id (one input only; default: the file's stem)")
     p.add_argument("--force", action="store_true", help="replace a recording of the same id from another source")
     p.add_argument("--compression", choices=COMPRESSIONS, default="none",
                    help="dataset compression (default none: opens in any HDF5 tool without plugins)")
@@ -44,6 +65,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Ingest the inputs into the store (one atomic write) and print what was stored.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``aetool ingest``.
+
+    Returns
+    -------
+    int
+        0 (bad input raises :class:`aetool.errors.InputError`, exit 2).
+    """
     from aetool.channelmap import beside
     from aetool.io import ingest
 

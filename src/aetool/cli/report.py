@@ -13,6 +13,13 @@ from aetool.cli.validate import add_force_arg, add_pairing_args
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``aetool report`` and its options.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top-level parser's subcommand collection.
+    """
     p = sub.add_parser(
         "report",
         help="write the validation report (one HTML page)",
@@ -20,13 +27,26 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "report (figures inlined) to DIR/index.html.",
     )
     add_pairing_args(p)
-    p.add_argument("--out", required=True, metavar="DIR", help="report folder")
+    p.add_argument("--out", required=True, metavar="DIR", help="report folder (created; DIR/index.html)")
     add_force_arg(p)
     add_json_flag(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    """Validate the pairs and write the HTML report.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``aetool report``.
+
+    Returns
+    -------
+    int
+        0 whatever the score (``aetool validate --fail-under`` is the check); bad input
+        raises :class:`aetool.errors.InputError` (exit 2, nothing written).
+    """
     from aetool.validate.compare import check_windows
     from aetool.validate.pairing import run_paths, validate_pairs
     from aetool.validate.report import check_report_dir, write_report

@@ -14,6 +14,13 @@ from aetool.cli._common import add_json_flag, print_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``aetool validate`` and its options.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top-level parser's subcommand collection.
+    """
     p = sub.add_parser(
         "validate",
         help="score predicted friction events against measured AE",
@@ -27,32 +34,43 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         metavar="DEG",
-        help="margin around each window for shape and nearest model peak, deg (20)",
+        help="margin each side of a window for the shape and the nearest model peak, deg "
+        "(default 20)",
     )
     p.add_argument(
         "--fail-under",
         type=float,
         default=None,
         metavar="S",
-        help="exit 1 when a pair's score is below S (0–1); 'passed' uses 0.5 without it",
+        help="exit 1 when a pair's score is below S, 0–1 (default: none, exit 0 whatever the "
+        "score; 'passed' then uses 0.5)",
     )
-    p.add_argument("--report", metavar="DIR", help="write the HTML report to DIR/index.html")
+    p.add_argument("--report", metavar="DIR", help="also write the HTML report to DIR/index.html (default: no report)")
     add_force_arg(p)
     add_json_flag(p)
     p.set_defaults(run=run)
 
 
 def add_pairing_args(p: Any) -> None:
-    """The arguments ``validate`` and ``report`` share: the store, the runs, what to pair."""
-    p.add_argument("store", metavar="STORE.h5")
+    """Add the arguments ``validate`` and ``report`` share: the store, the runs, what to pair.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
+    p.add_argument("store", metavar="STORE.h5", help="store with processed recordings (read only)")
     p.add_argument(
-        "runs", nargs="+", metavar="RUN.h5", help="run file(s) or folder(s) of run files"
+        "runs", nargs="+", metavar="RUN.h5",
+        help="run file(s) from aetool simulate, or folder(s) of run files"
     )
     p.add_argument(
         "--id", dest="rec_id", help="recording to compare (default: matched by operating point)"
     )
     p.add_argument(
-        "--model", help="model group in RUN.h5 (default improved2 if present, else original)"
+        "--model",
+        help="model group in RUN.h5: original, improved1 or improved2 (default improved2 if "
+        "present, else original)",
     )
     p.add_argument(
         "--window",
@@ -60,11 +78,18 @@ def add_pairing_args(p: Any) -> None:
         type=float,
         action="append",
         metavar=("LO", "HI"),
-        help="event window in crank degrees (repeatable; default 375 385)",
+        help="event window, crank deg 0–720 (repeatable; default 375 385)",
     )
 
 
 def add_force_arg(p: Any) -> None:
+    """Add ``--force`` (other operating points; replace an existing report).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     p.add_argument(
         "--force",
         action="store_true",
@@ -97,6 +122,19 @@ def _print_text(payload: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Score every (recording, run) pair and print the scores (and write the report).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``aetool validate``.
+
+    Returns
+    -------
+    int
+        1 when ``--fail-under`` is given and a pair scores below it, else 0; bad input raises
+        :class:`aetool.errors.InputError` (exit 2, nothing written).
+    """
     from aetool.validate.compare import DEFAULT_FAIL_UNDER, DEFAULT_MARGIN_DEG, check_windows
     from aetool.validate.pairing import run_paths, validate_pairs
     from aetool.validate.report import check_report_dir, write_report

@@ -14,6 +14,13 @@ from aetool.errors import InputError
 
 
 def add_parser(subparsers: Any) -> None:
+    """Register ``aetool wear`` and its options.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The top-level parser's subcommand collection.
+    """
     p = subparsers.add_parser(
         "wear",
         help="map wear marks on a liner to crank angles and rings",
@@ -24,16 +31,16 @@ def add_parser(subparsers: Any) -> None:
             "below the top ring's TDC position."
         ),
     )
-    p.add_argument("--case", required=True, metavar="CASE.toml", help="case file with [ring_pack]")
+    p.add_argument("--case", required=True, metavar="CASE.toml", help="case file with a [ring_pack] table")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument(
         "--position-mm",
         type=float,
         nargs="+",
         metavar="P",
-        help="mark position(s), mm below the ring's TDC position",
+        help="mark position(s), mm below the --ring's TDC (top reversal) position",
     )
-    src.add_argument("--image", metavar="IMG", help="liner panorama (PNG/JPEG)")
+    src.add_argument("--image", metavar="IMG", help="liner panorama (PNG/JPEG) whose wear bands are found")
     p.add_argument("--ring", help="ring the --position-mm values refer to (default: the top ring)")
     p.add_argument(
         "--axis",
@@ -41,7 +48,7 @@ def add_parser(subparsers: Any) -> None:
         default="rows",
         help="image axis along which the bore axis runs (default rows: top of the liner up)",
     )
-    p.add_argument("--mm-per-px", type=float, metavar="S", help="image scale, mm per pixel")
+    p.add_argument("--mm-per-px", type=float, metavar="S", help="image scale, mm/px (or two --ref marks; no default)")
     p.add_argument(
         "--tdc-px",
         type=float,
@@ -55,7 +62,8 @@ def add_parser(subparsers: Any) -> None:
         type=float,
         action="append",
         metavar=("PX", "MM"),
-        help="reference mark: pixel and its mm below the top ring's TDC position (give two)",
+        help="reference mark: its pixel and its mm below the top ring's TDC position; give two, "
+        "instead of --mm-per-px and --tdc-px (default: none)",
     )
     p.add_argument(
         "--polarity",
@@ -64,12 +72,17 @@ def add_parser(subparsers: Any) -> None:
         help="wear bands brighter, darker, or either than the liner (default both)",
     )
     p.add_argument(
-        "--min-snr", type=float, default=8.0, help="least band prominence in noise σ (default 8)"
+        "--min-snr",
+        type=float,
+        default=8.0,
+        metavar="SIGMA",
+        help="least band prominence, in noise standard deviations (default 8)",
     )
     p.add_argument(
         "--baseline-mm",
         type=float,
         default=15.0,
+        metavar="MM",
         help="width of the lighting baseline, mm (> 3 × the widest band; default 15)",
     )
     p.add_argument(
@@ -77,7 +90,7 @@ def add_parser(subparsers: Any) -> None:
         action="store_true",
         help="also read the paper's fourth mark (4 mm below the scraper ring's) with this case",
     )
-    p.add_argument("--plot", metavar="OUT.png", help="write the ring-position figure")
+    p.add_argument("--plot", metavar="OUT.png", help="write the ring-position figure, PNG (default: no figure)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     add_json_flag(p)
     p.set_defaults(run=run)
@@ -141,6 +154,18 @@ def _text(marks: list[dict[str, Any]], notes: list[str]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Map the marks to crank angles and rings and print them (and write the figure).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``aetool wear``.
+
+    Returns
+    -------
+    int
+        0; bad input raises :class:`aetool.errors.InputError` (exit 2, nothing written).
+    """
     from aetool.validate.wear import _case, _ring, paper_check
     from aetool.validate.wear_marks import marks_from_image, marks_from_positions
 
