@@ -1,5 +1,5 @@
 """Parabolic ring benchmark: solver load coefficient C and rupture point s_c against the analytic
-Reynolds-condition solution (closed-form antiderivatives + scipy quadrature) and the design note.
+Reynolds-condition solution (closed-form antiderivatives + scipy quadrature) and the table of ``docs/model.md`` (section 15).
 
 Run: ``python validation/parabolic_benchmark.py``
 """

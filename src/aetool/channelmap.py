@@ -1,6 +1,6 @@
 """Channel maps (TOML): which channel of a recording plays which role.
 
-The format is fixed in ``interfaces.md``: ``[channels.<name>]`` tables (the table name is the
+The format is fixed in ``docs/files.md`` ("Channel maps") and ``acquisition_formats/CHANNEL_MAP.md``: ``[channels.<name>]`` tables (the table name is the
 role for the standard roles, else a plain channel name), ``[time]``, ``[crank]``, ``[engine]``,
 and, for raw binary files, ``[binary]``. Without a map every source channel is taken under its
 own name, its role guessed from the name when the name makes it obvious.

@@ -11,7 +11,7 @@ from lub_reference import f2_closed, gaussian_integral_quad
 from aetool.lubrication import contact
 
 LAM = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
-# design note table (4 significant figures)
+# docs/model.md, section 8 (4 significant figures)
 F2_TABLE = [0.5000, 0.2096, 0.07534, 0.02285, 5.769e-3, 1.199e-3, 2.034e-4]
 F52_TABLE = [0.6166, 0.2404, 0.08056, 0.02286, 5.424e-3, 1.064e-3, 1.709e-4]
 
@@ -57,7 +57,7 @@ def test_fit_option_and_its_known_errors():
     assert fit[3] == 0.0
     exact = contact.gaussian_integral(2.5, lam[:3])
     err = fit[:3] / exact - 1
-    # design note: −11 % at 0, −9 % at 2, −74 % at 3
+    # docs/model.md: −11 % at 0, −9 % at 2, −74 % at 3
     np.testing.assert_allclose(err, [-0.11, -0.09, -0.74], atol=0.015)
 
 

@@ -1,4 +1,4 @@
-"""Patir–Cheng factors against the design note's table (γ = 1, without the σ-ratio factor)."""
+"""Patir–Cheng factors against the table of docs/model.md (section 6) (γ = 1, without the σ-ratio factor)."""
 
 from __future__ import annotations
 

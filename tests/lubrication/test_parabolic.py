@@ -10,7 +10,7 @@ from lub_reference import parabolic_reference
 
 from aetool.lubrication.reynolds import solve_film
 
-# design note table
+# docs/model.md, section 15
 C_TABLE = {
     0.5: 0.07246,
     1: 0.5055,

@@ -132,7 +132,7 @@ def test_shipped_table_recomputes():
         np.testing.assert_allclose(tab[j], got, rtol=1e-9, atol=1e-12)
 
 
-# shipped patch vs Patir–Cheng (design note's table): bounds on |patch − PC| per factor and H,
+# shipped patch vs Patir–Cheng (docs/model.md, section 6): bounds on |patch − PC| per factor and H,
 # the differences the patch gives (module docstring) plus two standard errors over the seeds.
 # φfs is well above the fit at H ≤ 2 (+0.70 at H = 1, +0.27 at H = 2): asserted as a finding.
 PC_BOUNDS = {  # H: (φf, φfs, φfp) absolute

@@ -23,7 +23,7 @@ bench engine has V_d = 1.41 L (125 × 115 mm), so 40 Nm is a BMEP of ≈ 3.6 bar
 the 58.5 Nm rated torque, 14.7 kW at 2400 rpm) and 10 Nm ≈ 0.9 bar. A naturally aspirated DI
 diesel with CR 18 motors to ≈ 45–50 bar; light load adds ≈ 10–20 bar and part load ≈ 30–40
 bar (Heywood, *Internal Combustion Engine Fundamentals*, 1988, ch. 10 pressure traces), hence
-≈ 60–65 bar at 10 Nm and ≈ 80–86 bar at 40 Nm, within the ranges of the project's design note
+≈ 60–65 bar at 10 Nm and ≈ 80–86 bar at 40 Nm, within the typical ranges (``docs/model.md``, section 14)
 (55–75 and 75–95 bar).
 """
 

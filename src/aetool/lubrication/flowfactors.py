@@ -1,7 +1,7 @@
 """Patir–Cheng flow and shear-stress factors for isotropic roughness (γ = 1).
 
 H = h/σ with σ the composite RMS roughness. Fits (Patir & Cheng, J. Lubr. Technol. 100, 1978,
-and 101, 1979), as fixed in the project's design note:
+and 101, 1979), as written in ``docs/model.md`` (section 6, "Flow factors"):
 
 - ``φx = 1 − 0.90 exp(−0.56 H)``; φy = φx (γ = 1). Valid for H > 0.5; below, the value at 0.5.
 - ``φs = Vr · 1.899 H^0.98 exp(−0.92 H + 0.05 H²)`` (H ≤ 5), ``Vr · 1.126 exp(−0.25 H)`` (H > 5).

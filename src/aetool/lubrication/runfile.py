@@ -1,6 +1,6 @@
 """RUN.h5: simulation results, self-describing, written atomically.
 
-Layout (``interfaces.md``; extra datasets and attributes are additions)::
+Layout (``docs/files.md``, "RUN.h5"; extra datasets and attributes are additions)::
 
     /                       attrs: format="aetool-run", format_version, aetool_version, created,
                                    case_name, case_toml (the full case text), models

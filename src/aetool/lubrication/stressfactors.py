@@ -48,7 +48,7 @@ and the shear on the liner ``φf − (σ_liner² − σ_ring²)/σ² · φfs``.
 
 Undeformed Gaussian patch vs Patir–Cheng
 ----------------------------------------
-Shipped table (8 seeds, ± the standard error over the seeds) against the design note's fits;
+Shipped table (8 seeds, ± the standard error over the seeds) against the Patir–Cheng fits (``docs/model.md``, section 6);
 ``python validation/stress_factors.py`` prints H = 0.5 … 8 (about 1.5 min in all):
 
 ==== ======================== ========================= ========================

@@ -1,6 +1,6 @@
 """Crank angle θ(t) from the recording: toothed wheel, N-ppr encoder, angle or speed channel.
 
-Conventions (``shared/design/lubrication-model.md``): θ in degrees, unwrapped (continuous over
+Conventions (``docs/model.md``, section 1): θ in degrees, unwrapped (continuous over
 the recording); within a cycle ``θ mod 720`` runs 0–720 with **combustion (firing) TDC at
 360°**. ``tdc_offset_deg`` (``[crank]`` table) is the crank angle from the reference edge (the
 first tooth after the gap, or the TDC marker's edge) to TDC.

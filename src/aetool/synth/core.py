@@ -605,7 +605,7 @@ def channel_map_toml(
     sources: dict[str, str | int] | None = None,
     time_table: dict[str, Any] | None = None,
 ) -> str:
-    """Channel-map TOML (interfaces.md) for the simulated channels.
+    """Channel-map TOML (``docs/files.md``, "Channel maps") for the simulated channels.
 
     ``scaling`` maps a signal name to the map's ``(scale, offset)`` (default: the format keeps
     the signal's own scaling, so the map adds none); ``sources`` to the name or index the file

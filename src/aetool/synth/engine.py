@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from aetool.engine.kinematics import acceleration, displacement, velocity
 from aetool.engine.pressure import CylinderPressure, SingleZoneModel
 
-#: QCH1125 (Li et al. 2017, Table 2 and the project's design note)
+#: QCH1125 (Li et al. 2017, Table 2; ``docs/model.md``, section 14)
 BORE_M = 0.125
 STROKE_M = 0.115
 CRANK_RADIUS_M = STROKE_M / 2.0
@@ -73,7 +73,7 @@ def _cylinder_pressure_bar(theta_deg: ArrayLike, rpm: float, torque_Nm: float) -
 
 
 def piston_speed(theta_deg: ArrayLike, rpm: float) -> NDArray:
-    """Piston sliding speed ds/dt in m/s (slider-crank, design note)."""
+    """Piston sliding speed ds/dt in m/s (slider-crank, ``docs/model.md`` section 2)."""
     return velocity(theta_deg, CRANK_RADIUS_M, CONROD_M, rpm)
 
 
