@@ -98,7 +98,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--pressure-from", metavar="STORE.h5",
                    help="cylinder pressure measured on the bench: the store's pressure channel, "
                         "cycle-averaged on the crank-angle grid (default: the case's [pressure] "
-                        "model)")
+                        "source)")
     p.add_argument("--id", dest="rec_id",
                    help="recording in --pressure-from (default: the store's only recording)")
     p.add_argument("-o", "--output", required=True, metavar="RUN.h5",
