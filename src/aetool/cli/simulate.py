@@ -7,6 +7,7 @@ import sys
 from typing import Any
 
 from aetool.cli._common import add_json_flag, print_json
+from aetool.errors import InputError
 
 
 def add_parser(subparsers: Any) -> None:
@@ -15,7 +16,8 @@ def add_parser(subparsers: Any) -> None:
         help="simulate the ring-liner film over one engine cycle",
         description="Simulate the top ring's mixed lubrication over one cycle and write RUN.h5.",
     )
-    p.add_argument("case", help="case file (TOML), e.g. simulations/qch1125_1800rpm_40Nm.toml")
+    p.add_argument("case", nargs="?",
+                   help="case file (TOML), e.g. simulations/qch1125_1800rpm_40Nm.toml")
     p.add_argument(
         "--model",
         default="original",
@@ -83,11 +85,21 @@ def add_parser(subparsers: Any) -> None:
         action="store_true",
         help="exit 0 even if some steps did not converge (they are flagged in RUN.h5)",
     )
+    from aetool.campaign.command import add_sweep_arguments
+
+    add_sweep_arguments(p)
     add_json_flag(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from aetool.campaign import command
+
+    if args.sweep:
+        return command.run(args)
+    command.reject_sweep_options(args)
+    if args.case is None:
+        raise InputError("simulate: a case file (or --sweep SWEEP.toml) is required")
     from aetool.lubrication.case import load_case
     from aetool.lubrication.runfile import check_target, write_run
     from aetool.lubrication.simulate import simulate

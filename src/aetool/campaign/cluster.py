@@ -1,0 +1,134 @@
+"""A dask.distributed client for aetool's batch work: a local cluster, a remote one, or none.
+
+The numba kernels are CPU-bound and single-threaded per call, so a local cluster runs one
+process per worker with one thread each, and each worker's numba pool is pinned to one thread
+(``NUMBA_NUM_THREADS=1`` in its environment) so that N workers use N cores, not N².
+dask.distributed is the optional ``scale`` extra: without it, asking for a cluster is an
+:class:`InputError` that says how to install it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import Iterator
+from typing import Any
+
+from aetool.errors import InputError
+
+# environment of every local worker process: one thread for numba and the BLAS libraries
+WORKER_ENV = {
+    "NUMBA_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+
+
+def have_distributed() -> bool:
+    """Whether dask.distributed can be imported.
+
+    Returns
+    -------
+    bool
+        True when the ``scale`` extra (dask.distributed) is installed.
+    """
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def check_request(workers: int | None, scheduler: str | None) -> None:
+    """Check a ``--workers`` / ``--scheduler`` request before any work starts.
+
+    Parameters
+    ----------
+    workers : int or None
+        Local worker processes asked for (``None`` or 1: run in this process).
+    scheduler : str or None
+        Address of an existing scheduler (``tcp://host:8786``).
+
+    Raises
+    ------
+    InputError
+        Both given, a worker count below 1, or dask.distributed not installed while a cluster
+        was asked for.
+    """
+    if workers is not None and scheduler is not None:
+        raise InputError("--workers and --scheduler exclude each other; give one of them")
+    if workers is not None and (isinstance(workers, bool) or workers < 1):
+        raise InputError(f"--workers {workers!r}; expected a worker count >= 1")
+    if scheduler is not None and not scheduler.strip():
+        raise InputError("--scheduler ''; expected a scheduler address such as tcp://host:8786")
+    wants_cluster = scheduler is not None or (workers is not None and workers > 1)
+    if wants_cluster and not have_distributed():
+        option = "--scheduler" if scheduler is not None else "--workers"
+        raise InputError(
+            f"{option} needs dask.distributed, which is not installed; install aetool[scale] "
+            "(pip install 'aetool[scale]')"
+        )
+
+
+@contextlib.contextmanager
+def client_for(
+    workers: int | None = None, scheduler: str | None = None, timeout_s: float = 30.0
+) -> Iterator[Any]:
+    """A dask.distributed Client for the request, closed (and its local cluster stopped) on exit.
+
+    Parameters
+    ----------
+    workers : int or None
+        ``N > 1`` starts a LocalCluster of N worker processes with one thread each (numba
+        pinned to one thread); ``None`` or 1 asks for no cluster.
+    scheduler : str or None
+        Connect to this existing scheduler instead (its workers are used as they are).
+    timeout_s : float
+        Seconds to wait for the scheduler connection [s].
+
+    Yields
+    ------
+    distributed.Client or None
+        The client, or ``None`` when the work should run in this process.
+
+    Raises
+    ------
+    InputError
+        A bad request (see :func:`check_request`) or a scheduler that cannot be reached.
+    """
+    check_request(workers, scheduler)
+    if scheduler is None and (workers is None or workers <= 1):
+        yield None
+        return
+    from distributed import Client, LocalCluster
+
+    # the scheduler's and nanny's INFO lines (worker started, dashboard) are not ours to print
+    for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.core"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=timeout_s)
+        except (OSError, TimeoutError) as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        env=WORKER_ENV,
+        silence_logs=logging.WARNING,
+    )
+    try:
+        with Client(cluster) as client:
+            yield client
+    finally:
+        cluster.close()
+
+
+__all__ = ["WORKER_ENV", "check_request", "client_for", "have_distributed"]
