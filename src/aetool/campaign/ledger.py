@@ -120,9 +120,29 @@ def prepare_out_dir(out_dir: str | Path, sweep: Sweep, resume: bool) -> Path:
                 "--resume would mix two cases (choose another -o)"
             )
     (p / POINTS).mkdir(exist_ok=True)
-    for stale in (p / POINTS).glob(".*.tmp.h5"):
-        stale.unlink(missing_ok=True)  # a part file a killed run did not finish
+    remove_stale_parts(p)
     return p
+
+
+def remove_stale_parts(out_dir: Path) -> list[Path]:
+    """Delete the temporary part files that a killed run or worker left in ``points/``.
+
+    Call it only while no task of the sweep runs (before it starts, after it ends).
+
+    Parameters
+    ----------
+    out_dir : Path
+        The sweep's output directory.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    stale = sorted((out_dir / POINTS).glob(".*.tmp*"))
+    for f in stale:
+        f.unlink(missing_ok=True)
+    return stale
 
 
 class Ledger:
@@ -232,5 +252,6 @@ __all__ = [
     "Ledger",
     "has_results",
     "prepare_out_dir",
+    "remove_stale_parts",
     "write_summary",
 ]

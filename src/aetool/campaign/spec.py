@@ -288,7 +288,8 @@ def _values(where: str, spec: Any) -> list[Any]:
 
 
 def _is_range(v: Any) -> bool:
-    return isinstance(v, dict) and "start" in v and set(v) <= set(RANGE_KEYS)
+    # a table with start or stop is a range (a stray key in it is then an error, not a table)
+    return isinstance(v, dict) and ("start" in v or "stop" in v)
 
 
 def _flatten(table: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:

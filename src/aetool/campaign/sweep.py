@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from aetool.campaign.cluster import check_request, client_for
-from aetool.campaign.ledger import Ledger, prepare_out_dir, write_summary
+from aetool.campaign.ledger import Ledger, prepare_out_dir, remove_stale_parts, write_summary
 from aetool.campaign.point import (
     PointTask,
     error_rows,
@@ -269,6 +269,7 @@ def run_sweep(
     finally:
         bar.close()
         ledger.write()
+    remove_stale_parts(out)  # every task has ended: a temporary file left was a dead worker's
     result.summary = _frame(sw, rows)
     write_summary(out, result.summary)
     result.seconds = time.perf_counter() - t0
