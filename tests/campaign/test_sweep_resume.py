@@ -11,6 +11,7 @@ import sys
 import time
 
 import pandas as pd
+
 from conftest import TINY_SWEEP, make_sweep
 
 CLI = "import sys; from aetool.cli import main; sys.exit(main())"
@@ -102,3 +103,39 @@ def test_resume_refuses_a_changed_sweep_file(serial_run, tmp_path, run_cli):
     code, stdout, err = run_cli("simulate", "--sweep", changed, "-o", out, "--resume")
     assert code == 2 and "same sweep file" in err and stdout == ""
     assert _parts(out) == before
+
+
+def test_a_failing_point_is_reported_and_resume_redoes_it(
+    serial_run, tmp_path, run_cli, monkeypatch
+):
+    import aetool.campaign.point as point
+
+    _, serial = serial_run
+    sweep = make_sweep(tmp_path)
+    out = tmp_path / "out"
+    real = point._simulate
+
+    def flaky(task):
+        if task.point.point_id == "p0001":
+            raise RuntimeError("solver blew up")
+        return real(task)
+
+    monkeypatch.setattr(point, "_simulate", flaky)
+    code, stdout, err = run_cli("simulate", "--sweep", sweep, "-o", out, "--json")
+    assert code == 1 and "p0001" in err and "solver blew up" in err
+    report = json.loads(stdout)
+    assert list(report["failed"]) == ["p0001"] and len(report["ran"]) == 5
+    df = pd.read_parquet(out / "summary.parquet")
+    row = df.set_index("point_id").loc["p0001"]
+    assert row["status"] == "error" and "solver blew up" in row["error"]
+    assert not (out / "points" / "p0001.h5").exists()
+    assert json.loads((out / "sweep.json").read_text())["points"]["p0001"]["state"] == "error"
+
+    monkeypatch.setattr(point, "_simulate", real)
+    code, stdout, err = run_cli("simulate", "--sweep", sweep, "-o", out, "--resume", "--json")
+    assert code == 0, err
+    assert json.loads(stdout)["ran"] == ["p0001"]
+    df = pd.read_parquet(out / "summary.parquet")
+    pd.testing.assert_frame_equal(
+        df.drop(columns="seconds"), serial.summary.drop(columns="seconds")
+    )

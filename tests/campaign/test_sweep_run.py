@@ -11,7 +11,6 @@ import h5py
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import make_sweep
 
 from aetool.campaign import client_for, run_sweep
 
@@ -39,7 +38,7 @@ def _no_timing(df):
 
 
 def test_serial_sweep_writes_one_complete_part_per_point(serial_run):
-    sweep, res = serial_run
+    _, res = serial_run
     out = res.out_dir
     parts = sorted(p.name for p in (out / "points").iterdir())
     assert parts == [f"p{i:04d}.h5" for i in range(6)]  # no temporary file left

@@ -5,10 +5,9 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import TINY_SWEEP, make_sweep
 
 from aetool.campaign import load_sweep
-from aetool.errors import InputError
+from conftest import TINY_SWEEP, make_sweep
 
 
 def test_grid_is_full_factorial_last_key_fastest(tmp_path):
@@ -123,7 +122,8 @@ def test_cluster_options_without_distributed_say_install_scale(tmp_path, run_cli
     monkeypatch.setattr(cluster, "have_distributed", lambda: False)
     sweep = make_sweep(tmp_path)
     for extra in (["--workers", "2"], ["--scheduler", "tcp://127.0.0.1:1"]):
-        code, out, err = run_cli("simulate", "--sweep", sweep, "-o", tmp_path / "out", *extra)
+        code, stdout, err = run_cli("simulate", "--sweep", sweep, "-o", tmp_path / "out", *extra)
+        assert stdout == ""
         assert code == 2 and "install aetool[scale]" in err and extra[0] in err
         assert not (tmp_path / "out").exists()
     # one worker needs no cluster: the check does not apply

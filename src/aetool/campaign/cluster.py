@@ -73,7 +73,7 @@ def check_request(workers: int | None, scheduler: str | None) -> None:
 
 @contextlib.contextmanager
 def client_for(
-    workers: int | None = None, scheduler: str | None = None, timeout_s: float = 30.0
+    workers: int | None = None, scheduler: str | None = None, timeout_s: float = 10.0
 ) -> Iterator[Any]:
     """A dask.distributed Client for the request, closed (and its local cluster stopped) on exit.
 

@@ -62,7 +62,7 @@ def has_results(out_dir: Path) -> bool:
     return points.is_dir() and any(points.glob("*.h5"))
 
 
-def prepare_out_dir(out_dir: str | Path, sweep: Sweep, resume: bool) -> Path:
+def prepare_out_dir(out_dir: str | Path, sweep: Sweep, resume: bool, create: bool = True) -> Path:
     """Check (and create) the output directory before any point runs.
 
     Parameters
@@ -73,6 +73,9 @@ def prepare_out_dir(out_dir: str | Path, sweep: Sweep, resume: bool) -> Path:
         The sweep to be run into it.
     resume : bool
         Continue an earlier run of the same sweep in OUTDIR.
+    create : bool
+        Create OUTDIR and ``points/`` and remove stale temporary files; ``False`` only checks
+        (nothing is written).
 
     Returns
     -------
@@ -94,7 +97,10 @@ def prepare_out_dir(out_dir: str | Path, sweep: Sweep, resume: bool) -> Path:
     if not p.exists():
         if not p.parent.is_dir():
             raise InputError(f"{p}: parent directory {p.parent} does not exist")
-        p.mkdir()
+        if create:
+            p.mkdir()
+        else:
+            return p
     elif has_results(p) and not resume:
         raise InputError(
             f"{p}: holds the results of an earlier sweep; use --resume to complete it, or choose "
@@ -119,8 +125,9 @@ def prepare_out_dir(out_dir: str | Path, sweep: Sweep, resume: bool) -> Path:
                 f"{p}: the base case {sweep.case_path.name} changed since this sweep was started; "
                 "--resume would mix two cases (choose another -o)"
             )
-    (p / POINTS).mkdir(exist_ok=True)
-    remove_stale_parts(p)
+    if create:
+        (p / POINTS).mkdir(exist_ok=True)
+        remove_stale_parts(p)
     return p
 
 

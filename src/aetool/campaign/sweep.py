@@ -214,9 +214,32 @@ def run_sweep(
     sw = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
     if client is None:
         check_request(workers, scheduler)
+    # refuse a bad OUTDIR before a cluster starts, and write nothing before it is reachable
+    prepare_out_dir(out_dir, sw, resume, create=False)
+    if client is not None:
+        label = str(getattr(getattr(client, "scheduler", None), "address", "client"))
+        result = _execute(sw, out_dir, resume, client, label, retries, show_progress, on_point)
+    else:
+        with client_for(workers, scheduler) as c:
+            label = "in-process" if c is None else (scheduler or f"local:{workers}")
+            result = _execute(sw, out_dir, resume, c, label, retries, show_progress, on_point)
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def _execute(
+    sw: Sweep,
+    out_dir: str | Path,
+    resume: bool,
+    client: Any,
+    label: str,
+    retries: int,
+    show_progress: bool,
+    on_point: PointCallback | None,
+) -> SweepResult:
     out = prepare_out_dir(out_dir, sw, resume)
     ledger = Ledger(out, sw)
-    result = SweepResult(sweep=sw, out_dir=out, summary=None)
+    result = SweepResult(sweep=sw, out_dir=out, summary=None, scheduler=label)
     rows: dict[str, list[dict[str, Any]]] = {}
     todo: list[PointTask] = []
     for task in tasks_for(sw, out):
@@ -236,7 +259,6 @@ def run_sweep(
         enabled=show_progress,
         initial=len(result.kept),
     )
-    active: list[Any] = [None]
 
     def done(task: PointTask, outcome: list[dict[str, Any]] | BaseException) -> None:
         pid = task.point.point_id
@@ -251,28 +273,19 @@ def run_sweep(
             ledger.mark(pid, "done")
         bar.update(1)
         if on_point is not None:
-            on_point(pid, rows[pid], active[0])
+            on_point(pid, rows[pid], client)
 
     try:
-        if client is not None:
-            active[0] = client
-            result.scheduler = str(getattr(client, "scheduler", None) and client.scheduler.address)
-            _run_distributed(client, todo, retries, done)
+        if client is None:
+            _run_local(todo, done)
         else:
-            with client_for(workers, scheduler) as c:
-                if c is None:
-                    _run_local(todo, done)
-                else:
-                    active[0] = c
-                    result.scheduler = scheduler if scheduler is not None else f"local:{workers}"
-                    _run_distributed(c, todo, retries, done)
+            _run_distributed(client, todo, retries, done)
     finally:
         bar.close()
         ledger.write()
     remove_stale_parts(out)  # every task has ended: a temporary file left was a dead worker's
     result.summary = _frame(sw, rows)
     write_summary(out, result.summary)
-    result.seconds = time.perf_counter() - t0
     return result
 
 
