@@ -101,6 +101,10 @@ BAD_FILES = [
     (TINY_SWEEP + "[[point]]\nengine.rpm = 1000\n", ["not both"]),
     (TINY_SWEEP.split("[parameters]")[0], ["nothing to vary"]),
     ("[sweep\ncase = 1", ["tiny.toml", "not valid TOML"]),
+    (
+        TINY_SWEEP.replace('model = "original"', 'model = ["original", "improved1"]'),
+        ["[run]", "p0000", "step_deg 2", "too coarse", "1000 rpm"],
+    ),
 ]
 
 

@@ -108,13 +108,24 @@ def run(args: argparse.Namespace) -> int:
                 f"{option} cannot be combined with --sweep; set it in the [run] table of "
                 f"{args.sweep}" + (" or remove OUTDIR" if attr == "force" else "")
             )
-    result = run_sweep(
-        args.sweep,
-        args.output,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        resume=args.resume,
-    )
+    try:
+        result = run_sweep(
+            args.sweep,
+            args.output,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+        )
+    except KeyboardInterrupt:
+        from pathlib import Path
+
+        done = len(list((Path(args.output) / "points").glob("*.h5")))
+        print(
+            f"aetool: interrupted; {done} finished point(s) are kept in {args.output}/points "
+            "(complete the sweep with --resume)",
+            file=sys.stderr,
+        )
+        return 130
     if args.json:
         print_json(result.to_json())
     else:

@@ -284,16 +284,23 @@ def run_point(task: PointTask) -> list[dict[str, Any]]:
     Returns
     -------
     list of dict
-        The point's summary rows (:func:`part_rows`), read back from the part file.
+        The point's summary rows (:func:`part_rows`), read back from the part file; for a
+        point whose input the solver rejects (:class:`InputError`), its :func:`error_rows`
+        (no part file, not retried).
     """
     import h5py
 
+    from aetool.errors import InputError
     from aetool.lubrication.runfile import write_run
 
     final = part_path(task)
     if part_is_complete(final, task):
         return part_rows(final, task)  # an earlier attempt finished before its worker died
-    results = _simulate(task)
+    try:
+        results = _simulate(task)
+    except InputError as exc:
+        # bad input fails the same way on every attempt: report it, do not retry it
+        return error_rows(task, f"InputError: {exc}")
     tmp = final.parent / f".{task.point.point_id}.{uuid.uuid4().hex}.tmp.h5"
     try:
         write_run(tmp, results)

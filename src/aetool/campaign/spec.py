@@ -515,6 +515,9 @@ def load_sweep(path: str | Path) -> Sweep:
     else:
         raise InputError(f"{label}: no [parameters] table and no [[point]] tables; nothing to vary")
 
+    from aetool.lubrication.simulate import choose_step
+
+    improved = any(m != "original" for m in run.models)
     points: list[Point] = []
     width = max(4, len(str(len(combos) - 1)))
     for i, (params, where) in enumerate(zip(combos, where_of, strict=True)):
@@ -526,6 +529,15 @@ def load_sweep(path: str | Path) -> Sweep:
         except InputError as exc:
             shown = ", ".join(f"{k} = {v!r}" for k, v in params.items())
             raise InputError(f"{where}: point {pid} ({shown}): {exc}") from None
+        if improved:
+            # the improved models' step must resolve the liner's highest mode at this point's
+            # speed: a check simulate makes only when the point runs, made here up front
+            try:
+                choose_step(case, run.step_deg)
+            except InputError as exc:
+                shown = ", ".join(f"{k} = {v!r}" for k, v in params.items())
+                message = str(exc).replace("--step-deg", "step_deg")
+                raise InputError(f"{label}: [run] point {pid} ({shown}): {message}") from None
         points.append(Point(pid, params, case))
     return Sweep(
         path=p,

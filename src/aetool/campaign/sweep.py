@@ -267,6 +267,10 @@ def _execute(
             rows[pid] = error_rows(task, message)
             result.failed[pid] = message
             ledger.mark(pid, "error", message)
+        elif any(r["status"] == "error" for r in outcome):
+            rows[pid] = outcome
+            result.failed[pid] = outcome[0]["error"]
+            ledger.mark(pid, "error", outcome[0]["error"])
         else:
             rows[pid] = outcome
             result.ran.append(pid)
