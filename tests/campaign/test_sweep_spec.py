@@ -7,6 +7,7 @@ import math
 import pytest
 
 from aetool.campaign import load_sweep
+from aetool.errors import InputError
 from conftest import TINY_SWEEP, make_sweep
 
 
@@ -150,3 +151,18 @@ def test_option_conflicts_exit_2(tmp_path, run_cli):
     )
     assert code == 2 and "--sweep" in err
     assert not out.exists() and not (tmp_path / "r.h5").exists()
+
+
+def test_a_key_the_base_file_leaves_to_its_default_can_be_varied(tmp_path):
+    # the base case without its optional [numerics] table: numerics.nodes is still a parameter
+    make_sweep(tmp_path)
+    base = tmp_path / "case" / "base.toml"
+    text = base.read_text()
+    base.write_text(text[: text.index("[numerics]")] + text[text.index("[output]") :])
+    body = "[sweep]\ncase = '../case/base.toml'\n[[point]]\nnumerics.nodes = 61\n"
+    sw = load_sweep(make_sweep(tmp_path, body + "[[point]]\nengine.rpm = 1200\n"))
+    a, b = sw.points
+    assert a.case.numerics.nodes == 61 and b.case.numerics.nodes == 201  # the loader's default
+    assert b.params["numerics.nodes"] is None and b.case.engine.rpm == 1200
+    with pytest.raises(InputError, match=r"unknown parameter key 'numerics\.nodez'.*not a known key"):
+        load_sweep(make_sweep(tmp_path, body.replace("nodes", "nodez")))

@@ -369,6 +369,8 @@ def _run_options(where: str, table: dict[str, Any], base: Case) -> RunOptions:
 def _point_case(base_data: dict[str, Any], base: Case, params: dict[str, Any]) -> Case:
     data = copy.deepcopy(base_data)
     for key, value in params.items():
+        if value is None:
+            continue  # a [[point]] that leaves out a key the base file leaves to its default
         _set_key(data, key, value)
     case = load_case(data)
     # a case given as a table resolves its relative paths (pressure trace, FE export) against
