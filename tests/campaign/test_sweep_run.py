@@ -133,3 +133,63 @@ def test_a_killed_worker_s_points_are_rerun_once(serial_run, tmp_path):
     df = pd.read_parquet(tmp_path / "out" / "summary.parquet")
     assert df["point_id"].is_unique and len(df) == 6
     pd.testing.assert_frame_equal(_no_timing(df), _no_timing(serial.summary))
+
+
+@pytest.fixture
+def threaded_scheduler():
+    """A scheduler with one worker thread in this process (so a monkeypatch reaches the task)."""
+    import logging
+
+    from distributed import LocalCluster
+
+    cluster = LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        dashboard_address=None,
+        silence_logs=logging.WARNING,
+    )
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()
+
+
+def test_scheduler_address_and_retries_of_a_failing_task(
+    serial_run, tmp_path, run_cli, monkeypatch, threaded_scheduler
+):
+    import threading
+
+    import aetool.campaign.point as point
+
+    sweep, serial = serial_run
+    real = point._simulate
+    attempts: dict[str, int] = {}
+    lock = threading.Lock()
+
+    def fails_once(task):
+        pid = task.point.point_id
+        with lock:
+            attempts[pid] = attempts.get(pid, 0) + 1
+            first = attempts[pid] == 1
+        if pid in ("p0002", "p0005") and first:
+            raise RuntimeError("transient failure")
+        return real(task)
+
+    monkeypatch.setattr(point, "_simulate", fails_once)
+    code, out, err = run_cli(
+        "simulate",
+        "--sweep",
+        sweep,
+        "-o",
+        tmp_path / "out",
+        "--scheduler",
+        threaded_scheduler,
+        "--json",
+    )
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["scheduler"] == threaded_scheduler and report["failed"] == {}
+    assert attempts == {f"p{i:04d}": (2 if i in (2, 5) else 1) for i in range(6)}
+    df = pd.read_parquet(tmp_path / "out" / "summary.parquet")
+    pd.testing.assert_frame_equal(_no_timing(df), _no_timing(serial.summary))
