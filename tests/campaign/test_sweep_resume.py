@@ -11,8 +11,7 @@ import sys
 import time
 
 import pandas as pd
-
-from conftest import TINY_SWEEP, make_sweep
+from sweep_support import TINY_SWEEP, make_sweep
 
 CLI = "import sys; from aetool.cli import main; sys.exit(main())"
 

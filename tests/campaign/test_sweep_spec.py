@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 
 import pytest
+from sweep_support import TINY_SWEEP, make_sweep
 
 from aetool.campaign import load_sweep
 from aetool.errors import InputError
-from conftest import TINY_SWEEP, make_sweep
 
 
 def test_grid_is_full_factorial_last_key_fastest(tmp_path):
