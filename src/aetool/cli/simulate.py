@@ -13,6 +13,7 @@ import sys
 from typing import Any
 
 from aetool.cli._common import add_json_flag, print_json
+from aetool.errors import InputError
 
 
 def add_parser(subparsers: Any) -> None:
@@ -30,9 +31,9 @@ def add_parser(subparsers: Any) -> None:
         "Reynolds equation with flow factors, Greenwood-Tripp asperity contact, mass-conserving "
         "cavitation) and write h_min, the friction forces and the case to RUN.h5.",
     )
-    p.add_argument("case", metavar="CASE.toml",
+    p.add_argument("case", metavar="CASE.toml", nargs="?",
                    help="case file: engine, ring, oil, surfaces, operating point, numerics "
-                        "(e.g. simulations/qch1125_1800rpm_40Nm.toml)")
+                        "(e.g. simulations/qch1125_1800rpm_40Nm.toml); omitted with --sweep")
     p.add_argument(
         "--model",
         default="original",
@@ -110,6 +111,9 @@ def add_parser(subparsers: Any) -> None:
         action="store_true",
         help="exit 0 even if some steps did not converge (they are flagged in RUN.h5)",
     )
+    from aetool.campaign.command import add_sweep_arguments
+
+    add_sweep_arguments(p)
     add_json_flag(p)
     p.set_defaults(run=run)
 
@@ -128,6 +132,13 @@ def run(args: argparse.Namespace) -> int:
         0 when every step converged (or ``--allow-nonconverged``), 1 when some did not (they
         are flagged in RUN.h5); bad input raises :class:`aetool.errors.InputError` (exit 2).
     """
+    from aetool.campaign import command
+
+    if args.sweep:
+        return command.run(args)
+    command.reject_sweep_options(args)
+    if args.case is None:
+        raise InputError("simulate: a case file (or --sweep SWEEP.toml) is required")
     from aetool.lubrication.case import load_case
     from aetool.lubrication.comparison import ModelComparison
     from aetool.lubrication.runfile import check_target, write_run
