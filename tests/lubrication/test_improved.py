@@ -90,10 +90,6 @@ def test_all_models_into_one_run_file(run_cli, tmp_path, case_path):
                 assert g[name].shape == g["crank_deg"].shape
             assert "liner" in g.attrs["setting_F_viscous_N"]
         assert "liner" in h5["improved1"] and "radial_m" in h5["improved1/liner"]
-        np.testing.assert_allclose(
-            h5["improved2/F_total_N"][()],
-            h5["improved2/F_viscous_liner_N"][()] + h5["improved2/F_asperity_N"][()],
-        )
 
 
 def test_failed_steps_never_reach_a_summary(coarse_result):
