@@ -172,6 +172,28 @@ def test_psd_scaling_parseval():
     assert sp.band_energy(0, 5e5).mean() == pytest.approx(0.09, rel=0.02)
 
 
+@pytest.mark.parametrize(("f0_hz", "amp"), [(123_456.7, 0.25), (250_000.0, 1.5), (17_890.0, 3.0)])
+def test_sine_psd_peak_and_band_power(f0_hz, amp):
+    """A sine of known frequency and amplitude: the PSD peaks in the bin holding f0 and the band
+    power around it is A²/2 (Parseval), whatever the tone's position between bins."""
+    fs = 1e6
+    t = np.arange(400_000) / fs
+    x = amp * np.sin(2 * np.pi * f0_hz * t + 0.3) + 0.2  # a DC offset must stay out of the band
+    sp = stft_of_series(x, fs, 1024, 256)
+    df = sp.freqs_hz[1] - sp.freqs_hz[0]
+    assert df == pytest.approx(fs / 1024)
+    inner = slice(4, -4)  # frames whose window lies wholly inside the signal
+    mean_psd = sp.power[:, inner].mean(axis=1)
+    above_dc = sp.freqs_hz > 3 * df
+    assert abs(sp.freqs_hz[above_dc][np.argmax(mean_psd[above_dc])] - f0_hz) <= 0.5 * df
+    # the Hann window spreads the tone over ±2 bins; ±5 bins hold all of it
+    band = sp.band_energy(f0_hz - 5 * df, f0_hz + 5 * df)[inner]
+    np.testing.assert_allclose(band, amp**2 / 2, rtol=2e-3)
+    # nothing between the DC and the tone, and the DC term is the offset squared
+    assert sp.band_energy(3 * df, f0_hz - 6 * df)[inner].max() < 1e-6 * amp**2
+    np.testing.assert_allclose(sp.band_energy(0.0, 2 * df)[inner], 0.2**2, rtol=2e-3)
+
+
 def test_model_series_liner_mode_band():
     # friction force versus crank angle at 1800 rpm with a 1229 Hz liner-mode oscillation
     rpm = 1800.0
