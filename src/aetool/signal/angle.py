@@ -15,7 +15,6 @@ from __future__ import annotations
 import html
 import math
 import warnings
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -305,12 +304,3 @@ def cycles(recording: Recording, channel: str | None = None, bin_deg: float | No
 
     return angle_grid(ch, ca, 1.0 if bin_deg is None else bin_deg, chunk_samples)
 
-
-def stack(matrices: Sequence[CycleMatrix]) -> CycleMatrix:
-    """Concatenate cycle matrices of the same grid (e.g. several recordings)."""
-    first = matrices[0]
-    for m in matrices[1:]:
-        if m.values.shape[1] != first.values.shape[1]:
-            raise InputError("stack: cycle matrices have different angle grids")
-    return CycleMatrix(np.vstack([m.values for m in matrices]), first.angle_deg,
-                       np.concatenate([m.cycles for m in matrices]), first.quantity, first.unit, first.bin_deg)

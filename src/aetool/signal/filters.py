@@ -146,17 +146,15 @@ def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
     # forward output buffer: yf[i] is at absolute position yf0 + i (start pad is negative)
     yf = [yl]
     yf0 = -padlen
-    yf_len = padlen
     tail = np.empty(0)  # last padlen+1 raw samples (for the end extension)
     c0 = 0
     fed = 0  # raw samples pushed through the forward pass
 
     def forward_all_buffered() -> None:
-        nonlocal zf, yf_len, tail, fed
+        nonlocal zf, tail, fed
         for block in x_buf:
             y, zf = sps.sosfilt(sos, block, zi=zf)
             yf.append(y)
-            yf_len += y.size
             fed += block.size
             # only the last padlen+1 raw samples are needed (for the end extension)
             tail = np.concatenate((tail, block[-(padlen + 1):]))[-(padlen + 1):]
@@ -180,7 +178,6 @@ def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
             keep = c1 - yf0
             yf[:] = [buf[keep:]]
             yf0 = c1
-            yf_len = buf.size - keep
             c0 = c1
             continue
         # the end: everything left, then sosfiltfilt's right extension, one exact backward pass

@@ -30,7 +30,7 @@ from scipy import signal as sps
 
 from aetool.errors import InputError
 from aetool.recording import Recording
-from aetool.signal._stream import BlockStream, array_blocks, channel_blocks
+from aetool.signal._stream import BlockStream, array_blocks
 from aetool.signal.angle import CycleMatrix, bins_per_cycle
 
 
@@ -419,7 +419,3 @@ def stft_recording(recording: Recording, channel: str | None = None, crank: Any 
     angle = None if ca is None else ca.angle_at(t)
     return Spectrogram(np.concatenate(pw, axis=1), sft.f, t, ch.fs_hz, sft.m_num, sft.hop, window, ch.unit, angle)
 
-
-def channel_segments(channel: Any, sft: sps.ShortTimeFFT, chunk_samples: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """STFT segments of a whole channel, streamed."""
-    return stft_segments(channel_blocks(channel, chunk_samples), channel.n_samples, sft)
