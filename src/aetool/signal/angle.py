@@ -32,7 +32,23 @@ MARK_WINDOW_DEG = (375.0, 385.0)
 
 
 def bins_per_cycle(bin_deg: float) -> int:
-    """Bins in 720° (``bin_deg`` must divide 720 to 1e-9)."""
+    """Number of crank-angle bins in one 720° cycle.
+
+    Parameters
+    ----------
+    bin_deg : float
+        Bin width [deg]; must divide 720° into a whole number of bins (to 1e-9).
+
+    Returns
+    -------
+    int
+        ``720 / bin_deg``.
+
+    Raises
+    ------
+    InputError
+        ``bin_deg`` not positive or not a divisor of 720°.
+    """
     if not bin_deg > 0:
         raise InputError(f"bin_deg = {bin_deg!r}: expected > 0 deg")
     nb = round(720.0 / bin_deg)
@@ -69,11 +85,23 @@ class CycleMatrix:
 
     @property
     def n_cycles(self) -> int:
+        """Number of cycles (rows of ``values``)."""
         return int(self.values.shape[0])
 
     def ensemble(self, stat: str = "mean") -> np.ndarray:
-        """Statistic over cycles per bin: ``"mean"``, ``"median"``, ``"std"`` or ``"p<q>"``
-        (NaN where no cycle has a value)."""
+        """A statistic over the cycles, bin by bin.
+
+        Parameters
+        ----------
+        stat : str
+            ``"mean"``, ``"median"``, ``"std"`` (sample, ddof 1; 0 for a single cycle) or
+            ``"p<q>"`` for the q-th percentile (``"p95"``).
+
+        Returns
+        -------
+        ndarray
+            One value per bin, in the matrix's unit; NaN where no cycle has a value.
+        """
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN bins stay NaN
             return self._ensemble(stat)
@@ -93,7 +121,14 @@ class CycleMatrix:
         raise InputError(f"ensemble statistic {stat!r}: expected mean, median, std or p<q>")
 
     def stats(self) -> dict[str, np.ndarray]:
-        """Mean, median, std and the percentiles in :data:`PERCENTILES`, per bin."""
+        """Mean, median, std and the percentiles in :data:`PERCENTILES`, per bin.
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``"mean"``, ``"median"``, ``"std"`` and ``"p5"`` … ``"p95"`` (percentiles only when
+            there is at least one cycle), each one value per bin in the matrix's unit.
+        """
         out = {"mean": self.ensemble("mean"), "median": self.ensemble("median"), "std": self.ensemble("std")}
         if self.n_cycles:
             with warnings.catch_warnings():
@@ -103,13 +138,33 @@ class CycleMatrix:
         return out
 
     def window(self, lo_deg: float, hi_deg: float) -> slice:
-        """Bins whose centres lie in [lo, hi]."""
+        """The bins whose centres lie in a crank-angle window.
+
+        Parameters
+        ----------
+        lo_deg : float
+            Window start [deg], inclusive.
+        hi_deg : float
+            Window end [deg], inclusive.
+
+        Returns
+        -------
+        slice
+            Column slice of ``values`` (and index slice of ``angle_deg``).
+        """
         i0 = int(np.searchsorted(self.angle_deg, lo_deg, side="left"))
         i1 = int(np.searchsorted(self.angle_deg, hi_deg, side="right"))
         return slice(i0, i1)
 
     def to_dataframe(self) -> Any:
-        """Ensemble statistics per bin (index ``angle_deg``)."""
+        """Ensemble statistics per bin.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``angle_deg`` (bin centres, deg), one column per statistic of :meth:`stats`;
+            ``attrs`` holds quantity, unit and the number of cycles.
+        """
         import pandas as pd
 
         df = pd.DataFrame(self.stats(), index=pd.Index(self.angle_deg, name="angle_deg"))
@@ -117,13 +172,28 @@ class CycleMatrix:
         return df
 
     def cycles_dataframe(self) -> Any:
-        """The matrix itself: rows cycles, columns bin centres."""
+        """The matrix itself.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Rows indexed by cycle number, columns by bin centre (``angle_deg``, deg), values in
+            the matrix's unit.
+        """
         import pandas as pd
 
         return pd.DataFrame(self.values, index=pd.Index(self.cycles, name="cycle"),
                             columns=pd.Index(np.round(self.angle_deg, 6), name="angle_deg"))
 
     def to_tree(self) -> dict[str, Any]:
+        """The matrix as a flat mapping for the store or JSON.
+
+        Returns
+        -------
+        dict of str to Any
+            ``values`` (float32), ``angle_deg``, ``cycles``, ``quantity``, ``unit``,
+            ``bin_deg``, ``ensemble_<stat>`` arrays and the scalar attributes.
+        """
         tree: dict[str, Any] = {
             "values": self.values.astype(np.float32), "angle_deg": self.angle_deg, "cycles": self.cycles,
             "quantity": self.quantity, "unit": self.unit, "bin_deg": self.bin_deg,
@@ -134,7 +204,22 @@ class CycleMatrix:
 
     def plot(self, ax: Any = None, xlim: tuple[float, float] | None = None, show_cycles: int = 5) -> Any:
         """Ensemble mean, median and 5–95 % band versus crank angle, with 360° and the
-        375–385° window marked; returns the Figure."""
+        375–385° window marked.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Axes to draw into; a new figure when ``None``.
+        xlim : tuple of float, optional
+            Crank-angle range shown [deg]; default 0–720°.
+        show_cycles : int
+            Number of single cycles drawn in grey behind the statistics.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure holding the plot.
+        """
         from aetool._plotting import figure_for
 
         fig, ax = figure_for(ax, figsize=(9, 4))
@@ -187,8 +272,22 @@ class EnergyBinner:
         self.theta_hi = 720.0 * (self.c0 + self.nc)
 
     def mask_samples(self, s0: int, s1: int) -> int:
-        """Leave the bins that samples ``s0 … s1−1`` fall in out of the result (NaN): a run
-        of missing samples, widened by the filters' reach. Returns the bins newly masked."""
+        """Leave the bins that a run of samples falls in out of the result (NaN).
+
+        Used for a run of missing samples, widened by the filters' reach.
+
+        Parameters
+        ----------
+        s0 : int
+            First sample of the run (channel sample index).
+        s1 : int
+            One past the last sample of the run.
+
+        Returns
+        -------
+        int
+            Number of bins newly masked by this call.
+        """
         if self.nc == 0 or s1 <= s0:
             return 0
         ca = self.crank
@@ -207,6 +306,16 @@ class EnergyBinner:
         return (f1 - f0) - before
 
     def add(self, start: int, block: np.ndarray) -> None:
+        """Add one block's squared samples to the sums of the bins they fall in.
+
+        Parameters
+        ----------
+        start : int
+            Channel sample index of the block's first sample.
+        block : ndarray
+            Samples (physical unit of the channel); blocks may come in any order but must not
+            overlap.
+        """
         n = block.size
         if n == 0 or self.nc == 0:
             return
@@ -241,6 +350,21 @@ class EnergyBinner:
         self.count.reshape(-1)[f0 : f0 + counts.size] += counts
 
     def result(self, quantity: str = "AE RMS", unit: str = "") -> CycleMatrix:
+        """RMS per (cycle, bin) of everything added so far.
+
+        Parameters
+        ----------
+        quantity : str
+            Name of the quantity, for labels.
+        unit : str
+            Unit of the samples (the RMS has the same unit).
+
+        Returns
+        -------
+        CycleMatrix
+            sqrt(mean x²) per complete cycle and bin; NaN for masked bins and bins without a
+            sample.
+        """
         with np.errstate(invalid="ignore", divide="ignore"):
             rms = np.sqrt(self.sum / self.count)
         rms[self.masked] = np.nan  # bins of missing samples: left out, never made up
@@ -252,7 +376,28 @@ class EnergyBinner:
 
 def bin_energy(stream: BlockStream, crank: Any, fs_hz: float, t0_s: float = 0.0,
                bin_deg: float = DEFAULT_BIN_DEG, unit: str = "") -> CycleMatrix:
-    """AE RMS per cycle and crank-angle bin from a block stream."""
+    """AE RMS per cycle and crank-angle bin from a block stream.
+
+    Parameters
+    ----------
+    stream : iterable of (int, ndarray)
+        ``(start sample, block)`` pairs covering the channel.
+    crank : CrankAngle
+        Crank angle versus time; only its complete cycles are kept.
+    fs_hz : float
+        Sample rate of the channel [Hz].
+    t0_s : float
+        Time of sample 0 on the crank angle's time axis [s].
+    bin_deg : float
+        Bin width [deg]; must divide 720.
+    unit : str
+        Unit of the samples.
+
+    Returns
+    -------
+    CycleMatrix
+        RMS of the full-rate samples per (cycle, bin), in ``unit``.
+    """
     binner = EnergyBinner(crank, fs_hz, t0_s, bin_deg)
     for start, block in stream:
         binner.add(start, block)
@@ -260,7 +405,20 @@ def bin_energy(stream: BlockStream, crank: Any, fs_hz: float, t0_s: float = 0.0,
 
 
 def speed_matrix(crank: Any, bin_deg: float = 1.0) -> CycleMatrix:
-    """Instantaneous speed (rpm) at bin centres, per complete cycle."""
+    """Instantaneous engine speed at the bin centres, per complete cycle.
+
+    Parameters
+    ----------
+    crank : CrankAngle
+        Crank angle versus time.
+    bin_deg : float
+        Bin width [deg]; must divide 720.
+
+    Returns
+    -------
+    CycleMatrix
+        Speed [rpm] per (cycle, bin).
+    """
     nb = bins_per_cycle(bin_deg)
     centres = (np.arange(nb) + 0.5) * bin_deg
     cyc = crank.cycle_indices
@@ -291,6 +449,12 @@ def cycles(recording: Recording, channel: str | None = None, bin_deg: float | No
         Block length when streaming.
     **crank_settings
         Passed to :func:`aetool.signal.crank.crank_angle` when ``crank`` is ``None``.
+
+    Returns
+    -------
+    CycleMatrix
+        AE RMS per (cycle, bin) in the channel's unit, or the channel's value at the bin
+        centres.
     """
     from aetool.signal.crank import crank_angle
 

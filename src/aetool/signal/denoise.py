@@ -95,7 +95,19 @@ class DenoiseSettings:
 
 
 def mad_sigma(coeffs: np.ndarray) -> float:
-    """Noise σ from detail coefficients: median(|d|) / 0.6745, zeros excluded (as skimage)."""
+    """Noise σ from detail coefficients: median(|d|) / 0.6745, zeros excluded (as skimage).
+
+    Parameters
+    ----------
+    coeffs : ndarray
+        Detail coefficients of one DWT level (signal unit).
+
+    Returns
+    -------
+    float
+        Robust estimate of the noise standard deviation (signal unit); 0 when every
+        coefficient is 0.
+    """
     d = np.abs(coeffs)  # our own copy: partitioned in place below (np.median would copy again)
     nonzero = np.count_nonzero(d)
     if nonzero == 0:
@@ -113,12 +125,38 @@ def mad_sigma(coeffs: np.ndarray) -> float:
 
 
 def universal_threshold(sigma: float, n: int) -> float:
-    """VisuShrink: σ·sqrt(2 ln n)."""
+    """VisuShrink (universal) threshold σ·sqrt(2 ln n).
+
+    Parameters
+    ----------
+    sigma : float
+        Noise standard deviation (signal unit).
+    n : int
+        Length of the signal (samples).
+
+    Returns
+    -------
+    float
+        Threshold (signal unit).
+    """
     return float(sigma * math.sqrt(2.0 * math.log(n)))
 
 
 def bayes_threshold(coeffs: np.ndarray, sigma: float) -> float:
-    """BayesShrink: σ² / sqrt(max(mean(d²) − σ², eps)) (skimage's form)."""
+    """BayesShrink threshold σ² / sqrt(max(mean(d²) − σ², eps)) (skimage's form).
+
+    Parameters
+    ----------
+    coeffs : ndarray
+        Detail coefficients of one level (signal unit).
+    sigma : float
+        Noise standard deviation at that level (signal unit).
+
+    Returns
+    -------
+    float
+        Threshold (signal unit); large when the level holds little beyond the noise.
+    """
     var = sigma * sigma
     dvar = float(np.mean(coeffs * coeffs))
     return float(var / math.sqrt(max(dvar - var, np.finfo(np.float64).eps)))
@@ -131,6 +169,18 @@ def sure_threshold(coeffs: np.ndarray, sigma: float) -> float:
     t ∈ {|x_i|} by one sort and cumulative sums (O(n log n)), capped at the universal
     threshold sqrt(2 ln n). Sparsity test: if (Σx² − n)/n ≤ (log₂ n)^{3/2}/sqrt(n), the level
     is too sparse for SURE to be reliable and the universal threshold is used.
+
+    Parameters
+    ----------
+    coeffs : ndarray
+        Detail coefficients of one level (signal unit).
+    sigma : float
+        Noise standard deviation at that level (signal unit).
+
+    Returns
+    -------
+    float
+        Threshold (signal unit); 0 for an empty level or σ ≤ 0.
     """
     n = coeffs.size
     if n == 0 or sigma <= 0:
@@ -152,7 +202,20 @@ def sure_threshold(coeffs: np.ndarray, sigma: float) -> float:
 
 
 def sure_risk(x: np.ndarray, t: float) -> float:
-    """Stein's unbiased risk estimate of soft thresholding unit-σ data ``x`` at ``t``."""
+    """Stein's unbiased risk estimate of soft thresholding unit-σ data at a threshold.
+
+    Parameters
+    ----------
+    x : ndarray
+        Coefficients divided by the noise σ (dimensionless).
+    t : float
+        Threshold, in units of σ.
+
+    Returns
+    -------
+    float
+        SURE(t) = n − 2·#{|x_i| ≤ t} + Σ min(x_i², t²) (dimensionless, summed over ``x``).
+    """
     return float(x.size - 2.0 * np.count_nonzero(np.abs(x) <= t) + np.sum(np.minimum(x * x, t * t)))
 
 
@@ -164,8 +227,25 @@ def _levels(n: int, wavelet: pywt.Wavelet, level: int | None) -> int:
 
 
 def level_thresholds(details: Sequence[np.ndarray], n: int, settings: DenoiseSettings) -> tuple[list[float], list[float]]:
-    """Per-level thresholds and noise σ for detail arrays ordered coarsest → finest (as
-    ``wavedec`` returns them after the approximation)."""
+    """Per-level thresholds and noise σ.
+
+    Parameters
+    ----------
+    details : sequence of ndarray
+        Detail coefficients ordered coarsest → finest (as ``wavedec`` returns them after the
+        approximation), signal unit.
+    n : int
+        Length of the transformed signal (samples), for the universal threshold.
+    settings : DenoiseSettings
+        Threshold rule, σ estimate and overrides.
+
+    Returns
+    -------
+    thresholds : list of float
+        One threshold per level (signal unit), coarsest → finest.
+    sigmas : list of float
+        The noise σ used at each level (signal unit).
+    """
     if settings.sigma is not None:
         sigmas = [float(settings.sigma)] * len(details)
     elif settings.sigma_mode == "finest":
@@ -187,14 +267,47 @@ def level_thresholds(details: Sequence[np.ndarray], n: int, settings: DenoiseSet
 
 
 def wavelet_denoise(x: np.ndarray, settings: DenoiseSettings | None = None, **kwargs: Any) -> np.ndarray:
-    """Denoise a 1-D signal in one transform (see :class:`DenoiseSettings` for ``kwargs``)."""
+    """Denoise a 1-D signal in one transform.
+
+    Parameters
+    ----------
+    x : ndarray
+        Signal (any unit; integers are converted to float64).
+    settings : DenoiseSettings, optional
+        Settings; built from ``kwargs`` when ``None``.
+    **kwargs
+        :class:`DenoiseSettings` fields.
+
+    Returns
+    -------
+    ndarray
+        Denoised signal, same length, unit and (floating) dtype as ``x``.
+    """
     y, _ = wavelet_denoise_info(x, settings, **kwargs)
     return y
 
 
 def wavelet_denoise_info(x: np.ndarray, settings: DenoiseSettings | None = None,
                          **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-    """:func:`wavelet_denoise` plus ``{"level", "thresholds", "sigmas"}`` (coarsest → finest)."""
+    """:func:`wavelet_denoise`, also returning what it used.
+
+    Parameters
+    ----------
+    x : ndarray
+        Signal (any unit; integers are converted to float64).
+    settings : DenoiseSettings, optional
+        Settings; built from ``kwargs`` when ``None``.
+    **kwargs
+        :class:`DenoiseSettings` fields.
+
+    Returns
+    -------
+    y : ndarray
+        Denoised signal, same length and unit as ``x``.
+    info : dict
+        ``"level"`` (levels used), ``"thresholds"`` and ``"sigmas"`` per level, coarsest →
+        finest, in the signal's unit.
+    """
     s = settings if settings is not None else DenoiseSettings(**kwargs)
     x = np.asarray(x)
     if x.ndim != 1:
@@ -217,13 +330,43 @@ def wavelet_denoise_info(x: np.ndarray, settings: DenoiseSettings | None = None,
 
 
 def block_margin(wavelet: str, level: int) -> int:
-    """Margin (samples, each side) beyond the boundary effects of a ``level``-deep DWT."""
+    """Overlap each side of a block beyond which a DWT's boundary effects do not reach.
+
+    Parameters
+    ----------
+    wavelet : str
+        PyWavelets wavelet name.
+    level : int
+        Decomposition depth.
+
+    Returns
+    -------
+    int
+        Margin in samples, 2·(filter length − 1)·2^level.
+    """
     return 2 * (pywt.Wavelet(wavelet).dec_len - 1) * (1 << level)
 
 
 def denoise_blocks(stream: BlockStream, n_total: int, settings: DenoiseSettings | None = None,
                    core: int = 1 << 22) -> BlockStream:
-    """Denoise a block stream in overlapping blocks (see the module notes)."""
+    """Denoise a block stream in overlapping blocks (see the module notes).
+
+    Parameters
+    ----------
+    stream : iterable of (int, ndarray)
+        ``(start sample, block)`` pairs covering the signal in order.
+    n_total : int
+        Length of the whole signal (samples).
+    settings : DenoiseSettings, optional
+        Settings (default :class:`DenoiseSettings`); the level is fixed once for all blocks.
+    core : int
+        Samples produced per block; each is transformed with :func:`block_margin` either side.
+
+    Returns
+    -------
+    iterator of (int, ndarray)
+        Denoised ``(start sample, block)`` pairs, same unit as the input.
+    """
     s = settings if settings is not None else DenoiseSettings()
     w = pywt.Wavelet(s.wavelet)
     level = _levels(min(n_total, core), w, s.level)
@@ -238,7 +381,24 @@ def denoise_blocks(stream: BlockStream, n_total: int, settings: DenoiseSettings 
 
 def denoise_array(x: np.ndarray, settings: DenoiseSettings | None = None, chunk_samples: int = 1 << 22,
                   **kwargs: Any) -> np.ndarray:
-    """Denoise an array in overlapping blocks of ``chunk_samples``."""
+    """Denoise an array in overlapping blocks, as a long recording is streamed.
+
+    Parameters
+    ----------
+    x : ndarray
+        Signal (any unit).
+    settings : DenoiseSettings, optional
+        Settings; built from ``kwargs`` when ``None``.
+    chunk_samples : int
+        Block length (samples).
+    **kwargs
+        :class:`DenoiseSettings` fields.
+
+    Returns
+    -------
+    ndarray
+        Denoised signal (float64), same length and unit as ``x``.
+    """
     s = settings if settings is not None else DenoiseSettings(**kwargs)
     x = np.asarray(x)
     return collect(denoise_blocks(array_blocks(x, chunk_samples), x.shape[0], s, core=chunk_samples), x.shape[0])
@@ -261,6 +421,12 @@ def denoise_recording(recording: Recording, channels: Sequence[str] | None = Non
     **kwargs
         :class:`DenoiseSettings` fields (``wavelet``, ``level``, ``method``, ``mode``,
         ``sigma_mode``, ``sigma``, ``threshold``).
+
+    Returns
+    -------
+    Recording
+        A new recording whose denoised channels hold physical values (scale 1, offset 0), with
+        the step and its parameters added to the history.
     """
     s = DenoiseSettings(**kwargs)
     names = list(channels) if channels is not None else [c.name for c in recording.by_role("ae")]
@@ -297,10 +463,24 @@ class MultiResolution:
     wavelet: str
 
     def energy(self) -> np.ndarray:
-        """Energy (sum of squares) of each component."""
+        """Energy (sum of squares) of each component.
+
+        Returns
+        -------
+        ndarray
+            One value per component, in the signal's unit squared × samples.
+        """
         return np.einsum("ij,ij->i", self.components, self.components)
 
     def to_dataframe(self) -> Any:
+        """One row per component: its label, nominal band and energy.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``component``, ``f_lo_Hz``, ``f_hi_Hz`` (nominal band, Hz), ``energy``
+            (see :meth:`energy`) and ``energy_fraction`` (of the total).
+        """
         import pandas as pd
 
         e = self.energy()
@@ -310,7 +490,18 @@ class MultiResolution:
         })
 
     def plot(self, max_samples: int = 20000) -> Any:
-        """Each component in its own panel (time axis in ms); returns the Figure."""
+        """Each component in its own panel, versus time in ms.
+
+        Parameters
+        ----------
+        max_samples : int
+            Samples shown from the start (long signals are cut for readability).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            One panel per component, labelled with its band.
+        """
         from aetool._plotting import new_figure
 
         k = self.components.shape[0]
@@ -330,7 +521,24 @@ class MultiResolution:
 
 
 def wavelet_mra(x: np.ndarray, fs_hz: float, wavelet: str = "sym4", level: int = 5) -> MultiResolution:
-    """Multi-resolution decomposition (``pywt.mra``, DWT) with the frequency band of each part."""
+    """Multi-resolution decomposition (``pywt.mra``, DWT) with the frequency band of each part.
+
+    Parameters
+    ----------
+    x : ndarray
+        Signal (any unit).
+    fs_hz : float
+        Sample rate [Hz], for the bands.
+    wavelet : str
+        PyWavelets wavelet name.
+    level : int
+        Decomposition depth (reduced to what the length allows).
+
+    Returns
+    -------
+    MultiResolution
+        The components (summing to ``x``), their nominal bands [Hz] and labels.
+    """
     x = np.asarray(x, dtype=np.float64)
     w = pywt.Wavelet(wavelet)
     level = _levels(x.size, w, level)

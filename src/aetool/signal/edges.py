@@ -62,9 +62,22 @@ class Thresholds:
 
     @property
     def tracking(self) -> bool:
+        """Whether the band follows the local envelope (``window_samples > 0``)."""
         return self.window_samples > 0
 
     def to_dict(self, unit: str = "") -> dict[str, object]:
+        """The thresholds as a JSON-ready mapping.
+
+        Parameters
+        ----------
+        unit : str
+            The channel's unit, recorded with the levels.
+
+        Returns
+        -------
+        dict of str to object
+            Every field, ``tracking`` and ``unit``; levels in the channel's unit.
+        """
         return {"lo": self.lo, "hi": self.hi, "mid": self.mid, "auto": self.auto, "low": self.low,
                 "high": self.high, "noise": self.noise, "hysteresis": self.hysteresis,
                 "tracking": self.tracking, "window_samples": self.window_samples, "unit": unit}
@@ -111,6 +124,17 @@ def thresholds(channel: Channel, threshold: float | str = "auto", hysteresis: fl
         thresholds: the signal must pass 20 % and 80 % of the swing; 0.2 for tracking ones).
     tracking
         With ``threshold = "auto"``: follow the local envelope (crank wheels).
+
+    Returns
+    -------
+    Thresholds
+        The band (``lo``, ``hi``) and timing level ``mid`` in the channel's unit, with the
+        levels and noise they came from.
+
+    Raises
+    ------
+    InputError
+        Too few samples, no finite sample, a flat signal or a hysteresis outside (0, 0.5).
     """
     n = channel.n_samples
     if n < 4:
@@ -194,6 +218,19 @@ def detect_edges(channel: Channel, threshold: float | str = "auto", chunk_sample
                  ) -> tuple[np.ndarray, np.ndarray, Thresholds]:
     """Every edge of a pulse channel, both polarities, streamed in blocks.
 
+    Parameters
+    ----------
+    channel : Channel
+        Pulse channel (any unit).
+    threshold : float or "auto"
+        Timing level (channel unit) or ``"auto"``; see :func:`thresholds`.
+    chunk_samples : int
+        Samples read per block.
+    hysteresis : float, optional
+        Half-width of the band as a fraction of the swing; see :func:`thresholds`.
+    tracking : bool
+        Follow the local envelope; see :func:`thresholds`.
+
     Returns
     -------
     times_s, polarity, thresholds
@@ -259,8 +296,12 @@ def find_edges(
         Pulse channel (any unit).
     polarity
         ``"rising"`` or ``"falling"``.
-    threshold, hysteresis, tracking
-        See :func:`thresholds`.
+    threshold
+        Timing level (channel unit) or ``"auto"``; see :func:`thresholds`.
+    hysteresis
+        Half-width of the band as a fraction of the swing; see :func:`thresholds`.
+    tracking
+        Follow the local envelope (crank wheels); see :func:`thresholds`.
     min_period_s
         Edges closer than this to the previously accepted edge are dropped (bounce).
     min_pulse_s
@@ -296,8 +337,33 @@ def pulse_edges_in(channel: Channel, t_from_s: float, t_to_s: float, mask: list[
     left, a pulse rising at least ``min_amplitude`` above the baseline (``teeth_high``; below it
     otherwise) and at least ``min_width_s`` wide is timed at the crossings of its own half
     height. A running median of ``median_s`` first removes glitches narrower than half of it
-    (a median keeps a step where it is). Returns ``(times_s, polarity)`` of its edges in
-    signal terms (+1 rising).
+    (a median keeps a step where it is).
+
+    Parameters
+    ----------
+    channel : Channel
+        Pulse channel (any unit).
+    t_from_s : float
+        Start of the searched span [s after the recording start].
+    t_to_s : float
+        End of the searched span [s].
+    mask : list of (float, float)
+        Time spans [s] of the pulses already found, blanked before the search.
+    teeth_high : bool
+        Pulses go above the baseline (else below it).
+    min_amplitude : float
+        Smallest pulse height above the baseline (channel unit).
+    min_width_s : float
+        Narrowest pulse kept [s].
+    median_s : float
+        Running-median width [s]; 0: none.
+
+    Returns
+    -------
+    times_s : ndarray
+        Edge times [s after the recording start].
+    polarity : ndarray of int8
+        +1 rising, −1 falling, in signal terms.
     """
 
     from aetool.signal._kernels import detect_edges_block
@@ -337,6 +403,22 @@ def remove_glitches(times: np.ndarray, polarity: np.ndarray, min_pulse_s: float)
 
     A spike (EMI, a single bad sample) that crosses both thresholds makes a rising and a
     falling edge microseconds apart; a real tooth is high for about half a pitch.
+
+    Parameters
+    ----------
+    times : ndarray
+        Edge times [s], increasing, both polarities.
+    polarity : ndarray
+        +1 / −1 per edge.
+    min_pulse_s : float or ndarray
+        Shortest real pulse [s], or one limit per interval between edges.
+
+    Returns
+    -------
+    times : ndarray
+        The kept edge times [s].
+    polarity : ndarray
+        Their polarities.
     """
     width = np.diff(times)
     short = np.flatnonzero(width < min_pulse_s)  # scalar or one limit per interval
@@ -353,7 +435,20 @@ def remove_glitches(times: np.ndarray, polarity: np.ndarray, min_pulse_s: float)
 
 
 def debounce(times: np.ndarray, min_period_s: float) -> np.ndarray:
-    """Drop edges that follow the previously kept one by less than ``min_period_s``."""
+    """Drop edges that follow the previously kept one by less than ``min_period_s``.
+
+    Parameters
+    ----------
+    times : ndarray
+        Edge times [s], increasing.
+    min_period_s : float
+        Shortest real interval between edges [s].
+
+    Returns
+    -------
+    ndarray
+        The kept edge times [s].
+    """
     gaps = np.diff(times)
     if not (gaps < min_period_s).any():
         return times

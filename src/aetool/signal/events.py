@@ -117,6 +117,15 @@ class Event:
     peak_method: str = "ensemble"
 
     def to_json(self) -> dict[str, Any]:
+        """The window's ensemble result as a JSON-ready mapping.
+
+        Returns
+        -------
+        dict of str to Any
+            Window, peak and CI [deg], amplitude, prominence, baseline and noise (matrix
+            unit), SNR [dB], cycle counts and the spread of the per-cycle peaks [deg];
+            non-finite values become ``None``.
+        """
         pc = self.per_cycle
         ang = pc.get("peak_deg", np.empty(0))
         det = pc.get("detected", np.zeros(0, dtype=bool))
@@ -156,9 +165,24 @@ class EventResult:
     unit: str = ""
 
     def to_json(self) -> list[dict[str, Any]]:
+        """Every window's result as JSON-ready mappings.
+
+        Returns
+        -------
+        list of dict
+            One :meth:`Event.to_json` mapping per window, in window order.
+        """
         return [e.to_json() for e in self.events]
 
     def to_dataframe(self) -> Any:
+        """One row per window.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The fields of :meth:`Event.to_json`, with the window and the CI split into
+            ``window_lo_deg`` / ``window_hi_deg`` and ``ci_lo_deg`` / ``ci_hi_deg`` [deg].
+        """
         import pandas as pd
 
         rows = []
@@ -169,6 +193,14 @@ class EventResult:
         return pd.DataFrame(rows)
 
     def to_tree(self) -> dict[str, Any]:
+        """The events as a nested mapping for the store.
+
+        Returns
+        -------
+        dict of str to Any
+            ``window_<i>``: the ensemble fields and the per-cycle arrays (``cycle_<name>``);
+            ``settings``: the detection settings.
+        """
         tree: dict[str, Any] = {}
         for i, e in enumerate(self.events):
             sub: dict[str, Any] = {k: v for k, v in e.to_json().items() if v is not None}
@@ -186,6 +218,20 @@ class EventResult:
         Peaks are labelled with their amplitude (in the matrix's unit, and in dB_AE when
         ``gain_dB`` — the preamplifier gain of the AE channel — is given or in the matrix
         attributes) and their SNR (prominence over the baseline noise, dB).
+
+        Parameters
+        ----------
+        matrix : CycleMatrix
+            The cycle matrix the events were detected on.
+        ax : matplotlib Axes, optional
+            Axes to draw into; a new figure when ``None``.
+        gain_dB : float, optional
+            AE preamplifier gain [dB], for amplitudes in dB_AE.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure holding the plot.
         """
         if gain_dB is None:
             gain_dB = matrix.attrs.get("gain_dB")
@@ -197,7 +243,8 @@ class EventResult:
         ax = fig.axes[0]
         for e in self.events:
             ax.axvspan(*e.window_deg, color="0.5", alpha=0.08)
-            if e.detected:
+            # a detected event always has its peak, CI and amplitude; the checks narrow the types
+            if e.detected and e.peak_deg is not None and e.peak_ci_deg is not None and e.amplitude is not None:
                 ax.plot([e.peak_deg], [e.amplitude], "v", color="C3", ms=7)
                 ax.errorbar([e.peak_deg], [e.amplitude], xerr=[[e.peak_deg - e.peak_ci_deg[0]],
                             [e.peak_ci_deg[1] - e.peak_deg]], color="C3", capsize=3,
@@ -212,7 +259,20 @@ class EventResult:
 
 def events_html(result: EventResult, gain_dB: float | None = None) -> str:
     """HTML table of events: units in the headers, amplitude in the signal's unit and, with the
-    AE preamplifier gain, in dB_AE; "SNR" is prominence over baseline noise, in dB."""
+    AE preamplifier gain, in dB_AE; "SNR" is prominence over baseline noise, in dB.
+
+    Parameters
+    ----------
+    result : EventResult
+        The events.
+    gain_dB : float, optional
+        AE preamplifier gain [dB]; adds an amplitude column in dB_AE.
+
+    Returns
+    -------
+    str
+        An HTML fragment (caption and table).
+    """
     from aetool._plotting import db_ae
 
     u = result.unit or "-"
@@ -231,7 +291,7 @@ def events_html(result: EventResult, gain_dB: float | None = None) -> str:
         cells = [f"{e.window_deg[0]:g}–{e.window_deg[1]:g}", "yes" if e.detected else "no",
                  f(e.peak_deg, ".2f"), ci, f(e.amplitude)]
         if gain_dB is not None:
-            cells.append(f(db_ae(e.amplitude, result.unit, gain_dB), ".1f"))
+            cells.append(f(None if e.amplitude is None else db_ae(e.amplitude, result.unit, gain_dB), ".1f"))
         cells += [f(e.prominence), f(e.snr_db, ".1f"), f"{e.cycles_detected} of {e.n_cycles}"]
         rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     gain = "" if gain_dB is None else f", preamplifier gain {gain_dB:g} dB"
@@ -244,7 +304,23 @@ def events_html(result: EventResult, gain_dB: float | None = None) -> str:
 
 
 def parabolic_peak(y: np.ndarray, i: int) -> tuple[float, float]:
-    """Sub-bin offset (bins, in [−0.5, 0.5]) and height of the parabola through y[i−1..i+1]."""
+    """Vertex of the parabola through three samples around a maximum.
+
+    Parameters
+    ----------
+    y : ndarray
+        Samples (any unit) on a uniform grid.
+    i : int
+        Index of the local maximum.
+
+    Returns
+    -------
+    offset : float
+        Vertex position relative to ``i`` [bins], in [−0.5, 0.5]; 0 at the ends of ``y`` or
+        where the three samples do not make a maximum.
+    height : float
+        Vertex height (unit of ``y``).
+    """
     if i <= 0 or i >= y.size - 1:
         return 0.0, float(y[i])
     a, b, c = float(y[i - 1]), float(y[i]), float(y[i + 1])
@@ -330,7 +406,28 @@ def _boot_peaks(values: np.ndarray, win: np.ndarray, angle: np.ndarray, bin_deg:
 
 def detect_events(matrix: CycleMatrix, settings: EventSettings | None = None,
                   windows: Sequence[Sequence[float]] | None = None) -> EventResult:
-    """Events in each window of ``settings`` (or ``windows``) on an AE RMS cycle matrix."""
+    """Events in each window of ``settings`` (or ``windows``) on an AE RMS cycle matrix.
+
+    Parameters
+    ----------
+    matrix : CycleMatrix
+        AE RMS per (cycle, bin), with at least one complete cycle.
+    settings : EventSettings, optional
+        Windows, baseline, SNR limit and bootstrap settings (default :class:`EventSettings`).
+    windows : sequence of (float, float), optional
+        Crank-angle windows [deg] replacing those of ``settings``.
+
+    Returns
+    -------
+    EventResult
+        One :class:`Event` per window: the ensemble peak [deg] with its bootstrap CI,
+        amplitude and prominence (matrix unit), SNR [dB] and the per-cycle peaks.
+
+    Raises
+    ------
+    InputError
+        The matrix has no complete cycle.
+    """
     s = settings if settings is not None else EventSettings()
     if windows is not None:
         s = EventSettings(**{**s.__dict__, "windows": tuple(tuple(w) for w in windows)})

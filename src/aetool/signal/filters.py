@@ -51,6 +51,16 @@ def design_highpass(cutoff_hz: float, fs_hz: float, order: int = DEFAULT_ORDER) 
         Sample rate in Hz.
     order
         Filter order (1–16).
+
+    Returns
+    -------
+    ndarray
+        Second-order sections, shape ``(sections, 6)`` (scipy's ``sos`` form).
+
+    Raises
+    ------
+    InputError
+        An order outside 1–16 or a cutoff outside (0, fs/2).
     """
     if not 1 <= int(order) <= 16:
         raise InputError(f"highpass order = {order!r}: expected an integer 1–16")
@@ -86,13 +96,41 @@ def _lookahead_cached(sos_bytes: bytes, n_sections: int, tol: float) -> int:
 
 
 def lookahead_samples(sos: np.ndarray, tol: float = 1e-12) -> int:
-    """Samples after which the ℓ¹ tail of the filter's impulse response is below ``tol``."""
+    """Length after which the filter's impulse response has died out.
+
+    Parameters
+    ----------
+    sos : ndarray
+        Second-order sections.
+    tol : float
+        Relative ℓ¹ tail: the sum of |h[n]| beyond the returned length is below ``tol`` times
+        the whole sum.
+
+    Returns
+    -------
+    int
+        Samples (with a 25 % + 16 margin); how far beyond a block the zero-phase filter's
+        backward pass must start.
+    """
     sos = np.ascontiguousarray(sos, dtype=np.float64)
     return _lookahead_cached(sos.tobytes(), sos.shape[0], tol)
 
 
 def causal_blocks(stream: BlockStream, sos: np.ndarray) -> BlockStream:
-    """``sosfilt`` over a block stream with carried state (zero initial state, as ``sosfilt``)."""
+    """``sosfilt`` over a block stream with carried state (zero initial state, as ``sosfilt``).
+
+    Parameters
+    ----------
+    stream : iterable of (int, ndarray)
+        ``(start sample, block)`` pairs in order.
+    sos : ndarray
+        Second-order sections.
+
+    Returns
+    -------
+    iterator of (int, ndarray)
+        The filtered blocks, same starts and lengths as the input.
+    """
     zi = np.zeros((sos.shape[0], 2))
     for start, block in stream:
         y, zi = sps.sosfilt(sos, block, zi=zi)
@@ -115,6 +153,17 @@ def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
         Output block length.
     lookahead
         Samples the backward pass starts beyond each block (default :func:`lookahead_samples`).
+
+    Returns
+    -------
+    iterator of (int, ndarray)
+        ``(start sample, block)`` of the zero-phase output in blocks of ``core`` samples,
+        equal to ``sosfiltfilt`` of the whole signal within the module's error bound.
+
+    Raises
+    ------
+    InputError
+        A signal not longer than ``sosfiltfilt``'s edge padding.
     """
     padlen = _padlen(sos)
     if n_total <= padlen:
@@ -201,7 +250,30 @@ def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
 
 def highpass_blocks(stream: BlockStream, n_total: int, fs_hz: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                     order: int = DEFAULT_ORDER, zero_phase: bool = True, core: int = 1 << 22) -> BlockStream:
-    """High-pass a block stream (zero-phase by default)."""
+    """High-pass a block stream (zero-phase by default).
+
+    Parameters
+    ----------
+    stream : iterable of (int, ndarray)
+        ``(start sample, block)`` pairs covering the signal in order.
+    n_total : int
+        Samples in the whole signal.
+    fs_hz : float
+        Sample rate [Hz].
+    cutoff_hz : float
+        −3 dB frequency [Hz] of one pass (the zero-phase response is its square).
+    order : int
+        Butterworth order.
+    zero_phase : bool
+        Forward-backward (no delay) rather than causal filtering.
+    core : int
+        Output block length (zero-phase only).
+
+    Returns
+    -------
+    iterator of (int, ndarray)
+        The filtered ``(start sample, block)`` pairs, unit of the input.
+    """
     sos = design_highpass(cutoff_hz, fs_hz, order)
     if zero_phase:
         return zero_phase_blocks(stream, n_total, sos, core=core)
@@ -210,7 +282,28 @@ def highpass_blocks(stream: BlockStream, n_total: int, fs_hz: float, cutoff_hz: 
 
 def highpass_array(x: np.ndarray, fs_hz: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ, order: int = DEFAULT_ORDER,
                    zero_phase: bool = True, chunk_samples: int = 1 << 22) -> np.ndarray:
-    """High-pass a 1-D array, processed in blocks of ``chunk_samples``."""
+    """High-pass a 1-D array, processed in blocks as a long recording is streamed.
+
+    Parameters
+    ----------
+    x : ndarray
+        Signal (any unit).
+    fs_hz : float
+        Sample rate [Hz].
+    cutoff_hz : float
+        −3 dB frequency [Hz] of one pass.
+    order : int
+        Butterworth order.
+    zero_phase : bool
+        Forward-backward (no delay) rather than causal filtering.
+    chunk_samples : int
+        Block length (samples).
+
+    Returns
+    -------
+    ndarray
+        Filtered signal (float64), same length and unit as ``x``.
+    """
     from aetool.signal._stream import array_blocks
 
     x = np.asarray(x, dtype=np.float64)
@@ -228,8 +321,12 @@ def highpass_recording(recording: Recording, cutoff_hz: float = DEFAULT_CUTOFF_H
     ----------
     recording
         Source recording (not modified).
-    cutoff_hz, order, zero_phase
-        Filter design (see the module notes for the defaults).
+    cutoff_hz
+        −3 dB frequency [Hz] of one pass (default: the module notes).
+    order
+        Butterworth order.
+    zero_phase
+        Forward-backward (no delay) rather than causal filtering.
     channels
         Channel names; default every ``ae`` channel.
     chunk_samples

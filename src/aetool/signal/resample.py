@@ -19,8 +19,21 @@ from aetool.signal.angle import CycleMatrix, bins_per_cycle
 
 
 def antialias_taps(fs_hz: float, grid_rate_hz: float) -> np.ndarray | None:
-    """FIR low-pass taps for a channel at ``fs_hz`` going onto a grid of ``grid_rate_hz``
-    equivalent samples per second; ``None`` when no filter is needed."""
+    """FIR anti-alias low-pass for a channel going onto a coarser crank-angle grid.
+
+    Parameters
+    ----------
+    fs_hz : float
+        Sample rate of the channel [Hz].
+    grid_rate_hz : float
+        Rate of the grid in equivalent samples per second at the highest speed [Hz].
+
+    Returns
+    -------
+    ndarray or None
+        Linear-phase FIR taps (odd length, cutoff 0.4 × the grid rate), or ``None`` when the
+        channel is not faster than the grid.
+    """
     if fs_hz <= grid_rate_hz:
         return None
     cutoff = 0.4 * grid_rate_hz
@@ -69,17 +82,17 @@ def angle_grid(channel: Channel, crank, bin_deg: float = 1.0, chunk_samples: int
             return y[pad_l.size : pad_l.size + window.size]
 
         stream = overlap_map(stream, channel.n_samples, lowpass, core=chunk_samples, margin=taps.size)
-    prev_t = prev_v = None
+    prev: tuple[float, float] | None = None  # (time, value) of the previous block's last sample
     for start, block in stream:
         tt = channel.t0_s + (start + np.arange(block.size)) / channel.fs_hz
-        if prev_t is not None:  # one sample of overlap so targets between blocks are covered
-            tt = np.concatenate(([prev_t], tt))
-            block = np.concatenate(([prev_v], block))
+        if prev is not None:  # one sample of overlap so targets between blocks are covered
+            tt = np.concatenate(([prev[0]], tt))
+            block = np.concatenate(([prev[1]], block))
         lo = np.searchsorted(t_target, tt[0], side="left")
         hi = np.searchsorted(t_target, tt[-1], side="right")
         if hi > lo:
             out[lo:hi] = np.interp(t_target[lo:hi], tt, block)
-        prev_t, prev_v = float(tt[-1]), float(block[-1])
+        prev = (float(tt[-1]), float(block[-1]))
     values = out.reshape(cyc.size, nb)
     attrs = {"antialias_taps": 0 if taps is None else int(taps.size), "grid_rate_hz": grid_rate}
     return CycleMatrix(values, centres, cyc, channel.role if channel.role != "other" else channel.name,

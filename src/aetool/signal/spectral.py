@@ -35,7 +35,29 @@ from aetool.signal.angle import CycleMatrix, bins_per_cycle
 
 
 def make_stft(fs_hz: float, nperseg: int = 1024, hop: int | None = None, window: str = "hann") -> sps.ShortTimeFFT:
-    """A ``ShortTimeFFT`` with PSD scaling (one-sided, doubled)."""
+    """A ``ShortTimeFFT`` with PSD scaling (one-sided, doubled).
+
+    Parameters
+    ----------
+    fs_hz : float
+        Sample rate [Hz].
+    nperseg : int
+        Segment (window) length [samples], ≥ 8.
+    hop : int, optional
+        Step between segments [samples], 1 … ``nperseg``; default ``nperseg`` (no overlap).
+    window : str
+        A ``scipy.signal.get_window`` name.
+
+    Returns
+    -------
+    scipy.signal.ShortTimeFFT
+        Transform whose ``|S|²`` is the PSD [unit²/Hz] of each windowed segment.
+
+    Raises
+    ------
+    InputError
+        A segment shorter than 8 samples, a hop outside 1 … ``nperseg`` or an unknown window.
+    """
     if int(nperseg) < 8:
         raise InputError(f"stft nperseg = {nperseg!r}: expected ≥ 8 samples")
     hop = int(nperseg) if hop is None else int(hop)
@@ -112,6 +134,20 @@ class StftStream:
         return power
 
     def add(self, block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Take the next block and return the segments it completes.
+
+        Parameters
+        ----------
+        block : ndarray
+            The next consecutive samples of the signal (any length).
+
+        Returns
+        -------
+        p : ndarray of int
+            Indices of the completed segments (centre sample ``p·hop``); may be empty.
+        power : ndarray of float32
+            Their PSD, ``(n_freq, len(p))`` [unit²/Hz].
+        """
         sft = self.sft
         h, m, mid = sft.hop, sft.m_num, sft.m_num_mid
         self.buf = np.concatenate((self.buf, block)) if self.buf.size else np.asarray(block)
@@ -131,6 +167,21 @@ class StftStream:
         return out
 
     def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        """The remaining segments, once all ``n_total`` samples have been added.
+
+        Returns
+        -------
+        p : ndarray of int
+            Indices of the last segments, up to those that reach past the end (zero-padded
+            as ``ShortTimeFFT.stft`` pads them).
+        power : ndarray of float32
+            Their PSD, ``(n_freq, len(p))`` [unit²/Hz].
+
+        Raises
+        ------
+        RuntimeError
+            The blocks added do not sum to ``n_total`` samples.
+        """
         if self.b0 + self.buf.size != self.n_total:
             raise RuntimeError(f"stft: stream gave {self.b0 + self.buf.size} samples, expected {self.n_total}")
         if self.p_end > self.p_next:
@@ -141,7 +192,24 @@ class StftStream:
 
 
 def stft_segments(stream: BlockStream, n_total: int, sft: sps.ShortTimeFFT) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """Power spectra of every STFT segment of a block stream, in order (see :class:`StftStream`)."""
+    """Power spectra of every STFT segment of a block stream, in order (see :class:`StftStream`).
+
+    Parameters
+    ----------
+    stream : iterable of (int, ndarray)
+        ``(start sample, block)`` pairs covering the signal in order.
+    n_total : int
+        Samples in the whole signal.
+    sft : scipy.signal.ShortTimeFFT
+        The transform (see :func:`make_stft`).
+
+    Yields
+    ------
+    p : ndarray of int
+        Segment indices (centre sample ``p·hop``).
+    power : ndarray of float32
+        Their PSD, ``(n_freq, len(p))`` [unit²/Hz].
+    """
     st = StftStream(sft, n_total)
     for _, block in stream:
         p, power = st.add(block)
@@ -180,7 +248,26 @@ class Spectrogram:
     attrs: dict[str, Any] = field(default_factory=dict)
 
     def band_energy(self, f_lo_hz: float, f_hi_hz: float) -> np.ndarray:
-        """∫ PSD df over [f_lo, f_hi] per segment (unit²)."""
+        """Power in a frequency band, segment by segment: ∫ PSD df over [f_lo, f_hi].
+
+        Parameters
+        ----------
+        f_lo_hz : float
+            Lower band edge [Hz], inclusive.
+        f_hi_hz : float
+            Upper band edge [Hz], inclusive.
+
+        Returns
+        -------
+        ndarray
+            Mean power of each segment in the band [unit²] (for a sine of amplitude A
+            inside it: A²/2).
+
+        Raises
+        ------
+        InputError
+            No frequency bin lies in the band.
+        """
         sel = (self.freqs_hz >= f_lo_hz) & (self.freqs_hz <= f_hi_hz)
         if not sel.any():
             raise InputError(f"band {f_lo_hz:g}–{f_hi_hz:g} Hz: no frequency bin of this spectrogram in it")
@@ -188,7 +275,14 @@ class Spectrogram:
         return self.power[sel].sum(axis=0, dtype=np.float64) * df
 
     def to_dataframe(self) -> Any:
-        """Long format: ``time_s``, [``angle_deg``], ``freq_Hz``, ``psd``."""
+        """The spectrogram in long format.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per (segment, frequency): ``time_s`` [s], ``freq_Hz`` [Hz], ``psd``
+            [unit²/Hz] and, with a crank angle, ``angle_deg`` [deg, unwrapped].
+        """
         import pandas as pd
 
         nf, ns = self.power.shape
@@ -204,6 +298,20 @@ class Spectrogram:
         On the angle axis only the segments with a crank angle are drawn: segments before the
         first or after the last resolved tooth have none (NaN), and their times would give the
         image no edges.
+
+        Parameters
+        ----------
+        axis : {"time", "angle"}
+            Horizontal axis: time [s] or unwrapped crank angle [deg] (combustion TDCs marked).
+        ax : matplotlib Axes, optional
+            Axes to draw into; a new figure when ``None``.
+        db : bool
+            Colour scale in dB re 1 unit²/Hz rather than linear PSD.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure, with a labelled colour bar.
         """
         from aetool._plotting import figure_for
 
@@ -256,10 +364,23 @@ def stft_of_series(values: np.ndarray, fs_hz: float, nperseg: int = 256, hop: in
         Samples.
     fs_hz
         Sample rate, Hz.
-    nperseg, hop, window
-        STFT settings (``hop`` default ``nperseg // 4``).
+    nperseg
+        Segment length [samples] (cut to the series' length).
+    hop
+        Step between segments [samples]; default ``nperseg // 4``.
+    window
+        A ``scipy.signal.get_window`` name.
     t0_s
-        Time of the first sample.
+        Time of the first sample [s].
+    unit
+        Unit of the samples (the PSD is in unit²/Hz).
+    chunk_samples
+        Block length [samples] of the streamed transform.
+
+    Returns
+    -------
+    Spectrogram
+        PSD per segment [unit²/Hz], with segment-centre times [s].
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 1 or values.size < 2:
@@ -278,8 +399,28 @@ def stft_of_series(values: np.ndarray, fs_hz: float, nperseg: int = 256, hop: in
 def angle_series_to_time(angle_deg: np.ndarray, values: np.ndarray, rpm: float) -> tuple[np.ndarray, np.ndarray, float]:
     """A series sampled uniformly in crank angle at constant ``rpm`` as a time series.
 
-    Returns ``(t_s, values, fs_hz)`` with ``t = (θ − θ₀)/(6·rpm)`` and ``fs = 6·rpm/Δθ``;
-    raises :class:`InputError` if the angle steps are not uniform.
+    Parameters
+    ----------
+    angle_deg : ndarray
+        Crank angles [deg], uniformly spaced and increasing.
+    values : ndarray
+        The series at those angles (any unit).
+    rpm : float
+        Engine speed [rpm], > 0.
+
+    Returns
+    -------
+    t_s : ndarray
+        Times [s], ``(θ − θ₀)/(6·rpm)``.
+    values : ndarray
+        The values (float64).
+    fs_hz : float
+        Equivalent sample rate [Hz], ``6·rpm/Δθ``.
+
+    Raises
+    ------
+    InputError
+        Unequal lengths, fewer than 2 samples, rpm ≤ 0 or non-uniform angle steps.
     """
     a = np.asarray(angle_deg, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
@@ -337,6 +478,16 @@ class AngleSpectrum:
         self.band_count = np.zeros((self.nc, self.nb), dtype=np.int64)
 
     def add(self, p: np.ndarray, power: np.ndarray) -> None:
+        """Assign segments to the (cycle, bin) their centre's crank angle falls in.
+
+        Parameters
+        ----------
+        p : ndarray of int
+            Segment indices in time order (centre sample ``p·hop`` after ``t0_s``).
+        power : ndarray
+            Their PSD, ``(n_freq, len(p))`` [unit²/Hz]; segments outside the complete cycles
+            are ignored.
+        """
         t = self.t0 + p * self.sft.hop / self.sft.fs
         theta = self.crank.angle_at(t)
         ok = np.isfinite(theta)
@@ -370,6 +521,20 @@ class AngleSpectrum:
         self.band_count[uc, uk] += counts
 
     def result(self, unit: str = "") -> dict[str, Any]:
+        """The angle-domain spectrum of everything added so far.
+
+        Parameters
+        ----------
+        unit : str
+            Unit of the analysed signal.
+
+        Returns
+        -------
+        dict of str to Any
+            ``angle_deg`` (bin centres, deg), ``freqs_hz`` [Hz], ``mean_psd`` ``(bins, freqs)``
+            [unit²/Hz] averaged over cycles, ``segments_per_bin`` and ``bands``: one
+            :class:`CycleMatrix` of band energy [unit²] per requested band.
+        """
         centres = (np.arange(self.nb) + 0.5) * self.bin_deg
         with np.errstate(invalid="ignore", divide="ignore"):
             mean_psd = self.psd_sum / self.psd_count[:, None]
@@ -391,6 +556,34 @@ def stft_recording(recording: Recording, channel: str | None = None, crank: Any 
     The segment times are mapped to crank angle when ``crank`` is given, or, with
     ``with_angle``, computed from the recording (``None`` angle where that fails is not
     silent: the error is raised).
+
+    Parameters
+    ----------
+    recording : Recording
+        The recording.
+    channel : str, optional
+        Channel name; default the ``ae`` channel.
+    crank : CrankAngle, optional
+        Crank angle for the angle axis.
+    start_s : float, optional
+        Start of the analysed span [s after the recording start].
+    stop_s : float, optional
+        End of the span [s], exclusive.
+    nperseg : int
+        Segment length [samples].
+    hop : int, optional
+        Step between segments [samples]; default ``nperseg``.
+    window : str
+        A ``scipy.signal.get_window`` name.
+    chunk_samples : int
+        Block length [samples] read at a time.
+    with_angle : bool
+        Decode the crank angle from the recording's encoder when ``crank`` is not given.
+
+    Returns
+    -------
+    Spectrogram
+        PSD per segment [unit²/Hz] with times [s] and, when available, crank angles [deg].
     """
     ch = recording[channel] if channel is not None else recording.channel("ae")
     i0 = 0 if start_s is None else max(0, round((start_s - ch.t0_s) * ch.fs_hz))
