@@ -6,11 +6,11 @@
 Ratios (higher is better for throughput):
 - binary / WAV / TDMS ingest: t(bare h5py write of the same arrays, same chunking) / t(ingest)
   — target ≥ 0.5
-- CSV ingest: t(pandas.read_csv of the whole file) / t(ingest) — target ≥ 0.8 — for an 82 MB
-  scope export and a 605 MB recording-sized file (pandas' cost grows faster than the size); for
-  the small one also the reader
-  alone (header read, then every block parsed, nothing written) against the same pandas call,
-  and ingest against the same work done with pandas (read_csv, h5py write + fsync, sha256)
+- CSV, for an 82 MB scope export and a 605 MB recording-sized file:
+  ingest against the same work done with the tools a user would otherwise combine
+  (``pandas.read_csv`` + h5py write of the columns + fsync + sha256 of the source) — target
+  ≥ 1.0; the reader alone (header, then every block parsed, nothing written) against
+  ``pandas.read_csv`` — target ≥ 1.3; and, for information, ingest against ``read_csv`` alone
 - peak RSS (VmHWM) of a subprocess ingesting a ≥ 2 GB binary and a ≥ 2 GB WAV recording — target < 500 MB
 - compression: write time and size of none / gzip / lzf / blosc on bench-like AE data
 Each timing is the best of ``--repeat`` runs (noisy machines: the best run is the least
@@ -116,7 +116,7 @@ def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp:
 
 
 def bench_csv(n: int, repeat: int, tmp: Path, copies: int = 10) -> list[dict]:
-    """CSV against ``pandas.read_csv`` of the same file, at two sizes.
+    """CSV ingest and reader against pandas, at two sizes.
 
     The small file is a scope export: ``n`` rows of a time column and three channels. The
     recording-sized one holds ``copies`` times its rows (the three channels repeated, the rate
@@ -132,7 +132,13 @@ def bench_csv(n: int, repeat: int, tmp: Path, copies: int = 10) -> list[dict]:
             "Pressure": 1 + 60 * np.exp(-(((t * 30) % 1 - 0.5) ** 2) * 200)}
     small = tmp / "bench.csv"
     pd.DataFrame(data).to_csv(small, index=False, float_format="%.9g")
-    rows = [bench_csv_file(small, None, repeat, tmp, detail=True)]
+    # one untimed ingest of a small file first: the parser's compiled kernels load on first use
+    warm = tmp / "warm.csv"
+    pd.DataFrame({k: v[:20_000] for k, v in data.items()}).to_csv(warm, index=False, float_format="%.9g")
+    ingest([warm], tmp / "warm.h5")
+    warm.unlink()
+    (tmp / "warm.h5").unlink()
+    rows = [bench_csv_file(small, None, repeat, tmp, time_column="time_s")]
     if copies > 1:
         big = tmp / "recording.csv"
         lines = small.read_bytes().split(b"\n")
@@ -143,13 +149,24 @@ def bench_csv(n: int, repeat: int, tmp: Path, copies: int = 10) -> list[dict]:
                 fh.write(body)
         cmap = tmp / "recording.toml"
         cmap.write_text(f"[time]\nfs_hz = {fs}\n")
-        rows.append(bench_csv_file(big, cmap, repeat, tmp, detail=False))
+        rows.append(bench_csv_file(big, cmap, repeat, tmp, time_column=None))
         big.unlink()
     small.unlink()
     return rows
 
 
-def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, detail: bool) -> dict:
+def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, time_column: str | None) -> dict:
+    """One CSV file, three comparisons, all timed in this process (best of ``repeat``):
+
+    - ingest against the same job done with the tools a user would otherwise combine:
+      ``pandas.read_csv`` of the whole file, the channel columns written with h5py (the
+      store's chunking) and fsync'ed, and the sha256 of the source (``hashlib.file_digest``)
+      — the headline, target ≥ 1.0;
+    - the reader alone (header, then every block parsed, nothing written) against
+      ``pandas.read_csv`` — target ≥ 1.3;
+    - ingest against ``pandas.read_csv`` alone (for information: ingest does more).
+    """
+    import hashlib
     import resource
 
     import pandas as pd
@@ -158,6 +175,7 @@ def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, detail:
     from aetool.formats.text import TextReader
 
     store = tmp / "csv.h5"
+    base = tmp / "bare.h5"
 
     def cpu() -> float:
         r = resource.getrusage(resource.RUSAGE_SELF)
@@ -166,15 +184,18 @@ def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, detail:
     c0, w0 = cpu(), time.perf_counter()
     t_pandas = best_of(repeat, lambda: pd.read_csv(src, engine="c"))
     pandas_cores = (cpu() - c0) / (time.perf_counter() - w0)  # pandas 3 parses on more than one
+
+    def same_work() -> None:
+        frame = pd.read_csv(src, engine="c")
+        bare_h5py(base, [frame[c].to_numpy() for c in frame.columns if c != time_column])
+        with open(src, "rb") as fh:
+            hashlib.file_digest(fh, "sha256")
+
+    t_same = best_of(repeat, same_work, lambda: base.unlink(missing_ok=True))
+    base.unlink(missing_ok=True)
     t_ingest = best_of(repeat, lambda: ingest([src], store, channel_map=cmap),
                        lambda: store.unlink(missing_ok=True))
-    size = src.stat().st_size
-    row = {"format": "csv", "MB": size / 1e6, "pandas_read_csv_MBps": size / 1e6 / t_pandas,
-           "ingest_MBps": size / 1e6 / t_ingest, "ratio": t_pandas / t_ingest, "target": 0.8,
-           "pandas_cores": pandas_cores}
     store.unlink(missing_ok=True)
-    if not detail:
-        return row
     reader = TextReader()
     header = reader.read_header(src, load_channel_map(cmap).reader_options if cmap else None)
 
@@ -182,21 +203,13 @@ def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, detail:
         for _ in reader.iter_chunks(header):
             pass
 
-    base = tmp / "bare.h5"
-
-    def same_work() -> None:
-        # what ingest does, built from pandas: parse the whole file, write the columns with
-        # h5py (store chunking, fsync) and hash the source
-        from aetool.io import sha256_of
-
-        frame = pd.read_csv(src, engine="c")
-        bare_h5py(base, [frame[c].to_numpy() for c in frame.columns[1:]])
-        sha256_of([src])
-
-    row["ratio_parse_only"] = t_pandas / best_of(repeat, parse_only)
-    row["ratio_same_work"] = best_of(repeat, same_work, lambda: base.unlink(missing_ok=True)) / t_ingest
-    base.unlink(missing_ok=True)
-    return row
+    t_parse = best_of(repeat, parse_only)
+    size = src.stat().st_size
+    return {"format": "csv", "MB": size / 1e6, "ingest_MBps": size / 1e6 / t_ingest,
+            "pandas_read_csv_MBps": size / 1e6 / t_pandas, "same_work_MBps": size / 1e6 / t_same,
+            "ratio_same_work": t_same / t_ingest, "target_same_work": 1.0,
+            "ratio_parse_only": t_pandas / t_parse, "target_parse_only": 1.3,
+            "ratio_read_csv": t_pandas / t_ingest, "pandas_cores": pandas_cores}
 
 
 # VmHWM (peak RSS of this process image), not ru_maxrss: Linux carries ru_maxrss over from the
@@ -277,6 +290,19 @@ def bench_compression(n: int, repeat: int, tmp: Path) -> list[dict]:
     return rows
 
 
+def print_csv(r: dict) -> None:
+    def verdict(ratio: float, target: float) -> str:
+        return f"{ratio:.2f} (target ≥ {target}) {'ok' if ratio >= target else 'BELOW TARGET'}"
+
+    print(f"  csv     {r['MB']:8.1f} MB  ingest {r['ingest_MBps']:8.1f} MB/s")
+    print(f"          vs read_csv + h5py + fsync + sha256 ({r['same_work_MBps']:.1f} MB/s): "
+          f"{verdict(r['ratio_same_work'], r['target_same_work'])}")
+    print(f"          reader alone vs read_csv ({r['pandas_read_csv_MBps']:.1f} MB/s): "
+          f"{verdict(r['ratio_parse_only'], r['target_parse_only'])}")
+    print(f"          ingest vs read_csv alone: {r['ratio_read_csv']:.2f} (information; pandas kept "
+          f"{r['pandas_cores']:.1f} cores busy)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -308,18 +334,13 @@ def main() -> None:
         for r in rows:
             if "error" in r:
                 print(f"  {r['format']:<7} ERROR {r['error']}")
-                continue
-            base = r.get("bare_h5py_MBps", r.get("pandas_read_csv_MBps"))
-            ok = "ok" if r["ratio"] >= r["target"] else "BELOW TARGET"
-            extra = f"  (vs h5py without fsync {r['ratio_vs_no_fsync']:.2f})" if "ratio_vs_no_fsync" in r else ""
-            if "ratio_parse_only" in r:
-                extra = (f"  (reader alone {r['ratio_parse_only']:.2f}; vs pandas + h5py + fsync + "
-                         f"sha256 {r['ratio_same_work']:.2f}; pandas kept {r['pandas_cores']:.1f} "
-                         "cores busy)")
-            elif "pandas_cores" in r:
-                extra = f"  (recording-sized; pandas kept {r['pandas_cores']:.1f} cores busy)"
-            print(f"  {r['format']:<7} {r['MB']:8.1f} MB  baseline {base:8.1f} MB/s  ingest {r['ingest_MBps']:8.1f} MB/s"
-                  f"  ratio {r['ratio']:.2f} (target ≥ {r['target']})  {ok}{extra}")
+            elif r["format"] == "csv":
+                print_csv(r)
+            else:
+                ok = "ok" if r["ratio"] >= r["target"] else "BELOW TARGET"
+                print(f"  {r['format']:<7} {r['MB']:8.1f} MB  baseline {r['bare_h5py_MBps']:8.1f} MB/s  ingest "
+                      f"{r['ingest_MBps']:8.1f} MB/s  ratio {r['ratio']:.2f} (target ≥ {r['target']})  {ok}"
+                      f"  (vs h5py without fsync {r['ratio_vs_no_fsync']:.2f})")
         print("compression of AE-like int16 (1 MiB chunks)")
         for r in bench_compression(n, args.repeat, tmp):
             print(f"  {r['compression']:<6} write {r['write_MBps']:8.1f} MB/s  read {r['read_MBps']:8.1f} MB/s"
