@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import aetool
+
+pytestmark = pytest.mark.slow
 
 
 def test_halving_grid_and_step(case, result):
