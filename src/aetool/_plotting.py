@@ -18,7 +18,7 @@ that it appears there, as users of those backends expect.
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import Any, Literal
 
 # figures made during the running cell; held strongly (a figure whose result the cell threw
 # away is a reference cycle the garbage collector may free before the cell ends) and let go
@@ -48,7 +48,9 @@ def _backend() -> str:
     import matplotlib
 
     # None while matplotlib has not yet chosen one; asking would make it import a GUI toolkit
-    return str(matplotlib.rcParams._get_backend_or_none() or "").lower()
+    # (a private RcParams method, present since matplotlib 3.5 but missing from its type stubs)
+    name = matplotlib.rcParams._get_backend_or_none()  # type: ignore[attr-defined]
+    return str(name or "").lower()
 
 
 def _inline_backend() -> bool:
@@ -97,7 +99,7 @@ def new_figure(
     ncols: int = 1,
     *,
     figsize: tuple[float, float] = (9.0, 4.0),
-    layout: str | None = "constrained",
+    layout: Literal["constrained", "compressed", "tight"] | None = "constrained",
     **subplot_kw: Any,
 ) -> tuple[Any, Any]:
     """A new Figure and its axes (as :func:`matplotlib.pyplot.subplots` returns them).
@@ -108,7 +110,7 @@ def new_figure(
         Grid of axes.
     figsize : (float, float)
         Size in inches.
-    layout : str or None
+    layout : {"constrained", "compressed", "tight"} or None
         Matplotlib layout engine ("constrained" keeps labels clear of each other).
     **subplot_kw
         Passed to :meth:`Figure.subplots` (``sharex``, ``squeeze``, ``gridspec_kw`` ...).

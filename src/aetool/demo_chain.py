@@ -21,7 +21,8 @@ from aetool._version import __version__
 
 #: solver settings of the demo: coarse enough to run four operating points in well under a
 #: minute, fine enough that h_min and friction are within a few per cent of the case defaults
-DEMO_RESOLUTION = {"nodes": 61, "strips": 16}
+DEMO_NODES = 61  # nodes across the ring face
+DEMO_STRIPS = 16  # circumferential strips of the improved models
 
 
 def _fmt(value: float | None, spec: str = ".2f") -> str:
@@ -84,7 +85,9 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
     from aetool.signal.pipeline import process_store
 
     results = process_store(store, progress=True)
-    rows, simulated, figures = [], [], []
+    rows: list[tuple[Any, Any]] = []
+    simulated: list[dict[str, Any]] = []
+    figures: list[Path] = []
     from aetool.store import open_store
 
     with open_store(store) as s:
@@ -97,7 +100,7 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
             # all three models at a demo resolution (the improved ones on 16 strips); the
             # validation scores improved model 2, the original is drawn beside it
             comp = simulate(load_case(case_path), model="all", show_progress=True,
-                            **DEMO_RESOLUTION)
+                            nodes=DEMO_NODES, strips=DEMO_STRIPS)
             comp.to_hdf5(out / f"run_{result.recording_id}.h5", force=True)
             sim = comp["improved2"]
             simulated.extend({"case": str(case_path), **r.summary()} for r in comp)
@@ -109,7 +112,7 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
         rows.append((result, sim))
     report = out / "report.md"
     report.write_text(_report_text(rows, figures, store), encoding="utf-8")
-    payload = {"report_md": str(report), "processed": [r.summary() for r in results], "simulated": simulated}
+    payload: dict[str, Any] = {"report_md": str(report), "processed": [r.summary() for r in results], "simulated": simulated}
     runs = [out / f"run_{r.recording_id}.h5" for r, sim in rows if sim is not None]
     if runs:
         from aetool.validate.pairing import validate_pairs

@@ -26,7 +26,10 @@ if TYPE_CHECKING:
 class Deformation(Protocol):
     """What the solver needs of a deformation: Δ under the ring, and whether it covers it."""
 
-    source: str
+    @property
+    def source(self) -> str:
+        """Where the deformation comes from (file or ``"modal"``), for messages."""
+        ...
 
     def sample(self, crank_deg: ArrayLike, z_m: ArrayLike, phi_rad: ArrayLike) -> NDArray: ...
 

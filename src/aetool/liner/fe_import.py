@@ -147,6 +147,8 @@ def _crank_angles(
     than one is given (FE transients settle from their start), in increasing crank angle."""
     if series.crank_deg is not None:
         th = np.asarray(series.crank_deg, dtype=float)
+    elif series.t_s is None:  # NodeSeries checks that one axis is given
+        raise InputError(f"{series.source}: the steps carry neither times nor crank angles")
     else:
         if rpm is None or not np.isfinite(rpm) or rpm <= 0:
             raise InputError(
@@ -225,7 +227,7 @@ def deformation_from_nodes(
     axis = _unit(axis_hint, f"{src}: axis_hint")
     thrust = _unit(thrust_dir, f"{src}: thrust_dir")
     if abs(thrust @ axis) > 0.99:
-        raise InputError(f"{src}: thrust_dir {tuple(thrust_dir)} is along the liner axis")
+        raise InputError(f"{src}: thrust_dir {tuple(np.ravel(thrust_dir).tolist())} is along the liner axis")
     crank, steps = _crank_angles(series, rpm, crank_deg_start)
     cyl0, inner = _axis_of_undeformed(series, axis, thrust, inner_tol_m, max_fit_rms_frac)
     if cyl0.d0 @ axis < 0:  # keep the fitted axis pointing like the hint (toward the top)

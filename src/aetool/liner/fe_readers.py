@@ -23,7 +23,7 @@ import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import h5py
 import numpy as np
@@ -352,14 +352,26 @@ def _find_time_list(folder: Path, source: str) -> Path:
     return found[0]
 
 
-def _attach_times(source: str, nsteps: int, time_file: Path) -> dict[str, NDArray]:
+class _StepAxis(TypedDict, total=False):
+    """The one step axis of a :class:`NodeSeries`, as its keyword arguments."""
+
+    t_s: NDArray
+    crank_deg: NDArray
+
+
+def _step_axis(kind: str, values: NDArray) -> _StepAxis:
+    """``{kind: values}`` for ``kind`` ``"t_s"`` or ``"crank_deg"``."""
+    return {"crank_deg": values} if kind == "crank_deg" else {"t_s": values}
+
+
+def _attach_times(source: str, nsteps: int, time_file: Path) -> _StepAxis:
     kind, values = read_time_list(time_file)
     if values.size != nsteps:
         raise InputError(
             f"{time_file}: {values.size} times for {nsteps} step files in {source} "
             f"(missing time steps?)"
         )
-    return {kind: values}
+    return _step_axis(kind, values)
 
 
 def _stack_steps(source: str, steps: list[tuple[Path, NDArray, NDArray, NDArray]]):
@@ -420,7 +432,8 @@ def read_ansys_text(path: str | Path, time_file: str | Path | None = None) -> No
     _check_numbering(source, files)
     tfile = Path(time_file) if time_file is not None else _find_time_list(folder, source)
     times = _attach_times(source, len(files), tfile)
-    steps, res = [], 0.0
+    steps = []
+    res: float | None = 0.0  # None once a step's resolution is unknown
     for f in files:
         node, xyz, u, r = _ansys_step(f)
         steps.append((f, node, xyz, u))
@@ -531,7 +544,7 @@ def read_meshio_series(
             raise
         except Exception as exc:
             raise InputError(f"{p}: not a readable XDMF time series ({exc})") from None
-        if not us:
+        if not us or ids is None:
             raise InputError(f"{p}: the XDMF file holds no time steps")
         return NodeSeries(
             source,
@@ -552,7 +565,7 @@ def read_meshio_series(
             raise InputError(f"{p}: not a ParaView collection ({exc})") from None
         if not entries:
             raise InputError(f"{p}: the collection lists no data sets")
-        times = {"t_s": np.array([t for t, _ in entries])}
+        times: _StepAxis | None = {"t_s": np.array([t for t, _ in entries])}
         files = [f for _, f in entries]
     else:
         files, folder = _expand(path, _MESH_EXT)
@@ -639,7 +652,7 @@ def read_plain_csv(path: str | Path) -> NodeSeries:
                 f"(locations must be the undeformed ones)"
             )
         xyz[:, j] = loc[0]
-    return NodeSeries(str(p), n_u, xyz, u, **{tcol: t_u})
+    return NodeSeries(str(p), n_u, xyz, u, **_step_axis(tcol, t_u))
 
 
 def read_plain_h5(path: str | Path) -> NodeSeries:
@@ -688,7 +701,7 @@ def read_plain_h5(path: str | Path) -> NodeSeries:
         if data[key].shape != shape:
             raise InputError(f"{p}: dataset {key!r} has shape {data[key].shape}, expected {shape}")
     return NodeSeries(
-        str(p), node.astype(np.int64), data["xyz_m"], data["u_m"], **{tkey: data[tkey]}
+        str(p), node.astype(np.int64), data["xyz_m"], data["u_m"], **_step_axis(tkey, data[tkey])
     )
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,6 +18,9 @@ from scipy.linalg import solve_banded
 from scipy.special import erf
 
 from aetool.lubrication.contact import f52_table
+
+if TYPE_CHECKING:
+    from aetool.lubrication.simulate import _Setup
 
 SQRT2 = math.sqrt(2.0)
 
@@ -258,9 +262,12 @@ def step(
 
 
 def run_steps(
-    setup: object, case: object, k0: int, k1: int, st: dict, prm: Params, u_hist: list[float]
+    setup: _Setup, case: object, k0: int, k1: int, st: dict, prm: Params, u_hist: list[float]
 ) -> NDArray:
-    """March steps k0 … k1−1 (state in ``st``); returns h_min per step."""
+    """March steps k0 … k1−1 (state in ``st``); returns h_min per step.
+
+    ``setup`` gives the per-step schedule; ``case`` is not used (kept so that the benchmark and
+    the test call both solvers alike)."""
     out = np.empty(k1 - k0)
     sc = setup.schedule
     dt_inv = 1.0 / sc.dt

@@ -33,7 +33,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -104,7 +104,7 @@ def choose_step(case: Case, step_deg: float | None) -> tuple[float, str]:
     )
 
 
-def cylinder_pressure(case: Case) -> tuple[CylinderPressure, dict[str, float]]:
+def cylinder_pressure(case: Case) -> tuple[CylinderPressure, dict[str, float | str]]:
     """The case's cylinder pressure and a dict describing how it was made (for RUN.h5)."""
     pr = case.pressure
     if pr.source == "trace":
@@ -371,7 +371,9 @@ class _numba_threads:
         import numba
 
         self.before = numba.get_num_threads()
-        numba.set_num_threads(self.n or numba.config.NUMBA_NUM_THREADS)
+        # numba.config sets its NUMBA_* attributes at run time, so mypy cannot see them
+        all_threads = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+        numba.set_num_threads(self.n or all_threads)
 
     def __exit__(self, *exc: object) -> None:
         if self.before is not None:
@@ -394,6 +396,60 @@ def _status_note(status: NDArray, crank: NDArray, model: str) -> str | None:
             "ring.back_pressure_fraction and ring.elastic_pressure_MPa)"
         )
     return text
+
+
+@overload
+def simulate(
+    case: Case | str | Path | dict[str, Any],
+    model: Literal["all"],
+    step_deg: float | None = ...,
+    nodes: int | None = ...,
+    pressure: CylinderPressure | tuple[ArrayLike, ArrayLike] | None = ...,
+    pressure_info: Mapping[str, Any] | None = ...,
+    cavitation: str | None = ...,
+    show_progress: bool = ...,
+    strips: int | None = ...,
+    film: str = ...,
+    deformation: Deformation | str | Path | None = ...,
+    stress_table: tuple[float, float, NDArray] | None = ...,
+    threads: int = ...,
+) -> ModelComparison: ...
+
+
+@overload
+def simulate(
+    case: Case | str | Path | dict[str, Any],
+    model: Literal["original", "improved1", "improved2"] = ...,
+    step_deg: float | None = ...,
+    nodes: int | None = ...,
+    pressure: CylinderPressure | tuple[ArrayLike, ArrayLike] | None = ...,
+    pressure_info: Mapping[str, Any] | None = ...,
+    cavitation: str | None = ...,
+    show_progress: bool = ...,
+    strips: int | None = ...,
+    film: str = ...,
+    deformation: Deformation | str | Path | None = ...,
+    stress_table: tuple[float, float, NDArray] | None = ...,
+    threads: int = ...,
+) -> SimulationResult: ...
+
+
+@overload
+def simulate(
+    case: Case | str | Path | dict[str, Any],
+    model: str = ...,
+    step_deg: float | None = ...,
+    nodes: int | None = ...,
+    pressure: CylinderPressure | tuple[ArrayLike, ArrayLike] | None = ...,
+    pressure_info: Mapping[str, Any] | None = ...,
+    cavitation: str | None = ...,
+    show_progress: bool = ...,
+    strips: int | None = ...,
+    film: str = ...,
+    deformation: Deformation | str | Path | None = ...,
+    stress_table: tuple[float, float, NDArray] | None = ...,
+    threads: int = ...,
+) -> SimulationResult | ModelComparison: ...
 
 
 def simulate(

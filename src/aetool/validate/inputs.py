@@ -36,7 +36,12 @@ class OperatingPoint:
 
     def matches(self, other: OperatingPoint) -> bool:
         """Same nominal point: speeds within 0.5 rpm and torques within 0.05 N·m."""
-        if None in (self.rpm, self.torque_Nm, other.rpm, other.torque_Nm):
+        if (
+            self.rpm is None
+            or self.torque_Nm is None
+            or other.rpm is None
+            or other.torque_Nm is None
+        ):
             return False
         return abs(self.rpm - other.rpm) <= 0.5 and abs(self.torque_Nm - other.torque_Nm) <= 0.05
 

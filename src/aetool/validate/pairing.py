@@ -15,7 +15,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -192,8 +192,18 @@ def _tau(x: Sequence[float], y: Sequence[float]) -> float | None:
 
 
 def _tau_defined(x: Sequence[float], y: Sequence[float | None]) -> float | None:
-    keep = [i for i, v in enumerate(y) if v is not None]
-    return _tau([x[i] for i in keep], [y[i] for i in keep])
+    pairs = [(xi, yi) for xi, yi in zip(x, y, strict=True) if yi is not None]
+    return _tau([xi for xi, _ in pairs], [yi for _, yi in pairs])
+
+
+class _TrendPoint(NamedTuple):
+    recording: str
+    run: str
+    rpm: float
+    torque_Nm: float
+    window_deg: list[float]
+    measured_peak: float | None
+    predicted_peak_N: float | None
 
 
 def load_trend(results: Sequence[ValidationResult]) -> dict[str, Any]:
@@ -203,53 +213,70 @@ def load_trend(results: Sequence[ValidationResult]) -> dict[str, Any]:
     the AE channel's unit) and the predicted peak |F_asperity| (N). Per speed with ≥ 2 loads:
     Kendall τ(torque, measured) and τ(torque, predicted). ``agrees``: every such τ is > 0 for
     both curves (``None`` when no speed has two loads).
+
+    Parameters
+    ----------
+    results : sequence of ValidationResult
+        The scored pairs; the first window of each gives its peak heights.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``points`` (one dict per pair: recording, run, rpm [1/min], torque_Nm [N·m],
+        window_deg [°], measured_peak [AE unit], predicted_peak_N [N]), ``by_rpm`` (per speed:
+        the loads, both peak lists and ``tau_measured`` / ``tau_predicted``, ``None`` where
+        undefined), ``agrees`` (bool or ``None``) and ``tau_measured_vs_predicted`` over all
+        pairs.
     """
-    points = []
+    points: list[_TrendPoint] = []
     for r in results:
         w = r.windows[0]
+        rpm, torque_Nm = r.run.op.rpm, r.run.op.torque_Nm
+        if rpm is None or torque_Nm is None:
+            continue  # no place on a load trend (load_run always gives a run its point)
         points.append(
-            {
-                "recording": r.measured.recording_id,
-                "run": str(r.run.path),
-                "rpm": r.run.op.rpm,
-                "torque_Nm": r.run.op.torque_Nm,
-                "window_deg": list(w.window_deg),
-                "measured_peak": _finite(w.measured_amplitude),
-                "predicted_peak_N": _finite(w.predicted_peak_N),
-            }
+            _TrendPoint(
+                recording=r.measured.recording_id,
+                run=str(r.run.path),
+                rpm=rpm,
+                torque_Nm=torque_Nm,
+                window_deg=list(w.window_deg),
+                measured_peak=_finite(w.measured_amplitude),
+                predicted_peak_N=_finite(w.predicted_peak_N),
+            )
         )
-    by_rpm = []
-    for rpm in sorted({p["rpm"] for p in points}):
-        pts = sorted((p for p in points if p["rpm"] == rpm), key=lambda p: p["torque_Nm"])
-        torque = [p["torque_Nm"] for p in pts]
-        meas = [p["measured_peak"] for p in pts]
-        pred = [p["predicted_peak_N"] for p in pts]
+    by_rpm: list[dict[str, Any]] = []
+    taus: list[tuple[float, float | None]] = []
+    for rpm in sorted({p.rpm for p in points}):
+        pts = sorted((p for p in points if p.rpm == rpm), key=lambda p: p.torque_Nm)
+        torque = [p.torque_Nm for p in pts]
+        meas = [p.measured_peak for p in pts]
+        pred = [p.predicted_peak_N for p in pts]
+        tau_measured = _tau_defined(torque, meas)
+        tau_predicted = _tau_defined(torque, pred)
         by_rpm.append(
             {
                 "rpm": rpm,
                 "torque_Nm": torque,
                 "measured_peak": meas,
                 "predicted_peak_N": pred,
-                "tau_measured": _tau_defined(torque, meas),
-                "tau_predicted": _tau_defined(torque, pred),
+                "tau_measured": tau_measured,
+                "tau_predicted": tau_predicted,
             }
         )
-    taus = [
-        (g["tau_measured"], g["tau_predicted"]) for g in by_rpm if g["tau_measured"] is not None
+        if tau_measured is not None:
+            taus.append((tau_measured, tau_predicted))
+    agrees = None if not taus else all(tp is not None and tm > 0 and tp > 0 for tm, tp in taus)
+    both = [
+        (p.measured_peak, p.predicted_peak_N)
+        for p in points
+        if p.measured_peak is not None and p.predicted_peak_N is not None
     ]
-    agrees = (
-        None
-        if not taus
-        else all(tm is not None and tp is not None and tm > 0 and tp > 0 for tm, tp in taus)
-    )
-    meas_all = [p["measured_peak"] for p in points]
-    pred_all = [p["predicted_peak_N"] for p in points]
-    ok = [i for i in range(len(points)) if meas_all[i] is not None and pred_all[i] is not None]
     return {
-        "points": points,
+        "points": [p._asdict() for p in points],
         "by_rpm": by_rpm,
         "agrees": agrees,
-        "tau_measured_vs_predicted": _tau([meas_all[i] for i in ok], [pred_all[i] for i in ok]),
+        "tau_measured_vs_predicted": _tau([m for m, _ in both], [q for _, q in both]),
     }
 
 

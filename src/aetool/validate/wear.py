@@ -21,7 +21,7 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -182,6 +182,18 @@ def position_to_crank(
     )
 
 
+@overload
+def crank_to_position(
+    case: Case | str | Path, crank_deg: ArrayLike, ring: None = None, datum: str = "liner"
+) -> dict[str, NDArray | float]: ...
+
+
+@overload
+def crank_to_position(
+    case: Case | str | Path, crank_deg: ArrayLike, ring: str, datum: str = "liner"
+) -> NDArray | float: ...
+
+
 def crank_to_position(
     case: Case | str | Path,
     crank_deg: ArrayLike,
@@ -216,7 +228,7 @@ def crank_to_position(
     s_mm = displacement(th, c.engine.crank_radius, c.engine.conrod) * 1e3
     offsets = ring_offsets_mm(c)
     names = [r.name for r in c.ring_pack] if ring is None else [_ring(c, ring).name]
-    out = {}
+    out: dict[str, NDArray | float] = {}
     for name in names:
         v = s_mm + (offsets[name] if datum == "liner" else 0.0)
         out[name] = float(v) if v.ndim == 0 else v

@@ -74,7 +74,7 @@ def wear_figure(
             ms=6,
             mfc="none",
             mew=1.5,
-            color=colours.get(ring, "k"),
+            color=colours.get(ring, "k") if ring else "k",
             label=text,
         )
         for group in _groups(crank):
