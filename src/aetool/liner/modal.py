@@ -195,15 +195,6 @@ class ModalDeformation:
                 best = max(best, float(np.max(np.abs(d))))
         return best
 
-    def to_field(self, crank_deg: ArrayLike, z_m: ArrayLike, n_phi: int = 64) -> DeformationField:
-        """The deformation on a (crank, z, φ) grid."""
-        th = np.asarray(crank_deg, dtype=float)
-        z = np.asarray(z_m, dtype=float)
-        phi = np.arange(n_phi) * 2 * np.pi / n_phi
-        d = self.sample(th, np.broadcast_to(z, (th.size, z.size)), phi)  # (nt, nphi, nz)
-        return DeformationField(th, z, phi, np.ascontiguousarray(d.transpose(0, 2, 1)),
-                                source=self.source, info=dict(self.info))
-
 
 def modal_response(
     modes: tuple[Mode, ...],

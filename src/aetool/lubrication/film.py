@@ -66,11 +66,3 @@ def table_profile(x: ArrayLike, x_m: ArrayLike, h_m: ArrayLike, width_m: float) 
         )
     prof = np.interp(np.asarray(x, dtype=float), xm, hm)
     return prof - prof.min()
-
-
-def film_thickness(h_min: float, profile: NDArray, deform: NDArray | None = None) -> NDArray:
-    """Film h (n_strips, n_nodes) in m for one instant; ``deform`` (n_strips, n_nodes) or None."""
-    prof = np.asarray(profile, dtype=float)
-    if deform is None:
-        return (h_min + prof)[None, :]
-    return h_min + prof[None, :] + np.asarray(deform, dtype=float)

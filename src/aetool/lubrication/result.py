@@ -165,10 +165,6 @@ class SimulationResult:
     def converged(self) -> NDArray:
         return self.status == 0
 
-    @property
-    def failed_deg(self) -> NDArray:
-        return self.crank_deg[~self.converged]
-
     # ---- summaries --------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
         """The ``models[i]`` entry of ``aetool simulate --json``.
