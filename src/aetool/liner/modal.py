@@ -39,7 +39,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from aetool._numba import jit
 from aetool.errors import InputError
-from aetool.liner.field import DeformationField
 
 # clamped–pinned beam: roots of tan β = tanh β
 _BETA_CP = (3.926602312, 7.068582745, 10.21017612, 13.35176878)
