@@ -8,6 +8,32 @@ from typing import Any
 from tqdm.auto import tqdm
 
 
+def _shown(enabled: bool) -> bool:
+    import os
+
+    return enabled and os.environ.get("AETOOL_PROGRESS", "1") != "0"
+
+
+def status(text: str, enabled: bool = True, end: str = "\n") -> None:
+    """Write one status line (or the start of one, ``end=""``) on stderr, at once.
+
+    For a wait that no progress bar can measure, such as compiling kernels. Silenced like the
+    bars: ``enabled=False`` or ``AETOOL_PROGRESS=0``.
+
+    Parameters
+    ----------
+    text : str
+        The message, without a trailing newline.
+    enabled : bool
+        False writes nothing (an API call that asked for no progress output).
+    end : str
+        Written after ``text``; ``""`` leaves the line open for a later ``status(..., end="\\n")``.
+    """
+    if _shown(enabled):
+        sys.stderr.write(text + end)
+        sys.stderr.flush()
+
+
 def progress(
     total: float | None = None, desc: str = "", unit: str = "it", enabled: bool = True, **kwargs: Any
 ) -> tqdm:
@@ -16,9 +42,7 @@ def progress(
     ``enabled=False`` (an API call that asked for no bar) or ``AETOOL_PROGRESS=0`` gives a
     silent bar with the same interface, so callers never branch on it.
     """
-    import os
-
-    disable = not enabled or os.environ.get("AETOOL_PROGRESS", "1") == "0"
+    disable = not _shown(enabled)
     return tqdm(
         total=total,
         desc=desc,

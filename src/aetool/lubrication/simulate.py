@@ -38,6 +38,7 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aetool._numba import compile_ahead
 from aetool.engine import kinematics
 from aetool.engine.pressure import CylinderPressure, SingleZoneModel, from_trace
 from aetool.errors import InputError
@@ -51,6 +52,7 @@ from aetool.lubrication.flowfactors import sigma_ratio_factor
 from aetool.lubrication.result import SimulationResult
 from aetool.lubrication.viscosity import liner_temperature, temperature_factor
 from aetool.progress import progress
+from aetool.progress import status as status_line
 
 MODELS = ("original", "improved1", "improved2")
 CHOICES = (*MODELS, "all")
@@ -352,6 +354,19 @@ def run_steps(
     )
 
 
+def _compile_kernels(calls: list[tuple[Any, ...]], show_progress: bool) -> None:
+    """Compile the stepper for these argument lists before the timed loop, saying so on
+    stderr when numba's cache does not have it (a first run: about a minute, which would
+    otherwise show as a progress bar with an ETA of an hour)."""
+    t0 = time.perf_counter()
+
+    def say() -> None:
+        status_line("aetool: compiling kernels (first run only) ...", show_progress, end="")
+
+    if compile_ahead(K.run_steps, calls, on_cold=say):
+        status_line(f" done in {time.perf_counter() - t0:.0f} s", show_progress)
+
+
 def _thread_count() -> int:
     import numba
 
@@ -639,6 +654,17 @@ def _run_model(
     total = (num.warmup_cycles + 1) * n_steps
     h_end_warm = float("nan")
     desc = f"simulate {model}" + ("" if rigid else f" ({ns} strips{', 2D' if coupled else ''})")
+    # the warm-up's call and the recorded cycle's (their types; the arrays' sizes do not matter)
+    no_deform = np.zeros((1, ns, num.nodes))
+    _compile_kernels(
+        [
+            (0, 1, False, no_deform[:, :1], st1.schedule, st1.physics, tol, state, ws1,
+             np.zeros(0, dtype=np.int64), out, status, np.zeros((0, 4, 1, num.nodes))),
+            (0, 1, True, no_deform, st.schedule, st.physics, tol, state, ws1, field_idx, out,
+             status, fields),
+        ],
+        show_progress,
+    )
     with progress(total=total, desc=desc, unit="step", enabled=show_progress) as bar:
         for cycle in range(num.warmup_cycles):
             last = cycle == num.warmup_cycles - 1
