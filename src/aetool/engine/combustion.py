@@ -63,8 +63,19 @@ class EngineGeometry:
 
     @classmethod
     def from_table(cls, table: Mapping[str, Any] | None) -> EngineGeometry:
-        """From an ``[engine]`` table (``bore_mm``, ``stroke_mm``, ``conrod_mm``,
-        ``compression_ratio``); missing keys keep the QCH1125 values."""
+        """The geometry of an ``[engine]`` table; missing keys keep the QCH1125 values.
+
+        Parameters
+        ----------
+        table : mapping or None
+            ``bore_mm``, ``stroke_mm``, ``conrod_mm`` [mm] and ``compression_ratio`` [−];
+            other keys are ignored. None gives the defaults.
+
+        Returns
+        -------
+        EngineGeometry
+            Lengths converted to m, checked (> 0, con-rod longer than the crank radius).
+        """
         table = dict(table or {})
         kw: dict[str, float] = {}
         for key in ("bore", "stroke", "conrod"):
@@ -76,14 +87,27 @@ class EngineGeometry:
 
     @property
     def displacement_m3(self) -> float:
+        """Swept volume V_d = π/4 · bore² · stroke [m³] of the cylinder."""
         return math.pi * self.bore_m**2 / 4.0 * self.stroke_m
 
     @property
     def clearance_m3(self) -> float:
+        """Clearance volume V_c = V_d/(ε − 1) [m³], the cylinder volume at TDC."""
         return self.displacement_m3 / (self.compression_ratio - 1.0)
 
     def volume_m3(self, crank_deg: ArrayLike) -> NDArray:
-        """Cylinder volume (m³) at crank angles (deg; TDC at 0 and 360)."""
+        """Cylinder volume at given crank angles.
+
+        Parameters
+        ----------
+        crank_deg : float or array_like
+            Crank angle(s) [°]; TDC at 0 and 360 (and 720).
+
+        Returns
+        -------
+        ndarray
+            V_c plus the swept part [m³], shape of ``crank_deg``.
+        """
         area = math.pi * self.bore_m**2 / 4.0
         return self.clearance_m3 + area * displacement(
             crank_deg, self.stroke_m / 2.0, self.conrod_m
@@ -92,6 +116,20 @@ class EngineGeometry:
 
 def to_pascal(values: ArrayLike, unit: str, name: str = "pressure") -> NDArray:
     """Pressure values in Pa from a channel unit (bar, Pa, kPa, MPa, psi).
+
+    Parameters
+    ----------
+    values : array_like
+        Pressure samples in ``unit``.
+    unit : str
+        The channel's unit, case-insensitive: ``bar``, ``Pa``, ``kPa``, ``MPa`` or ``psi``.
+    name : str
+        Channel name, for the error message.
+
+    Returns
+    -------
+    ndarray
+        The values in Pa (float64), shape of ``values``.
 
     Raises
     ------
@@ -180,7 +218,32 @@ def peg(
     settings: CombustionSettings,
     name: str = "pressure",
 ) -> tuple[NDArray, float]:
-    """Pressure pegged to absolute (``settings.peg``); returns the trace and the offset added, Pa."""
+    """Pressure pegged to absolute, by the method of ``settings.peg``.
+
+    A piezoelectric sensor measures pressure changes only; pegging adds the constant offset
+    that puts the trace on absolute pressure: the intake-BDC mean set to ``intake_Pa``, or a
+    least-squares polytrope ``p + Δ = C V^−n`` fitted over 250–320°.
+
+    Parameters
+    ----------
+    crank_deg : ndarray
+        Crank angle of each sample [°] (0–720, combustion TDC at 360).
+    p_Pa : ndarray
+        Pressure samples [Pa], relative or absolute.
+    geometry : EngineGeometry
+        Cylinder geometry (volumes for the polytropic fit).
+    settings : CombustionSettings
+        ``peg`` method and its parameters.
+    name : str
+        Channel name, for error messages.
+
+    Returns
+    -------
+    p_Pa : ndarray
+        The pegged absolute pressure [Pa].
+    offset_Pa : float
+        The offset added [Pa] (0 for ``peg="none"``).
+    """
     th = np.mod(np.asarray(crank_deg, dtype=float), 720.0)
     p = np.asarray(p_Pa, dtype=float)
     if settings.peg == "none":
@@ -229,7 +292,20 @@ def analyse_cycle(
     settings: CombustionSettings | None = None,
     name: str = "pressure",
 ) -> dict[str, Any]:
-    """Combustion metrics of one cycle (absolute pressure in Pa on a crank-angle grid 0–720°).
+    """Combustion metrics of one cycle: IMEP, peak pressure, apparent heat release, CA10/50/90.
+
+    Parameters
+    ----------
+    crank_deg : array_like
+        Crank-angle grid [°], 0–720 with combustion TDC at 360.
+    p_Pa : array_like
+        Cylinder pressure on that grid [Pa] (pegged here according to ``settings``).
+    geometry : EngineGeometry, optional
+        Cylinder geometry; default the QCH1125.
+    settings : CombustionSettings, optional
+        Pegging, γ and heat-release window; default :class:`CombustionSettings()`.
+    name : str
+        Channel name, for error messages.
 
     Returns
     -------
@@ -349,7 +425,16 @@ class CombustionResult:
         return float(100.0 * np.std(x, ddof=1) / abs(np.mean(x)))
 
     def summary(self) -> dict[str, Any]:
-        """JSON-able means (bar, deg, J) and the COV of IMEP."""
+        """JSON-able means over the cycles and the COV of IMEP.
+
+        Returns
+        -------
+        dict
+            ``cycles``, ``imep_gross_bar``, ``imep_net_bar`` [bar], ``cov_imep_percent`` [%],
+            ``p_max_bar`` [bar], ``p_max_deg``, ``ca10_deg``, ``ca50_deg``, ``ca90_deg`` [°],
+            ``heat_release_J`` [J], ``peg``, ``peg_offset_bar`` [bar], ``heat_release_model``
+            and ``warnings``; a mean with no finite cycle is None.
+        """
 
         def mean(key: str, scale: float = 1.0) -> float | None:
             x = np.asarray(self.metrics[key], dtype=float) * scale
@@ -374,7 +459,16 @@ class CombustionResult:
         }
 
     def to_tree(self) -> dict[str, Any]:
-        """What the store keeps under ``processed/combustion``."""
+        """What the store keeps under ``processed/combustion``.
+
+        Returns
+        -------
+        dict
+            Arrays per cycle (``cycles`` and every metric, SI: Pa, °, J), the mean curves
+            (``heat_crank_deg``, ``mean_dq_J_per_deg`` [J/°], ``mean_q_J`` [J],
+            ``p_crank_deg``, ``mean_p_Pa`` [Pa]), ``settings``, ``geometry``, ``summary``
+            (the non-None entries of :meth:`summary`) and ``warnings``.
+        """
         return {
             "cycles": np.asarray(self.cycles),
             **{k: np.asarray(v, dtype=float) for k, v in self.metrics.items()},
@@ -395,7 +489,14 @@ class CombustionResult:
         }
 
     def plot(self) -> Any:
-        """Mean pressure and apparent heat release versus crank angle; returns the Figure."""
+        """Mean pressure and apparent heat release versus crank angle.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Top: the mean cylinder pressure [bar] with its peak; bottom: the heat-release
+            rate [J/°] and cumulative heat release [J] with CA10/50/90 marked.
+        """
         import matplotlib.pyplot as plt
 
         fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
@@ -448,6 +549,28 @@ def analyse_cycles(
 
     Warns (in ``warnings``) when the mean peak pressure lands outside
     ``PLAUSIBLE_PEAK_DEG`` after TDC on fired cycles (a wrong ``tdc_offset_deg``).
+
+    Parameters
+    ----------
+    crank_deg : array_like
+        Crank-angle grid of the bins [°], 0–720 with combustion TDC at 360.
+    p_cycles : array_like
+        Pressure per cycle, shape (n_cycles, n_bins) (a 1-D array is one cycle), in ``unit``.
+    unit : str
+        Pressure unit of ``p_cycles`` (bar, Pa, kPa, MPa, psi).
+    cycles : array_like, optional
+        Cycle numbers of the rows; default 0 … n_cycles − 1.
+    geometry : EngineGeometry, optional
+        Cylinder geometry; default the QCH1125.
+    settings : CombustionSettings, optional
+        Pegging, γ and heat-release window.
+    name : str
+        Channel name, for messages.
+
+    Returns
+    -------
+    CombustionResult
+        Metrics per cycle, the mean pressure and heat-release curves, and any warning.
     """
     geom = geometry or EngineGeometry()
     cfg = settings or CombustionSettings()
@@ -514,6 +637,20 @@ class TdcEstimate:
     peak_shift_deg: float | None = None
 
     def to_json(self, current_offset_deg: float | None = None) -> dict[str, Any]:
+        """The estimate as JSON for ``aetool crank --tdc``.
+
+        Parameters
+        ----------
+        current_offset_deg : float, optional
+            The ``tdc_offset_deg`` [°] the recording was decoded with; when given, the
+            corrected offset (mod 360°) is included as ``tdc_offset_deg``.
+
+        Returns
+        -------
+        dict
+            ``shift_deg`` and ``uncertainty_deg`` [°], ``method``, ``cycles`` (count),
+            ``peak_shift_deg`` [°] (motored estimate or None) and, if asked, ``tdc_offset_deg``.
+        """
         out = {
             "shift_deg": self.shift_deg,
             "uncertainty_deg": self.uncertainty_deg,
@@ -546,18 +683,35 @@ def tdc_from_pressure(
 ) -> TdcEstimate:
     """Estimate where TDC lies from cylinder pressure.
 
+    The compression stroke (300–350°) is a polytrope, a straight line in log p – log V, only
+    when V is computed about the true TDC; the shift that straightens it is the estimate.
+
     Parameters
     ----------
-    crank_deg, p_cycles
-        Angle grid (0–720°) and the pressure per cycle (cycles × bins) in ``unit``.
-    motored
+    crank_deg : array_like
+        Angle grid of the bins [°] (0–720 on the current scale).
+    p_cycles : array_like
+        Pressure per cycle, shape (n_cycles, n_bins), in ``unit``.
+    unit : str
+        Pressure unit of ``p_cycles`` (bar, Pa, kPa, MPa, psi).
+    geometry : EngineGeometry, optional
+        Cylinder geometry; default the QCH1125.
+    motored : bool
         The cycles are motored (or ignition-cut): the peak pressure, advanced by
         ``loss_angle_deg`` (heat loss and blow-by put the motored peak that far *before* TDC,
         typically 0.5–1°), is a second estimate.
-    loss_angle_deg
-        Thermodynamic loss angle, deg.
-    settings
+    loss_angle_deg : float
+        Thermodynamic loss angle [°].
+    name : str
+        Channel name, for error messages.
+    settings : CombustionSettings, optional
         Pegging settings (default: intake BDC to 1 bar).
+
+    Returns
+    -------
+    TdcEstimate
+        The shift [°] of TDC from 360° on the current scale, its standard error [°], the
+        method and the per-cycle values.
 
     Raises
     ------

@@ -72,15 +72,29 @@ class CylinderPressure:
         )
 
     def gauge(self, crank_deg: ArrayLike) -> NDArray:
-        """Gauge pressure ``p − ambient`` in Pa."""
+        """Gauge pressure ``p − ambient`` at given crank angles.
+
+        Parameters
+        ----------
+        crank_deg : float or array_like
+            Crank angle(s) [°], any real values (wrapped to the 720° cycle).
+
+        Returns
+        -------
+        ndarray
+            Pressure above ``ambient_Pa`` [Pa], shape of ``crank_deg``; negative during
+            intake when the cylinder is below ambient.
+        """
         return self(crank_deg) - self.ambient_Pa
 
     @property
     def peak_Pa(self) -> float:
+        """Highest absolute pressure of the trace [Pa] (at its samples, not interpolated)."""
         return float(np.max(self.p_Pa))
 
     @property
     def peak_deg(self) -> float:
+        """Crank angle of the highest sample [°] (0–720; a few degrees after 360 when firing)."""
         return float(self.crank_deg[int(np.argmax(self.p_Pa))])
 
 
@@ -100,6 +114,11 @@ def from_trace(
         Gauge reference in Pa.
     name : str
         What to call the trace in error messages (file name or key).
+
+    Returns
+    -------
+    CylinderPressure
+        The trace (without a repeated 720° end point), ``source="trace"``.
 
     Raises
     ------
@@ -194,7 +213,19 @@ class SingleZoneModel:
         return 360.0 - self.soi_deg_btdc + self.ignition_delay_ms * 1e-3 * 6.0 * self.rpm
 
     def volume(self, crank_deg: ArrayLike) -> NDArray:
-        """Cylinder volume in m³."""
+        """Cylinder volume at given crank angles (clearance plus swept volume).
+
+        Parameters
+        ----------
+        crank_deg : float or array_like
+            Crank angle(s) [°] (0–720, combustion TDC at 360).
+
+        Returns
+        -------
+        ndarray
+            Volume [m³], shape of ``crank_deg``: ``V_d/(ε − 1)`` at TDC, ``ε V_d/(ε − 1)`` at
+            BDC.
+        """
         area = np.pi * self.bore_m**2 / 4.0
         vd = area * self.stroke_m
         vc = vd / (self.compression_ratio - 1.0)
@@ -245,7 +276,23 @@ class SingleZoneModel:
         return out
 
     def trace(self, q_J: float, step_deg: float = 0.1) -> CylinderPressure:
-        """The full-cycle pressure for a total heat release ``q_J`` (J)."""
+        """The full-cycle pressure for a given total heat release.
+
+        The closed cycle (IVC → EVO) is integrated with a Wiebe heat release; blow-down, the
+        exhaust stroke and the intake stroke are smooth blends between the set pressures.
+
+        Parameters
+        ----------
+        q_J : float
+            Total heat released into the gas by combustion [J]; 0 gives the motored trace.
+        step_deg : float
+            Crank-angle step of the trace [°]; must divide 720.
+
+        Returns
+        -------
+        CylinderPressure
+            Absolute pressure over 0–720° (``source="model"``, gauge reference ``ambient_Pa``).
+        """
         th = np.arange(0.0, CYCLE_DEG, step_deg)
         closed = (th >= self.ivc_deg) & (th <= self.evo_deg)
         p = np.empty_like(th)
@@ -265,7 +312,14 @@ class SingleZoneModel:
         return CylinderPressure(th, p, self.ambient_Pa, "model")
 
     def calibrated(self) -> tuple[CylinderPressure, float]:
-        """The trace whose peak equals ``peak_Pa``, and the heat release Q in J that gives it.
+        """The trace whose peak equals ``peak_Pa``, and the heat release that gives it.
+
+        Returns
+        -------
+        trace : CylinderPressure
+            The calibrated full-cycle trace (``source="model"``).
+        q_J : float
+            Heat release [J] found by root search so that the trace peaks at ``peak_Pa``.
 
         Raises
         ------

@@ -222,7 +222,41 @@ def deformation_from_nodes(
     max_fit_rms_frac: float = 0.01,
     keep_breathing: bool = True,
 ) -> DeformationField:
-    """The deformation field of a node time series (see :func:`load_fe_deformation`)."""
+    """The deformation field of a node time series (see :func:`load_fe_deformation`).
+
+    Parameters
+    ----------
+    series : NodeSeries
+        Node positions [m] and displacements [m] per step, as the readers return them.
+    rpm : float, optional
+        Engine speed [rev/min] that turns step times into crank angles.
+    crank_deg_start : float
+        Crank angle of the first time step [°].
+    thrust_dir : array_like, 3-vector
+        Direction of the thrust side in the file's coordinates (φ = 0 there).
+    axis_hint : array_like, 3-vector
+        Approximate liner axis, toward the liner top.
+    liner_top_z_m : float, optional
+        Coordinate of the liner's top face along the axis [m]; default the topmost inner node.
+    grid_z : int or array_like
+        Number of axial grid points, or the positions [m below the top] themselves.
+    grid_phi : int
+        Number of circumferential grid points over [0, 2π).
+    static : "mean" or int
+        The static part removed: the time mean per node, or the given step (0-based).
+    inner_tol_m : float
+        Nodes within this distance [m] of the smallest radius are the inner surface.
+    max_fit_rms_frac : float
+        Largest accepted cylinder-fit residual RMS, as a fraction of the radius [−].
+    keep_breathing : bool
+        Keep the fitted uniform radius change (order 0) in the field.
+
+    Returns
+    -------
+    DeformationField
+        Radial deformation [m] on (crank_deg, z_m, phi_rad), rigid motion and static part
+        removed (see :func:`load_fe_deformation`).
+    """
     src = series.source
     axis = _unit(axis_hint, f"{src}: axis_hint")
     thrust = _unit(thrust_dir, f"{src}: thrust_dir")

@@ -709,7 +709,23 @@ def read_plain_h5(path: str | Path) -> NodeSeries:
 
 
 def guess_format(path: str | Path) -> str:
-    """Which reader a path is for, from its extension or, for a folder, the files in it."""
+    """Which reader a path is for, from its extension or, for a folder, the files in it.
+
+    Parameters
+    ----------
+    path : str or Path
+        File, folder or glob of an FE deformation export.
+
+    Returns
+    -------
+    str
+        ``"ansys"``, ``"meshio"``, ``"csv"`` or ``"hdf5"``.
+
+    Raises
+    ------
+    InputError
+        No such path, a folder holding an ``.xdmf``/``.pvd`` file, or no known extension.
+    """
     s = str(path)
     p = Path(s)
     ext = p.suffix.lower()
@@ -753,8 +769,20 @@ def read_node_series(
         File, folder or glob.
     format : {"ansys", "meshio", "csv", "hdf5"}, optional
         Default: from the path (:func:`guess_format`).
-    time_file, field, length_unit
-        Passed to the ANSYS / meshio readers (ignored by the others).
+    time_file : str or Path, optional
+        Time list of an ANSYS or VTK-folder export (ignored by the other layouts); default
+        the file named like ``times.txt`` beside the steps.
+    field : str, optional
+        Displacement point field of a VTK/XDMF file; default found by name.
+    length_unit : str
+        Length unit of VTK/XDMF coordinates and displacements (``"m"``, ``"mm"``, ...); the
+        other layouts state theirs.
+
+    Returns
+    -------
+    NodeSeries
+        Node ids, undeformed positions [m], displacements [m] per step and the step times [s]
+        or crank angles [°].
     """
     fmt = format or guess_format(path)
     if fmt == "ansys":

@@ -80,7 +80,20 @@ class DeformationField:
         return float(np.max(np.abs(self.radial_m)))
 
     def covers(self, z_lo: float, z_hi: float) -> bool:
-        """Whether the axial range [z_lo, z_hi] (m) lies inside the grid."""
+        """Whether an axial range lies inside the grid.
+
+        Parameters
+        ----------
+        z_lo : float
+            Upper end of the range [m below the liner top].
+        z_hi : float
+            Lower end of the range [m below the liner top].
+
+        Returns
+        -------
+        bool
+            True when ``z_m[0] ≤ z_lo`` and ``z_hi ≤ z_m[-1]`` (to 1e-12 m).
+        """
         return bool(self.z_m[0] <= z_lo + 1e-12 and z_hi <= self.z_m[-1] + 1e-12)
 
     def sample(self, crank_deg: ArrayLike, z_m: ArrayLike, phi_rad: ArrayLike) -> NDArray:
@@ -146,6 +159,12 @@ class DeformationField:
 
     def fourier_orders(self, max_order: int = 8) -> tuple[NDArray, NDArray]:
         """Circumferential Fourier coefficients (eq. 1): Δ(φ) = Σ A_i cos iφ + B_i sin iφ.
+
+        Parameters
+        ----------
+        max_order : int
+            Highest circumferential order i returned (orders above the grid's Nyquist
+            order are zero).
 
         Returns
         -------

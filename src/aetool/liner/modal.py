@@ -45,8 +45,25 @@ _BETA_CP = (3.926602312, 7.068582745, 10.21017612, 13.35176878)
 
 
 def axial_shape(index: int, xi: ArrayLike) -> NDArray:
-    """Clamped (ξ = 0, the flange) – pinned (ξ = 1) beam mode ``index`` (1-based) at ξ = z/L,
-    normalised so that its largest magnitude on [0, 1] is 1."""
+    """Clamped (ξ = 0, the flange) – pinned (ξ = 1) beam mode shape Z(ξ).
+
+    Parameters
+    ----------
+    index : int
+        Axial mode number, 1-based (1 … 4).
+    xi : float or array_like
+        Axial position ξ = z/L [−], 0 at the flange (liner top), 1 at the bottom.
+
+    Returns
+    -------
+    ndarray
+        Z(ξ) [−], shape of ``xi``, normalised so that its largest magnitude on [0, 1] is 1.
+
+    Raises
+    ------
+    InputError
+        ``index`` outside 1 … 4.
+    """
     if not 1 <= index <= len(_BETA_CP):
         raise InputError(f"axial mode index {index}; expected 1..{len(_BETA_CP)}")
     b = _BETA_CP[index - 1]
@@ -61,7 +78,18 @@ def axial_shape(index: int, xi: ArrayLike) -> NDArray:
 
 
 def mean_square_axial(index: int) -> float:
-    """⟨Z²⟩ over the liner length of :func:`axial_shape`."""
+    """Mean square ⟨Z²⟩ of :func:`axial_shape` over the liner length (it sets the modal mass).
+
+    Parameters
+    ----------
+    index : int
+        Axial mode number, 1-based (1 … 4).
+
+    Returns
+    -------
+    float
+        ∫₀¹ Z(ξ)² dξ [−].
+    """
     xi = np.linspace(0.0, 1.0, 4001)
     return float(np.trapezoid(axial_shape(index, xi) ** 2, xi))
 
@@ -106,8 +134,32 @@ def _oscillator(force: np.ndarray, dt: float, omega: float, zeta: float, mass: f
 
 def oscillator_response(force: ArrayLike, dt: float, frequency_hz: float, damping: float,
                         mass_kg: float, cycles: int = 4) -> NDArray:
-    """Periodic displacement (m) of one damped mode under the periodic force ``force`` (N)
-    sampled every ``dt`` seconds (the exact piecewise-linear recursion)."""
+    """Periodic displacement of one damped mode under a periodic force.
+
+    Solves m q̈ + 2ζmω q̇ + mω² q = f(t) with f linear between samples (the exact recursion
+    for piecewise-linear forcing, no step-size error), marching ``cycles`` periods from rest.
+
+    Parameters
+    ----------
+    force : array_like, shape (n,)
+        Generalised force f over one period [N], sampled every ``dt``.
+    dt : float
+        Sample interval [s].
+    frequency_hz : float
+        Undamped natural frequency ω/2π [Hz].
+    damping : float
+        Damping ratio ζ [−].
+    mass_kg : float
+        Modal mass m [kg].
+    cycles : int
+        Periods marched from rest; the last is returned (ζ = 2 % decays the start-up
+        transient well within four at the liner's frequencies).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Modal displacement q over the last period [m].
+    """
     f = np.ascontiguousarray(force, dtype=float)
     return _oscillator(f, float(dt), 2 * math.pi * frequency_hz, float(damping), float(mass_kg),
                        int(cycles))
@@ -142,7 +194,20 @@ class ModalDeformation:
     info: dict[str, Any] = field(default_factory=dict)
 
     def covers(self, z_lo: float, z_hi: float) -> bool:
-        """Whether [z_lo, z_hi] (m below the liner top) lies on the liner."""
+        """Whether an axial range lies on the liner.
+
+        Parameters
+        ----------
+        z_lo : float
+            Upper end of the range [m below the liner top].
+        z_hi : float
+            Lower end of the range [m below the liner top].
+
+        Returns
+        -------
+        bool
+            True when 0 ≤ ``z_lo`` and ``z_hi`` ≤ ``length_m``.
+        """
         return bool(0.0 <= z_lo and z_hi <= self.length_m)
 
     def _q_at(self, crank_deg: ArrayLike) -> NDArray:
@@ -154,8 +219,28 @@ class ModalDeformation:
         return out
 
     def sample(self, crank_deg: ArrayLike, z_m: ArrayLike, phi_rad: ArrayLike) -> NDArray:
-        """Δ (m) at crank angles (nt,), axial positions (nt, nx) and strip angles (ns,):
-        shape (nt, ns, nx). Same contract as :meth:`DeformationField.sample`."""
+        """Radial deformation Δ under the ring face (the contract of
+        :meth:`aetool.liner.field.DeformationField.sample`).
+
+        Parameters
+        ----------
+        crank_deg : array_like, shape (nt,)
+            Crank angles [°], taken modulo 720 (linear interpolation of the mode coordinates).
+        z_m : array_like, shape (nt, nx)
+            Axial positions of the face nodes at each angle [m below the liner top].
+        phi_rad : array_like, shape (ns,)
+            Circumferential strip angles [rad], 0 on the thrust side.
+
+        Returns
+        -------
+        ndarray, shape (nt, ns, nx)
+            Δ = Σ_k q_k(θ) Z_k(z/L) cos(n_k φ) [m], positive away from the ring.
+
+        Raises
+        ------
+        InputError
+            A position off the liner (outside 0 … ``length_m``).
+        """
         z = np.asarray(z_m, dtype=float)
         if z.min() < 0.0 or z.max() > self.length_m:
             raise InputError(
@@ -172,7 +257,20 @@ class ModalDeformation:
         return out
 
     def at(self, z_m: float, phi_rad: float) -> NDArray:
-        """Δ (m) at one point of the liner over the fine crank grid."""
+        """Radial deformation at one point of the liner over the cycle.
+
+        Parameters
+        ----------
+        z_m : float
+            Axial position [m below the liner top].
+        phi_rad : float
+            Circumferential angle [rad], 0 on the thrust side.
+
+        Returns
+        -------
+        ndarray
+            Δ [m] on the fine grid ``crank_deg``.
+        """
         out = np.zeros(self.crank_deg.size)
         for k, m in enumerate(self.modes):
             zk = float(axial_shape(m.axial, z_m / self.length_m))
@@ -181,7 +279,24 @@ class ModalDeformation:
 
     def peak_m(self, z_lo: float = 0.0, z_hi: float | None = None, n_z: int = 61,
                n_phi: int = 64) -> float:
-        """Largest |Δ| (m) over the cycle for z in [z_lo, z_hi] and every φ."""
+        """Largest |Δ| over the cycle on a band of the liner.
+
+        Parameters
+        ----------
+        z_lo : float
+            Upper end of the band [m below the liner top].
+        z_hi : float, optional
+            Lower end of the band [m below the liner top]; default the liner's length.
+        n_z : int
+            Axial sample points over the band.
+        n_phi : int
+            Circumferential sample points over [0, 2π).
+
+        Returns
+        -------
+        float
+            max |Δ| [m] over the samples and the fine crank grid.
+        """
         z_hi = self.length_m if z_hi is None else z_hi
         z = np.linspace(z_lo, z_hi, n_z)
         phi = np.arange(n_phi) * 2 * np.pi / n_phi
@@ -211,17 +326,29 @@ def modal_response(
     Parameters
     ----------
     modes : tuple of Mode
+        The liner modes (frequency, order, axial shape, damping, modal mass).
     length_m : float
-        Liner length (m).
-    crank_deg, dt : ndarray, float
-        Fine uniform crank grid over one cycle (°) and its time step (s).
-    force_N, side, z_load_m : ndarray
-        The load on the liner: magnitude (N), side (+1 thrust φ = 0, −1 anti-thrust φ = π) and
-        axial position below the liner top (m), as from :func:`aetool.liner.slap.slap_load`.
+        Liner length L [m].
+    crank_deg : ndarray, shape (n,)
+        Fine uniform crank grid over one cycle [°].
+    dt : float
+        Time step of that grid [s].
+    force_N : ndarray, shape (n,)
+        Magnitude of the load on the liner [N], as from :func:`aetool.liner.slap.slap_load`.
+    side : ndarray, shape (n,)
+        Side the load acts on: +1 thrust side (φ = 0), −1 anti-thrust side (φ = π).
+    z_load_m : ndarray, shape (n,)
+        Axial position of the load [m below the liner top].
     scale : float
-        Fraction of the shell's motion seen by the film (see the module docstring).
+        Fraction of the shell's motion seen by the film [−] (see the module docstring).
     cycles : int
         Cycles marched from rest; the last is kept.
+
+    Returns
+    -------
+    ModalDeformation
+        The mode coordinates q_k(θ) [m] (static part removed, ``scale`` applied) on
+        ``crank_deg``.
     """
     q = np.empty((len(modes), crank_deg.size))
     for k, m in enumerate(modes):

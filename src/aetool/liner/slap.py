@@ -81,8 +81,12 @@ def slap_load(
         Uniform grid over [0, 720) (°).
     p_gauge_Pa : ndarray (n,)
         Cylinder gauge pressure on that grid (Pa).
-    bore_m, crank_radius_m, conrod_m : float
-        Engine geometry (m).
+    bore_m : float
+        Cylinder bore [m] (the crown area for the gas force).
+    crank_radius_m : float
+        Crank radius [m].
+    conrod_m : float
+        Con-rod length [m].
     rpm : float
         Engine speed (rev/min).
     reciprocating_mass_kg : float
@@ -95,6 +99,13 @@ def slap_load(
         Duration of the half-sine impact pulse (s).
     skirt_tdc_m : float
         Axial position of the skirt's load point below the liner top at TDC (m).
+
+    Returns
+    -------
+    SlapLoad
+        Side thrust [N], the force on the liner [N] (|F_y| in contact, half-sine impulse
+        pulses m·v at each of the side changes, 0 in flight), its side, axial position [m] and
+        the list of impacts.
     """
     th = np.asarray(crank_deg, dtype=float)
     n = th.size
