@@ -36,8 +36,7 @@ def friction_stft(
     highpass_hz: float | None = 500.0,
     values: NDArray | None = None,
 ) -> tuple[NDArray, NDArray, NDArray]:
-    """STFT power of a friction series over one cycle: (crank_deg of frames, frequency Hz,
-    power N²/Hz with shape (frequencies, frames)).
+    """STFT power of a friction series over one cycle.
 
     The cycle is periodic, so the series is extended by one cycle either side before the
     transform: frames near 0° and 720° see real neighbours, not zero padding. The slow
@@ -46,6 +45,30 @@ def friction_stft(
     window's sidelobes, not oscillations, fills a band a kilohertz up. Hann window of
     ``window_s``, hop ``hop_s`` (scipy's ShortTimeFFT, power spectral density scaling).
     ``values`` replaces the series (e.g. the difference of two models on the same grid).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        One model's cycle (its crank grid and engine speed set the sampling rate).
+    series : str
+        RUN.h5 name of the force series [N] (default the total friction on the liner side).
+    window_s : float
+        Length of the Hann window [s].
+    hop_s : float
+        Hop between frames [s].
+    highpass_hz : float or None
+        Corner of the high-pass applied first [Hz]; None or 0 for none.
+    values : ndarray, shape (n_steps,), optional
+        Force values [N] to use instead of ``series``.
+
+    Returns
+    -------
+    crank_deg : ndarray, shape (n_frames,)
+        Crank angle of each frame centre [°], 0–720.
+    f_hz : ndarray, shape (n_freq,)
+        Frequency of each bin [Hz].
+    power : ndarray, shape (n_freq, n_frames)
+        Power spectral density [N²/Hz].
     """
     from scipy.signal import ShortTimeFFT, butter, sosfiltfilt
     from scipy.signal.windows import hann
@@ -80,6 +103,24 @@ def band_energy(
     The STFT power (:func:`friction_stft`, high-passed at 500 Hz) summed over the band's bins
     and the frames centred in the window, times the bin width and the hop. The default is
     Fig. 15's reading: the 1000–1600 Hz band at mid power stroke.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        One model's cycle.
+    band_hz : (float, float)
+        Frequency band, low and high edge [Hz].
+    window_deg : (float, float)
+        Crank window of the frame centres [°] (0–720, combustion TDC at 360).
+    series : str
+        RUN.h5 name of the force series [N].
+    values : ndarray, optional
+        Force values [N] to use instead of ``series``.
+
+    Returns
+    -------
+    float
+        Band energy [N²·s]; NaN when no bin or frame falls inside.
     """
     crank, f, S = friction_stft(res, series, values=values)
     fb = (f >= band_hz[0]) & (f <= band_hz[1])
@@ -111,18 +152,33 @@ class ModelComparison:
 
     @property
     def models(self) -> list[str]:
+        """Model names in run order (``original``, ``improved1``, ``improved2``)."""
         return [r.model for r in self.results]
 
     @property
     def case(self) -> Any:
+        """The :class:`~aetool.lubrication.case.Case` all models ran (that of the first)."""
         return self.results[0].case
 
     def summary(self) -> list[dict[str, Any]]:
-        """One ``models[i]`` entry of ``aetool simulate --json`` per model."""
+        """One ``models[i]`` entry of ``aetool simulate --json`` per model.
+
+        Returns
+        -------
+        list of dict
+            :meth:`SimulationResult.summary` of each model, in run order.
+        """
         return [r.summary() for r in self.results]
 
     def to_dataframe(self) -> Any:
-        """Tidy per-step results of all models: one row per (model, crank_deg)."""
+        """Tidy per-step results of all models: one row per (model, crank_deg).
+
+        Returns
+        -------
+        pandas.DataFrame
+            A ``model`` column, ``crank_deg`` [°] and the columns of
+            :meth:`SimulationResult.to_dataframe` (units in the names).
+        """
         import pandas as pd
 
         frames = []
@@ -133,7 +189,20 @@ class ModelComparison:
         return pd.concat(frames, ignore_index=True)
 
     def to_hdf5(self, path: str | Path, force: bool = False) -> Path:
-        """Write all models into one RUN.h5 (``/original``, ``/improved1``, ``/improved2``)."""
+        """Write all models into one RUN.h5 (``/original``, ``/improved1``, ``/improved2``).
+
+        Parameters
+        ----------
+        path : str or Path
+            Output file, written atomically.
+        force : bool
+            Replace an existing RUN.h5.
+
+        Returns
+        -------
+        Path
+            The written file.
+        """
         from aetool.lubrication.runfile import write_run
 
         return write_run(path, list(self.results), force=force)
@@ -142,7 +211,19 @@ class ModelComparison:
     def plot(self, tdc_window: tuple[float, float] = (330.0, 430.0)) -> Any:
         """The paper's comparison (Figs. 12–13): h_min and total friction of every model over
         the cycle, and an enlarged view of the viscous and asperity friction near combustion
-        TDC. Returns the Figure."""
+        TDC.
+
+        Parameters
+        ----------
+        tdc_window : (float, float)
+            Crank range of the enlarged views [°].
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            h_min [µm] and total friction [N] over 0–720°, asperity and viscous friction [N]
+            in ``tdc_window`` (converged steps only).
+        """
         fig = _figure(figsize=(11, 10))
         gs = fig.add_gridspec(3, 2)
         ax_h = fig.add_subplot(gs[0, :])
@@ -191,7 +272,21 @@ class ModelComparison:
 
     def plot_stft(self, model: str = "improved2", fmax_hz: float = 4000.0) -> Any:
         """STFT of a model's total friction over the cycle (Fig. 15), the 1000–1600 Hz band at
-        mid power stroke outlined; the friction itself underneath. Returns the Figure."""
+        mid power stroke outlined; the friction itself underneath.
+
+        Parameters
+        ----------
+        model : str
+            Which model's friction (``original``, ``improved1``, ``improved2``).
+        fmax_hz : float
+            Highest frequency shown [Hz].
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The spectrogram [dB re 1 N²/Hz] over crank angle and frequency, the total
+            friction [N] below.
+        """
         r = self[model]
         crank, f, S = friction_stft(r)
         fig = _figure(figsize=(10, 7))

@@ -38,6 +38,11 @@ def gaussian_integral(n: float, lam: ArrayLike) -> NDArray:
         Order (2 and 2.5 in the Greenwood–Tripp model).
     lam : array_like
         Separation ratio h/σ, −.
+
+    Returns
+    -------
+    ndarray
+        F_n(λ) [−], shape of ``lam``.
     """
     from scipy.special import gamma, pbdv
 
@@ -47,7 +52,18 @@ def gaussian_integral(n: float, lam: ArrayLike) -> NDArray:
 
 
 def f52_fit(lam: ArrayLike) -> NDArray:
-    """The fit ``4.4068e-5 (4 − λ)^6.804`` for λ < 4, else 0."""
+    """The common power-law fit of F_5/2: ``4.4068e-5 (4 − λ)^6.804`` for λ < 4, else 0.
+
+    Parameters
+    ----------
+    lam : array_like
+        Separation ratio λ = h/σ [−].
+
+    Returns
+    -------
+    ndarray
+        Fitted F_5/2(λ) [−], shape of ``lam`` (11 % low at λ = 0, 74 % low at λ = 3).
+    """
     lam = np.asarray(lam, dtype=float)
     return np.where(lam < 4.0, 4.4068e-5 * np.clip(4.0 - lam, 0.0, None) ** 6.804, 0.0)
 
@@ -80,7 +96,32 @@ def f52_table() -> tuple[float, float, NDArray, NDArray]:
 def composite_modulus(
     e1: float, nu1: float, e2: float, nu2: float, convention: str = "1/E"
 ) -> float:
-    """Composite modulus E' in Pa (see the module docstring for the two conventions)."""
+    """Composite elastic modulus E' of the ring–liner pair.
+
+    Parameters
+    ----------
+    e1 : float
+        Young's modulus of the first surface [Pa].
+    nu1 : float
+        Poisson's ratio of the first surface [−].
+    e2 : float
+        Young's modulus of the second surface [Pa].
+    nu2 : float
+        Poisson's ratio of the second surface [−].
+    convention : {"1/E", "2/E"}
+        ``"1/E"``: 1/E' = (1 − ν1²)/E1 + (1 − ν2²)/E2 (paper eq. 7); ``"2/E"``: 2/E' = … (E'
+        twice as large), as several ring-pack codes use.
+
+    Returns
+    -------
+    float
+        E' [Pa].
+
+    Raises
+    ------
+    InputError
+        Unknown ``convention``.
+    """
     inv = (1.0 - nu1**2) / e1 + (1.0 - nu2**2) / e2
     if convention == "1/E":
         return 1.0 / inv
@@ -90,7 +131,22 @@ def composite_modulus(
 
 
 def gt_constant(sigma_beta_mu: float, sigma_over_beta: float, e_composite: float) -> float:
-    """``K = (16√2/15) π (σβμ)² E' sqrt(σ/β)`` in Pa, so that ``P_a = K F_5/2(h/σ)``."""
+    """Greenwood–Tripp constant ``K = (16√2/15) π (σβμ)² E' sqrt(σ/β)``, so that ``P_a = K F_5/2(h/σ)``.
+
+    Parameters
+    ----------
+    sigma_beta_mu : float
+        Roughness parameter σβμ [−] (asperity density × radius × composite roughness).
+    sigma_over_beta : float
+        Ratio σ/β of the composite roughness to the asperity radius [−].
+    e_composite : float
+        Composite modulus E' [Pa] (:func:`composite_modulus`).
+
+    Returns
+    -------
+    float
+        K [Pa].
+    """
     return (
         16.0
         * math.sqrt(2.0)
@@ -103,14 +159,44 @@ def gt_constant(sigma_beta_mu: float, sigma_over_beta: float, e_composite: float
 
 
 def asperity_pressure(h: ArrayLike, sigma: float, k_gt: float, exact: bool = True) -> NDArray:
-    """Greenwood–Tripp mean asperity pressure in Pa at nominal separation h (m)."""
+    """Greenwood–Tripp mean asperity contact pressure (paper eq. 5).
+
+    Parameters
+    ----------
+    h : array_like
+        Nominal separation of the mean planes [m].
+    sigma : float
+        Composite RMS roughness σ [m].
+    k_gt : float
+        Greenwood–Tripp constant K [Pa] (:func:`gt_constant`).
+    exact : bool
+        Exact F_5/2 (parabolic cylinder functions), or the power-law fit.
+
+    Returns
+    -------
+    ndarray
+        Asperity pressure P_a [Pa], shape of ``h``.
+    """
     lam = np.asarray(h, dtype=float) / sigma
     f = gaussian_integral(2.5, lam) if exact else f52_fit(lam)
     return k_gt * f
 
 
 def f52_kernel(lam: ArrayLike, exact: bool = True) -> NDArray:
-    """F_5/2 as the solver's kernels evaluate it (table interpolation or the fit), for checks."""
+    """F_5/2 as the solver's kernels evaluate it (table interpolation or the fit), for checks.
+
+    Parameters
+    ----------
+    lam : array_like
+        Separation ratio λ = h/σ [−].
+    exact : bool
+        The table of exact values (cubic Hermite in ln F_5/2), or the power-law fit.
+
+    Returns
+    -------
+    ndarray
+        F_5/2(λ) [−], flattened to 1-D.
+    """
     from aetool.lubrication import _kernels as K
 
     x0, dx, lnf, dlnf = f52_table()

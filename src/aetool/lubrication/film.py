@@ -15,7 +15,20 @@ from aetool.errors import InputError
 
 
 def nodes(width_m: float, n: int) -> NDArray:
-    """Uniform node coordinates 0 … B (m)."""
+    """Uniform node coordinates across the ring face.
+
+    Parameters
+    ----------
+    width_m : float
+        Axial height B of the ring face [m].
+    n : int
+        Number of nodes, both edges included.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        x = 0 … B [m] from the face's top edge.
+    """
     return np.linspace(0.0, width_m, n)
 
 
@@ -26,6 +39,28 @@ def parabolic_profile(
 
     δ is the drop from the crown point to a point B/2 away from it (the edge height of a
     symmetric ring). R = B²/(8δ) is the face radius.
+
+    Parameters
+    ----------
+    x : array_like
+        Positions across the face [m from its top edge].
+    width_m : float
+        Axial face height B [m].
+    crown_m : float
+        Crown height δ [m], > 0.
+    offset_m : float
+        Offset of the crown point from the face centre [m], toward the bottom edge if > 0;
+        |offset| < B/2.
+
+    Returns
+    -------
+    ndarray
+        Face height above the crown point [m], shape of ``x`` (the film is h_min plus this).
+
+    Raises
+    ------
+    InputError
+        δ ≤ 0 or the crown point off the face.
     """
     if not crown_m > 0:
         raise InputError(
@@ -41,10 +76,29 @@ def parabolic_profile(
 
 
 def table_profile(x: ArrayLike, x_m: ArrayLike, h_m: ArrayLike, width_m: float) -> NDArray:
-    """A measured face profile (x_m, h_m in m, h relative to the lowest point) interpolated at x.
+    """A measured face profile interpolated at the solver's nodes.
 
-    Raises InputError if the table does not span the face, is not increasing in x, or holds
-    negative heights (a film below h_min).
+    Parameters
+    ----------
+    x : array_like
+        Positions at which to evaluate the profile [m from the face's top edge].
+    x_m : array_like
+        Measured positions [m], strictly increasing, spanning 0 … ``width_m``.
+    h_m : array_like
+        Measured heights at ``x_m`` [m], ≥ 0 relative to the lowest point.
+    width_m : float
+        Axial face height B [m].
+
+    Returns
+    -------
+    ndarray
+        Face height above its lowest point [m], shape of ``x`` (shifted so its minimum is 0).
+
+    Raises
+    ------
+    InputError
+        The table does not span the face, is not increasing in x, or holds negative heights
+        (a film below h_min).
     """
     xm = np.asarray(x_m, dtype=float)
     hm = np.asarray(h_m, dtype=float)

@@ -23,7 +23,19 @@ NAMES = ("phi_x", "phi_s", "phi_f", "phi_fs", "phi_fp")
 
 
 def flow_factors(H: ArrayLike) -> dict[str, NDArray]:
-    """All five factors at the film ratios H (−), as a dict of arrays named as in ``NAMES``."""
+    """All five Patir–Cheng factors at given film ratios (the solver's compiled fits).
+
+    Parameters
+    ----------
+    H : array_like
+        Film ratio H = h/σ [−] (nominal separation over composite roughness).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``phi_x``, ``phi_s``, ``phi_f``, ``phi_fs``, ``phi_fp`` [−] (``NAMES``), each of
+        the shape of ``H``; φs and φfs without the factor Vr.
+    """
     from aetool.lubrication import _kernels as K
 
     h = np.asarray(H, dtype=float)
@@ -32,13 +44,41 @@ def flow_factors(H: ArrayLike) -> dict[str, NDArray]:
 
 
 def sigma_ratio_factor(sigma_liner: float, sigma_ring: float) -> float:
-    """``Vr = (σ1² − σ2²)/(σ1² + σ2²)`` with σ1 the liner (moving) and σ2 the ring roughness."""
+    """Roughness variance ratio ``Vr = (σ1² − σ2²)/(σ1² + σ2²)`` of the shear-flow factors.
+
+    Parameters
+    ----------
+    sigma_liner : float
+        RMS roughness σ1 of the liner (the moving surface in the ring's frame) [m].
+    sigma_ring : float
+        RMS roughness σ2 of the ring face [m].
+
+    Returns
+    -------
+    float
+        Vr [−], in [−1, 1]; > 0 when the liner is the rougher surface.
+    """
     return (sigma_liner**2 - sigma_ring**2) / (sigma_liner**2 + sigma_ring**2)
 
 
 def average_gap(h: ArrayLike, sigma: float) -> NDArray:
-    """Average gap h_T of Gaussian roughness at nominal separation h (m):
-    ``h_T = (h/2)(1 + erf(H/√2)) + σ exp(−H²/2)/√(2π)`` (→ h for H ≳ 3)."""
+    """Average gap h_T of Gaussian roughness at a nominal separation.
+
+    ``h_T = (h/2)(1 + erf(H/√2)) + σ exp(−H²/2)/√(2π)`` with H = h/σ (→ h for H ≳ 3); the
+    oil volume per area between the rough surfaces.
+
+    Parameters
+    ----------
+    h : array_like
+        Nominal separation of the mean planes [m].
+    sigma : float
+        Composite RMS roughness σ [m].
+
+    Returns
+    -------
+    ndarray
+        h_T [m], shape of ``h``.
+    """
     from scipy.special import erf
 
     h = np.asarray(h, dtype=float)

@@ -115,7 +115,25 @@ class SimulationResult:
 
     # ---- access -----------------------------------------------------------------------------
     def series(self, name: str) -> NDArray:
-        """A per-step series by its RUN.h5 name (see ``SERIES``)."""
+        """A per-step series by its RUN.h5 name (see ``SERIES``).
+
+        Parameters
+        ----------
+        name : str
+            A dataset name of RUN.h5: a ``SERIES`` key (``hmin_m``, ``F_total_N``, ...) or
+            ``piston_velocity_m_s``, ``friction_power_W``, ``p_cylinder_Pa``,
+            ``p_inter_ring_Pa``, ``liner_temperature_K``.
+
+        Returns
+        -------
+        ndarray, shape (n_steps,)
+            The values, in the unit the name carries.
+
+        Raises
+        ------
+        KeyError
+            An unknown name.
+        """
         if name in SERIES:
             return self.out[:, SERIES[name][0]]
         extra = self._extra()
@@ -142,6 +160,7 @@ class SimulationResult:
 
     @property
     def hmin(self) -> NDArray:
+        """Minimum film thickness h_min at each step [m] (the force-balance unknown)."""
         return self.out[:, K.C_HMIN]
 
     @property
@@ -151,18 +170,24 @@ class SimulationResult:
 
     @property
     def friction_asperity(self) -> NDArray:
+        """Boundary (asperity) friction at each step [N], equal on ring and liner."""
         return self.out[:, K.C_FA]
 
     @property
     def friction_total(self) -> NDArray:
+        """Total friction on the liner side at each step [N]: viscous (liner) + asperity."""
         return self.out[:, K.C_FT]
 
     @property
     def friction_power(self) -> NDArray:
+        """Dissipated friction power ``−F_total · v_piston`` at each step [W] (≥ 0 when the
+        friction opposes the sliding)."""
         return -self.friction_total * self.piston_velocity
 
     @property
     def converged(self) -> NDArray:
+        """Boolean mask of the steps whose solve converged (status ``OK``); only these enter
+        the summaries and peaks."""
         return self.status == 0
 
     # ---- summaries --------------------------------------------------------------------------
@@ -171,6 +196,15 @@ class SimulationResult:
 
         Only converged steps enter the figures (peaks, means, their angles); how many did not
         converge, and how many of those are ring collapse, is counted beside them.
+
+        Returns
+        -------
+        dict
+            ``model``, ``seconds`` [s], ``steps``, ``hmin_um`` (min, max, mean [µm]),
+            ``friction_N`` (viscous_peak, asperity_peak, total_rms [N]), ``asperity_peak_deg``
+            and ``hmin_min_deg`` [°], ``friction_power_mean_W`` [W], ``converged_steps``,
+            ``failed_steps``, ``collapsed_steps`` and the settings ``cavitation``, ``nodes``,
+            ``step_deg`` [°], ``strips``; figures are NaN when no step converged.
         """
         ok = self.converged
         th = self.crank_deg[ok]
@@ -209,7 +243,15 @@ class SimulationResult:
         }
 
     def to_dataframe(self) -> Any:
-        """Per-step results as a pandas DataFrame indexed by ``crank_deg``; units in the names."""
+        """Per-step results as a pandas DataFrame indexed by ``crank_deg``; units in the names.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per crank step: film, loads, forces, pressures, deformation, the extra
+            series (piston velocity, friction power, pressures, temperature), ``hmin_um``,
+            ``converged`` and ``status`` (a categorical of ``STATUS_NAMES``).
+        """
         import pandas as pd
 
         cols: dict[str, NDArray] = {}
@@ -242,7 +284,19 @@ class SimulationResult:
         return df
 
     def plot(self, ax: Any = None) -> Any:
-        """h_min and friction versus crank angle (as Fig. 9 of the paper). Returns the Figure."""
+        """h_min and friction versus crank angle (as Fig. 9 of the paper).
+
+        Parameters
+        ----------
+        ax : pair of matplotlib Axes, optional
+            Draw h_min into ``ax[0]`` and the friction forces into ``ax[1]``; default a new
+            two-panel figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure: h_min [µm] above, viscous, asperity and total friction [N] below.
+        """
         if ax is None:
             from aetool._plotting import new_figure
 
@@ -333,7 +387,20 @@ class SimulationResult:
         return f"<table><caption>SimulationResult</caption>{body}</table>"
 
     def to_hdf5(self, path: str | Path, force: bool = False) -> Path:
-        """Write RUN.h5 atomically (see :func:`aetool.lubrication.runfile.write_run`)."""
+        """Write RUN.h5 atomically (see :func:`aetool.lubrication.runfile.write_run`).
+
+        Parameters
+        ----------
+        path : str or Path
+            Output file.
+        force : bool
+            Replace an existing RUN.h5.
+
+        Returns
+        -------
+        Path
+            The written file.
+        """
         from aetool.lubrication.runfile import write_run
 
         return write_run(path, [self], force=force)

@@ -45,10 +45,21 @@ class FilmSolution:
         return float(dx * (self.p.sum() - 0.5 * (self.p[0] + self.p[-1])))
 
     def rupture_x(self, threshold: float = 1e-6) -> float:
-        """First x (m) downstream of the pressure peak where the film is cavitated (nan if none).
+        """First x downstream of the pressure peak where the film is cavitated.
 
         JFO: the first node with a void fraction above ``threshold``; Reynolds: the first node
         at the cavitation pressure; the point itself is extrapolated from the full-film side.
+
+        Parameters
+        ----------
+        threshold : float
+            JFO: void fraction 1 − fill [−] above which a node is cavitated; Reynolds:
+            pressure above p_cav, relative to the peak pressure [−], below which it is.
+
+        Returns
+        -------
+        float
+            Rupture position [m from the face's top edge], NaN if the film does not rupture.
         """
         i0 = int(np.argmax(self.p))
         if self.cavitation == "jfo":
@@ -100,14 +111,36 @@ def solve_film(
         Liner velocity in the ring frame along +x, m/s (the sliding speed; Couette flux U h/2).
     eta : float
         Viscosity, Pa·s (constant unless ``ln_eta_args = (Z, tf)`` switches Roelands on).
-    p_top, p_bottom, p_cav : float
-        Edge and cavitation pressures, Pa gauge.
-    sigma, vr : float
-        Composite roughness (m; the default makes the surfaces smooth) and σ-ratio factor.
+    p_top : float
+        Pressure at the top edge (x = 0) [Pa gauge].
+    p_bottom : float
+        Pressure at the bottom edge (x = B) [Pa gauge].
+    p_cav : float
+        Cavitation pressure [Pa gauge].
+    sigma : float
+        Composite roughness [m]; the default makes the surfaces smooth (flow factors 1).
+    vr : float
+        Roughness variance ratio Vr [−] of the shear-flow factor (0: no shear-flow term).
     dt : float, optional
-        Time step, s; with ``content_old`` (``(1 − r) hT`` per node, m) the squeeze term is
-        included, without it the problem is steady.
+        Time step [s]; with ``content_old`` the squeeze term is included, without it the
+        problem is steady.
+    content_old : array_like, optional
+        Film content ``(1 − r) hT`` per node at the previous step [m].
     cavitation : {"jfo", "reynolds"}
+        Mass-conserving JFO (Elrod–Adams) or the Reynolds (Swift–Stieber) condition.
+    ln_eta_args : (float, float), optional
+        ``(Z, tf)``: Roelands pressure index [−] and temperature factor [−], switching the
+        pressure-dependent viscosity on; default constant ``eta``.
+    tol : float
+        Convergence tolerance of the FB-Newton iteration (relative residual) [−].
+    max_iter : int
+        Largest number of Newton iterations.
+
+    Returns
+    -------
+    FilmSolution
+        Pressure [Pa gauge], fill fraction [−] and average gap hT [m] per node, the edge flows
+        [m²/s] and content [m²] per unit circumference, and the iteration count.
     """
     x = np.ascontiguousarray(x, dtype=float)
     h2 = np.ascontiguousarray(np.atleast_2d(np.asarray(h, dtype=float)))

@@ -50,7 +50,26 @@ SIGN_CONVENTION = (
 
 def check_target(path: str | Path, force: bool) -> Path:
     """The output path if it may be written: its directory exists, and it does not exist or
-    ``force`` is set."""
+    ``force`` is set (and then it is not a store or another kind of HDF5 file).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file name for RUN.h5.
+    force : bool
+        Allow replacing an existing RUN.h5.
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path.
+
+    Raises
+    ------
+    InputError
+        The file exists without ``force``, is a folder, a recording store or another kind
+        of HDF5 file, or its folder is missing.
+    """
     p = Path(path)
     if p.exists() and not force:
         raise InputError(f"{p}: exists; use --force to overwrite it")
@@ -146,8 +165,27 @@ def _write_model(h5: Any, res: SimulationResult) -> None:
 def write_run(path: str | Path, results: Sequence[SimulationResult], force: bool = False) -> Path:
     """Write RUN.h5 with one group per model, via a temporary file and ``os.replace``.
 
-    Raises InputError if the file exists and ``force`` is false. A failure while writing leaves
-    any existing file untouched and no partial file behind.
+    A failure while writing leaves any existing file untouched and no partial file behind.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (layout in ``acquisition_formats/HDF5_LAYOUT.md``).
+    results : sequence of SimulationResult
+        One per model; each becomes the group ``/<model>`` with its per-step datasets (SI,
+        unit attributes), fields, status and settings.
+    force : bool
+        Replace an existing RUN.h5.
+
+    Returns
+    -------
+    Path
+        The written file.
+
+    Raises
+    ------
+    InputError
+        If the file exists and ``force`` is false (see :func:`check_target`).
     """
     import h5py
 
@@ -175,7 +213,26 @@ def write_run(path: str | Path, results: Sequence[SimulationResult], force: bool
 
 
 def read_run(path: str | Path, model: str = "original") -> dict[str, np.ndarray]:
-    """All per-step datasets of one model in RUN.h5, as a dict of arrays."""
+    """All per-step datasets of one model in RUN.h5, as a dict of arrays.
+
+    Parameters
+    ----------
+    path : str or Path
+        A RUN.h5 written by :func:`write_run`.
+    model : str
+        Model group: ``original``, ``improved1`` or ``improved2``.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Dataset name (``crank_deg``, ``hmin_m``, ``F_total_N``, ...; SI units as the names
+        say) to its values, one per crank step.
+
+    Raises
+    ------
+    InputError
+        No such model group in the file.
+    """
     import h5py
 
     with h5py.File(path, "r") as h5:

@@ -63,7 +63,23 @@ _STEPS = (0.5, 0.4, 0.3, 0.25, 0.2, 0.16, 0.15, 0.125, 0.1, 0.08, 0.075, 0.0625,
 
 
 def check_model(model: str) -> tuple[str, ...]:
-    """The models a ``--model`` value runs; InputError for an unknown name."""
+    """The models a ``--model`` value runs.
+
+    Parameters
+    ----------
+    model : str
+        ``original``, ``improved1``, ``improved2`` or ``all``.
+
+    Returns
+    -------
+    tuple of str
+        The model names, in run order (``all``: the three).
+
+    Raises
+    ------
+    InputError
+        An unknown name.
+    """
     if model == "all":
         return MODELS
     if model in MODELS:
@@ -72,7 +88,20 @@ def check_model(model: str) -> tuple[str, ...]:
 
 
 def max_step_deg(frequency_hz: float, rpm: float) -> float:
-    """Largest crank step (°) with ``STEPS_PER_MODE_PERIOD`` steps per period of a mode."""
+    """Largest crank step with ``STEPS_PER_MODE_PERIOD`` steps per period of a liner mode.
+
+    Parameters
+    ----------
+    frequency_hz : float
+        Mode frequency [Hz].
+    rpm : float
+        Engine speed [rev/min] (6·rpm degrees of crank per second).
+
+    Returns
+    -------
+    float
+        Crank step [°].
+    """
     return 6.0 * rpm / (STEPS_PER_MODE_PERIOD * frequency_hz)
 
 
@@ -80,7 +109,27 @@ def choose_step(case: Case, step_deg: float | None) -> tuple[float, str]:
     """The crank step for the improved models and a note saying why.
 
     A step given explicitly (``--step-deg``) must resolve the highest liner mode; otherwise the
-    case's step is refined to the coarsest candidate that does.
+    case's step is refined to the coarsest candidate that does. An FE deformation (no modes)
+    keeps the step as given.
+
+    Parameters
+    ----------
+    case : Case
+        Lubrication case (its ``[liner_dynamics]`` frequencies and ``numerics.step_deg``).
+    step_deg : float or None
+        Crank step asked for [°], or None for the case's.
+
+    Returns
+    -------
+    step_deg : float
+        The crank step to use [°] (divides 720).
+    note : str
+        Why the case's step was refined (for stderr and RUN.h5), ``""`` if it was not.
+
+    Raises
+    ------
+    InputError
+        An explicit step too coarse for the highest mode.
     """
     ld = case.liner_dynamics
     if ld is None or ld.fe_file:
@@ -107,7 +156,22 @@ def choose_step(case: Case, step_deg: float | None) -> tuple[float, str]:
 
 
 def cylinder_pressure(case: Case) -> tuple[CylinderPressure, dict[str, float | str]]:
-    """The case's cylinder pressure and a dict describing how it was made (for RUN.h5)."""
+    """The case's cylinder pressure: a trace file, or the calibrated single-zone model.
+
+    Parameters
+    ----------
+    case : Case
+        Lubrication case; ``[pressure] source`` selects ``trace`` (``file``, relative to the
+        case file) or the model (its parameters).
+
+    Returns
+    -------
+    trace : CylinderPressure
+        Absolute pressure over the cycle.
+    info : dict
+        How it was made, for RUN.h5: ``file`` for a trace; ``heat_release_J`` [J],
+        ``soc_deg`` and ``peak_deg`` [°] for the model.
+    """
     pr = case.pressure
     if pr.source == "trace":
         path = Path(pr.file)
@@ -140,7 +204,25 @@ def cylinder_pressure(case: Case) -> tuple[CylinderPressure, dict[str, float | s
 
 
 def read_trace(path: Path, ambient_Pa: float) -> CylinderPressure:
-    """A CSV trace with a header: ``crank_deg`` and ``p_Pa`` (or ``p_bar``), absolute."""
+    """A CSV pressure trace with a header: ``crank_deg`` and ``p_Pa`` (or ``p_bar``), absolute.
+
+    Parameters
+    ----------
+    path : Path
+        CSV file covering one full cycle 0–720° (see :func:`aetool.engine.pressure.from_trace`).
+    ambient_Pa : float
+        Gauge reference [Pa].
+
+    Returns
+    -------
+    CylinderPressure
+        The trace, ``source="trace"``.
+
+    Raises
+    ------
+    InputError
+        Unreadable file, a missing column, or not one full cycle of positive pressures.
+    """
     try:
         import pandas as pd
 
@@ -203,9 +285,33 @@ def setup(
 ) -> _Setup:
     """Per-step boundary conditions, loads and viscosity factors for the whole cycle.
 
-    ``strips`` equal strips share the circumference (one: the rigid-liner ring); ``coupled``
-    solves the full 2D equation across them; ``stress_table`` = (H0, dH, table) switches the
-    stress factors to the local ones of improved model 2.
+    Parameters
+    ----------
+    case : Case
+        Lubrication case (engine, ring, liner, oil, contact, boundary conditions).
+    pressure : CylinderPressure
+        Cylinder pressure over the cycle (top-edge pressure, back pressure, inter-ring).
+    step_deg : float
+        Crank step [°], dividing 720.
+    n_nodes : int
+        Nodes across the ring face.
+    strips : int
+        Equal circumferential strips sharing the circumference (one: the rigid-liner ring).
+    coupled : bool
+        Solve the full 2D average Reynolds equation across the strips.
+    stress_table : (float, float, ndarray), optional
+        ``(H0, dH, table)`` of local stress factors (improved model 2) over H = H0 + k·dH;
+        default the Patir–Cheng fits.
+    parallel : bool
+        Let the kernels solve many strips in numba threads.
+
+    Returns
+    -------
+    _Setup
+        Crank grid [°], node positions [m], the per-step schedule (sliding speed [m/s], edge
+        pressures [Pa], ring load per circumference [N/m], viscosity factor [−]), the film
+        constants, and the piston velocity, pressures [Pa] and liner temperature [K] for the
+        result.
     """
     eng, ring, liner, oil = case.engine, case.ring, case.liner, case.oil
     n_steps = round(720.0 / step_deg)
@@ -286,7 +392,23 @@ def setup(
 
 
 def tolerances(num: Any, tol_coupling: float = 1e-8, max_coupling: int = 50) -> K.Tolerances:
-    """The kernels' convergence settings from a case's ``[numerics]``."""
+    """The kernels' convergence settings from a case's ``[numerics]``.
+
+    Parameters
+    ----------
+    num : Numerics
+        The case's ``[numerics]`` (``tol_pressure``, ``tol_film``, ``tol_force``,
+        ``max_newton``, ``max_balance``, the h_min bracket [m]).
+    tol_coupling : float
+        2D film: relative pressure change [−] at which the block-Jacobi sweeps stop.
+    max_coupling : int
+        2D film: largest number of those sweeps per evaluation.
+
+    Returns
+    -------
+    Tolerances
+        The kernels' typed bundle.
+    """
     return K.Tolerances(
         tol_p=float(num.tol_pressure),
         max_newton=int(num.max_newton),
@@ -301,7 +423,25 @@ def tolerances(num: Any, tol_coupling: float = 1e-8, max_coupling: int = 50) -> 
 
 
 def new_state(st: _Setup, num: Any, strips: int, deform0: NDArray | None = None) -> K.State:
-    """A start for the march: linear edge-to-edge pressure, full film at the initial h_min."""
+    """A start for the march: linear edge-to-edge pressure, full film at the initial h_min.
+
+    Parameters
+    ----------
+    st : _Setup
+        The cycle's setup (node grid, first step's edge pressures, physics).
+    num : Numerics
+        The case's ``[numerics]`` (``initial_h`` [m]).
+    strips : int
+        Number of circumferential strips.
+    deform0 : ndarray, shape (strips, nodes), optional
+        Liner deformation [m] at the first step; default none.
+
+    Returns
+    -------
+    State
+        Pressure above p_cav [Pa] and void fraction per strip and node, the film content [m]
+        and the ln h_min history.
+    """
     n = st.x.size
     state = K.State(
         np.zeros((strips, n)),
@@ -335,9 +475,33 @@ def run_steps(
 ) -> None:
     """March the compiled stepper over steps ``k0:k1`` (the kernel's argument list in one place).
 
-    ``state`` carries P, r, the film content and the h_min history from call to call.
-    ``deform`` is the liner deformation under the ring for these steps, (k1 − k0, strips,
-    nodes), or (1, strips, nodes) for a constant one; default none.
+    Parameters
+    ----------
+    st : _Setup
+        The cycle's setup (schedule and physics).
+    tol : Tolerances
+        Convergence settings (:func:`tolerances`).
+    state : State
+        Carries P, r, the film content and the h_min history from call to call (in place).
+    k0 : int
+        First step index.
+    k1 : int
+        One past the last step index.
+    record : bool
+        Write the per-step results into ``out``, ``status`` (and ``fields``).
+    out : ndarray, shape (n_steps, N_OUT)
+        Per-step results, columns ``C_*`` of the kernels (SI units).
+    status : ndarray of int64, shape (n_steps,)
+        Per-step convergence status (``OK``, ``BALANCE_FAILED``, ...).
+    ws : Workspace, optional
+        Scratch arrays of the right size; default made here.
+    deform : ndarray, optional
+        Liner deformation under the ring for these steps [m], (k1 − k0, strips, nodes), or
+        (1, strips, nodes) for a constant one; default none.
+    field_idx : ndarray of int64, optional
+        Step indices at which to keep the whole film (pressure, gap, fill, asperity pressure).
+    fields : ndarray, shape (len(field_idx), 4, strips, nodes), optional
+        Where those films go.
     """
     ns, n = state.P.shape
     if ws is None:

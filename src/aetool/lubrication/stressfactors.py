@@ -302,7 +302,24 @@ def patch_factors(
 def mean_patch_factors(
     H: float, params: PatchParams = PATCH, deformation: NDArray | None = None
 ) -> tuple[NDArray, NDArray]:
-    """Seed-averaged (φf, φfs, φfp) at H and their standard error over the seeds."""
+    """Seed-averaged (φf, φfs, φfp) at one film ratio and their standard error over the seeds.
+
+    Parameters
+    ----------
+    H : float
+        Nominal film ratio h/σ [−], > 0.
+    params : PatchParams
+        Patch size, correlation length [cells], clipping and contact gap [σ], and the seeds.
+    deformation : ndarray, shape (n, n), optional
+        Liner deformation Δ [σ] added to every patch's gap.
+
+    Returns
+    -------
+    mean : ndarray, shape (3,)
+        (φf, φfs, φfp) [−] averaged over the seeds, φfs without Vr.
+    sem : ndarray, shape (3,)
+        Their standard error over the seeds [−].
+    """
     vals = np.array(
         [
             patch_factors(
@@ -320,10 +337,30 @@ def mean_patch_factors(
 def compute_table(
     H0: float = 0.5, dH: float = 0.1, n_H: int = 96, params: PatchParams = PATCH, progress=None
 ) -> dict:
-    """Compute the table on ``H = H0 + j·dH``, j < n_H; returns the arrays stored in the npz.
+    """Compute the local stress-factor table on ``H = H0 + j·dH``, j < n_H.
 
     The same surfaces (seeds) are used at every H, so the table is smooth in H; ``per_seed``
     keeps each seed's values (shape (n_H, n_seeds, 3)) for the seed-to-seed scatter.
+
+    Parameters
+    ----------
+    H0 : float
+        First film ratio of the grid [−].
+    dH : float
+        Film-ratio step [−].
+    n_H : int
+        Number of grid points.
+    params : PatchParams
+        The rough-surface patch and its seeds.
+    progress : callable, optional
+        Called as ``progress(done, n_H)`` after each film ratio.
+
+    Returns
+    -------
+    dict
+        The arrays stored in the npz: ``H0``, ``dH``, ``table`` (n_H, 3) and ``table_sem``
+        (seed mean and standard error of φf, φfs, φfp [−]), ``per_seed``, ``names``, the
+        patch parameters and the aetool/numpy/scipy versions.
     """
     import scipy
 
@@ -359,7 +396,20 @@ def compute_table(
 
 
 def save_table(data: dict, path: str | os.PathLike) -> Path:
-    """Write the table atomically (temp file in the same folder, then ``os.replace``)."""
+    """Write the table atomically (temp file in the same folder, then ``os.replace``).
+
+    Parameters
+    ----------
+    data : dict
+        Arrays as :func:`compute_table` returns them.
+    path : str or os.PathLike
+        Destination ``.npz`` file; its folder is created if missing.
+
+    Returns
+    -------
+    Path
+        The written file (mode 0644, compressed npz).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
@@ -377,7 +427,13 @@ def save_table(data: dict, path: str | os.PathLike) -> Path:
 
 
 def data_path() -> Path:
-    """Path of the shipped table (``aetool/lubrication/data/stress_factors.npz``)."""
+    """Path of the shipped table (``aetool/lubrication/data/stress_factors.npz``).
+
+    Returns
+    -------
+    Path
+        Location inside the installed package (it may not exist in a broken install).
+    """
     return Path(str(resources.files("aetool.lubrication").joinpath("data", DATA_FILE)))
 
 
@@ -418,7 +474,15 @@ def stress_factor_table() -> tuple[float, float, NDArray]:
 
 
 def table_metadata() -> dict:
-    """Patch parameters, seeds, ε, grid and the versions stored with the shipped table."""
+    """Patch parameters, seeds, ε, grid and the versions stored with the shipped table.
+
+    Returns
+    -------
+    dict
+        ``n`` (patch nodes per side), ``corr_cells`` [cells], ``clip_sigma`` and
+        ``eps_sigma`` [σ], ``seeds``, the aetool/numpy/scipy versions, and the grid ``H0``,
+        ``dH`` [−] and ``n_H``.
+    """
     d = _load()
     return {
         "n": int(d["n"]),
@@ -436,7 +500,19 @@ def table_metadata() -> dict:
 
 
 def stress_factors(H: ArrayLike) -> dict[str, NDArray]:
-    """φf, φfs, φfp at film ratios H (−), linear in the shipped table, end values beyond it."""
+    """Local φf, φfs, φfp at given film ratios, from the shipped table.
+
+    Parameters
+    ----------
+    H : array_like
+        Film ratio h/σ [−].
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``phi_f``, ``phi_fs``, ``phi_fp`` [−] (φfs without Vr), shape of ``H``; linear in
+        the table, end values beyond it.
+    """
     H0, dH, tab = stress_factor_table()
     grid = H0 + dH * np.arange(tab.shape[0])
     h = np.asarray(H, dtype=float)
@@ -475,8 +551,10 @@ def deformation_sensitivity(
     ----------
     H : float
         Film ratio h/σ (−).
-    amplitude_m, wavelength_m : float
-        Deformation amplitude A (m) and axial wavelength Λ (m) (paper: ≈ 0.15 µm, tens of mm).
+    amplitude_m : float
+        Deformation amplitude A [m] (paper: ≈ 0.15 µm).
+    wavelength_m : float
+        Axial wavelength Λ of the deformation [m] (tens of mm).
     sigma_m : float
         Composite RMS roughness σ (m).
     correlation_length_m : float
@@ -484,7 +562,9 @@ def deformation_sensitivity(
     scale : float
         Multiplies A (1 = physical, 100 = the stress test).
     params : PatchParams
-        Patch; ``n_seeds`` of its seeds are used (paired differences: little scatter).
+        The rough-surface patch.
+    n_seeds : int
+        How many of its seeds are used (paired differences: little scatter).
 
     Returns
     -------

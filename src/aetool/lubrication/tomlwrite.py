@@ -28,7 +28,20 @@ def _value(v: Any) -> str:
 
 
 def dumps(data: dict[str, Any], prefix: str = "") -> str:
-    """TOML text of a nested dict."""
+    """TOML text of a nested dict (the case file stored in RUN.h5, re-readable by tomllib).
+
+    Parameters
+    ----------
+    data : dict
+        Keys to scalars, lists, dicts (tables) or lists of dicts (arrays of tables).
+    prefix : str
+        Dotted name of the enclosing table, for nested tables' headers (``""`` at the top).
+
+    Returns
+    -------
+    str
+        The TOML document: plain keys first, then each table under its ``[header]``.
+    """
     lines: list[str] = []
     tables: list[tuple[str, Any]] = []
     for k, v in data.items():

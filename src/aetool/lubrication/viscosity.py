@@ -23,20 +23,73 @@ KELVIN = 273.15
 
 
 def temperature_factor(T_K: ArrayLike, T0_K: float, S: float) -> NDArray:
-    """``((T − 138)/(T0 − 138))^(−S)``, −."""
+    """Temperature part of the Roelands law, ``((T − 138)/(T0 − 138))^(−S)``.
+
+    Parameters
+    ----------
+    T_K : array_like
+        Oil temperature T [K].
+    T0_K : float
+        Reference temperature T0 of η0 [K].
+    S : float
+        Roelands temperature–viscosity index S [−].
+
+    Returns
+    -------
+    ndarray
+        The factor [−], shape of ``T_K``; 1 at T0, < 1 above it.
+    """
     return ((np.asarray(T_K, dtype=float) - 138.0) / (T0_K - 138.0)) ** (-S)
 
 
 def roelands(
     p_Pa: ArrayLike, T_K: ArrayLike, eta0: float, T0_K: float, Z: float, S: float
 ) -> NDArray:
-    """Viscosity in Pa·s at gauge pressure p (Pa, clipped at 0) and temperature T (K)."""
+    """Roelands viscosity at a pressure and temperature (paper eq. 4).
+
+    Parameters
+    ----------
+    p_Pa : array_like
+        Gauge film pressure [Pa]; negative values are taken as 0.
+    T_K : array_like
+        Oil temperature [K], broadcast against ``p_Pa``.
+    eta0 : float
+        Viscosity at T0 and atmospheric pressure [Pa·s].
+    T0_K : float
+        Reference temperature of η0 [K].
+    Z : float
+        Roelands pressure–viscosity index [−].
+    S : float
+        Roelands temperature–viscosity index [−].
+
+    Returns
+    -------
+    ndarray
+        Dynamic viscosity η [Pa·s], broadcast shape of ``p_Pa`` and ``T_K``.
+    """
     p = np.clip(np.asarray(p_Pa, dtype=float), 0.0, None)
     a = np.log(eta0) + 9.67
     return eta0 * np.exp(a * ((1.0 + ROELANDS_C * p) ** Z * temperature_factor(T_K, T0_K, S) - 1.0))
 
 
 def liner_temperature(s_m: ArrayLike, stroke_m: float, T_tdc_K: float, T_bdc_K: float) -> NDArray:
-    """Liner temperature in K under the ring at piston displacement s (m from TDC)."""
+    """Liner temperature under the ring: linear along the stroke from its TDC to its BDC value.
+
+    Parameters
+    ----------
+    s_m : array_like
+        Piston displacement from TDC [m] (clipped to 0 … stroke).
+    stroke_m : float
+        Stroke [m].
+    T_tdc_K : float
+        Liner temperature at the top ring's TDC position [K].
+    T_bdc_K : float
+        Liner temperature at its BDC position [K].
+
+    Returns
+    -------
+    ndarray
+        Temperature [K], shape of ``s_m``.
+    """
     frac = np.clip(np.asarray(s_m, dtype=float) / stroke_m, 0.0, 1.0)
     return T_tdc_K + (T_bdc_K - T_tdc_K) * frac
