@@ -39,7 +39,24 @@ def _case_for(rpm: float | None, torque: float | None) -> Path | None:
 
 
 def figure(process_result: Any, sim: Any, title: str) -> Any:
-    """AE RMS ensemble around combustion TDC above the model's friction and film thickness."""
+    """AE RMS ensemble around combustion TDC above the model's friction and film thickness.
+
+    Parameters
+    ----------
+    process_result : ProcessResult
+        One recording's ``process`` result (AE ensemble and its detected events).
+    sim : SimulationResult or None
+        The model of its operating point (improved model 2 in the demo); None draws the AE
+        only.
+    title : str
+        Figure title prefix (the recording id).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Measured AE over 320–440° above the asperity and viscous friction [N] and h_min
+        [µm] of the model.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -56,7 +73,7 @@ def figure(process_result: Any, sim: Any, title: str) -> Any:
         sel = (th >= lo) & (th <= hi)
         ax_f.plot(th[sel], sim.friction_asperity[sel], color="tab:red", label="asperity friction (model)")
         ax_f.plot(th[sel], sim.friction_viscous[sel], color="tab:orange", label="viscous friction (model)")
-        ax_f.set_ylabel("friction on ring (N)")
+        ax_f.set_ylabel("friction, liner side (N)")
         ax_h = ax_f.twinx()
         ax_h.plot(th[sel], sim.hmin[sel] * 1e6, color="tab:blue", lw=1.0, ls="--", label="$h_{min}$ (model)")
         ax_h.set_ylabel("minimum film $h_{min}$ (µm)")
@@ -73,10 +90,22 @@ def figure(process_result: Any, sim: Any, title: str) -> Any:
 def run_chain(store: Path, out: Path) -> dict[str, Any]:
     """Process every recording of ``store``, simulate its operating point, write the report.
 
-    Returns the demo's JSON fields: ``report`` (the HTML validation report, ``report/index.html``),
-    ``report_md`` (the Markdown summary), ``processed`` (the ``process`` records), ``simulated``
-    (the ``simulate`` records, one per operating point) and ``validation`` (the ``validate``
-    record: score, pairs, load trend).
+    Parameters
+    ----------
+    store : Path
+        An ingested recording store (the demo's bench-simulator recordings).
+    out : Path
+        Folder for the figures, the RUN.h5 files, ``report.md`` and ``report/``; a rerun
+        replaces the demo's own files there.
+
+    Returns
+    -------
+    dict
+        The demo's JSON fields: ``report`` (the HTML validation report,
+        ``report/index.html``), ``report_md`` (the Markdown summary), ``processed`` (the
+        ``process`` records), ``simulated`` (the ``simulate`` records, one per model and
+        operating point) and ``validation`` (the ``validate`` record: score, pairs, load
+        trend).
     """
     import matplotlib.pyplot as plt
 

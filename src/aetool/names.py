@@ -25,7 +25,19 @@ FORBIDDEN = "/\\"
 
 
 def name_problem(name: object) -> str | None:
-    """What is wrong with ``name`` as a recording id or channel name (``None``: nothing)."""
+    """What is wrong with ``name`` as a recording id or channel name.
+
+    Parameters
+    ----------
+    name : object
+        The candidate; anything but a str is wrong.
+
+    Returns
+    -------
+    str or None
+        A phrase for an error message (``"is empty"``, ``"contains '/' ..."``), or None when
+        the name is valid.
+    """
     if not isinstance(name, str):
         return f"expected text, got {type(name).__name__}"
     if not name:
@@ -54,9 +66,9 @@ def check_name(name: object, what: str) -> str:
 
     Parameters
     ----------
-    name
+    name : object
         The candidate name.
-    what
+    what : str
         Where it came from, for the message: ``"--id"``, ``"channel map [channels.x]"``,
         ``"data.csv: channel"``.
 
@@ -75,5 +87,16 @@ def check_name(name: object, what: str) -> str:
 
 
 def is_valid_name(name: object) -> bool:
-    """Whether ``name`` passes :func:`check_name`."""
+    """Whether ``name`` passes :func:`check_name`.
+
+    Parameters
+    ----------
+    name : object
+        The candidate recording id or channel name.
+
+    Returns
+    -------
+    bool
+        True for a valid name (see the module docstring for the rules).
+    """
     return name_problem(name) is None

@@ -41,6 +41,24 @@ def progress(
 
     ``enabled=False`` (an API call that asked for no bar) or ``AETOOL_PROGRESS=0`` gives a
     silent bar with the same interface, so callers never branch on it.
+
+    Parameters
+    ----------
+    total : float, optional
+        Amount of work in ``unit`` (None: unknown, no ETA).
+    desc : str
+        Label in front of the bar.
+    unit : str
+        Unit of the counts (``"step"``, ``"B"``, ...).
+    enabled : bool
+        False gives the silent bar.
+    **kwargs
+        Passed to :class:`tqdm.tqdm` (``unit_scale``, ...).
+
+    Returns
+    -------
+    tqdm.tqdm
+        The bar, usable as a context manager; it is removed from the terminal when closed.
     """
     disable = not _shown(enabled)
     return tqdm(

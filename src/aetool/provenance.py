@@ -11,7 +11,21 @@ from aetool._version import __version__
 
 
 def history_entry(step: str, parameters: Mapping[str, Any]) -> dict[str, Any]:
-    """One history record, written only after the step has succeeded."""
+    """One history record, written only after the step has succeeded.
+
+    Parameters
+    ----------
+    step : str
+        The command or stage (``"ingest"``, ``"process"``, ...).
+    parameters : mapping
+        Its settings; values JSON cannot hold are stored as their ``str``.
+
+    Returns
+    -------
+    dict
+        ``step``, ``parameters`` (JSON-clean copy), ``aetool_version`` and ``time`` (UTC, ISO
+        8601 to the second).
+    """
     return {
         "step": step,
         "parameters": json.loads(json.dumps(dict(parameters), default=str)),

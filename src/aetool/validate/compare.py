@@ -61,7 +61,25 @@ WEIGHTS = {"offset": 0.5, "shape": 0.25, "prominence": 0.25}
 def check_windows(
     windows: Sequence[Sequence[float]] | None, key: str = "--window"
 ) -> tuple[tuple[float, float], ...]:
-    """Windows as ``((lo, hi), ...)`` in degrees; InputError unless 0 ≤ lo < hi ≤ 720."""
+    """Event windows, checked.
+
+    Parameters
+    ----------
+    windows : sequence of (float, float) or None
+        Crank-angle windows LO HI [°]; None or empty gives ``DEFAULT_WINDOWS`` (375–385°).
+    key : str
+        Option or key name for the message.
+
+    Returns
+    -------
+    tuple of (float, float)
+        The windows ``((lo, hi), ...)`` [°].
+
+    Raises
+    ------
+    InputError
+        A window without two values, or not 0 ≤ lo < hi ≤ 720.
+    """
     if windows is None or len(windows) == 0:
         return DEFAULT_WINDOWS
     out = []
@@ -101,6 +119,15 @@ class WindowCriteria:
     score: float
 
     def to_json(self) -> dict[str, Any]:
+        """The window's entry of ``validate --json``.
+
+        Returns
+        -------
+        dict
+            Every field (angles [°], SNR [dB], amplitude [AE unit], |F| [N], ratios and the
+            criterion scores [0, 1]); non-finite numbers and an unbounded ρ are None.
+        """
+
         def num(v: Any) -> Any:
             if v is None:
                 return None
@@ -145,9 +172,32 @@ def _in(angle: np.ndarray, lo: float, hi: float) -> np.ndarray:
 def predicted_peak(
     crank_deg: np.ndarray, force: np.ndarray, window: tuple[float, float], margin_deg: float
 ) -> tuple[float, float, str]:
-    """(angle deg, |F| N, where) of the model's peak for a window: the highest local maximum
-    inside the window (``"window"``), else the highest inside window ± margin (``"margin"``),
-    else the largest value inside window ± margin (``"edge"``)."""
+    """The model's peak for a window.
+
+    The highest local maximum inside the window (``"window"``), else the highest inside
+    window ± margin (``"margin"``), else the largest value inside window ± margin
+    (``"edge"``); a maximum is refined by a parabola through it and its neighbours.
+
+    Parameters
+    ----------
+    crank_deg : ndarray, shape (n,)
+        Uniform crank grid of the model over one cycle [°].
+    force : ndarray, shape (n,)
+        |F_asperity| on that grid [N] (NaN taken as 0).
+    window : (float, float)
+        Event window LO HI [°].
+    margin_deg : float
+        Margin around the window [°].
+
+    Returns
+    -------
+    angle_deg : float
+        Peak crank angle [°].
+    force_N : float
+        Peak value [N].
+    where : str
+        ``"window"``, ``"margin"`` or ``"edge"``.
+    """
     from scipy.signal import find_peaks
 
     y = np.nan_to_num(force)
@@ -174,8 +224,28 @@ def predicted_peak(
 def prominence_ratio(
     angle: np.ndarray, y: np.ndarray, window: tuple[float, float], margin_deg: float
 ) -> float:
-    """ρ = (peak in the window − stroke median) / (maximum over the stroke outside window ± margin
-    − stroke median); ∞ where that rest is flat, ≥ 0."""
+    """How far an event stands above the rest of its stroke.
+
+    ρ = (peak in the window − stroke median) / (maximum over the stroke outside window ± margin
+    − stroke median), the stroke being the 180° half-revolution holding the window's centre.
+
+    Parameters
+    ----------
+    angle : ndarray
+        Crank angle of each sample [°] (0–720).
+    y : ndarray
+        The curve (AE in its unit, or |F| [N]); NaN samples are ignored.
+    window : (float, float)
+        Event window LO HI [°].
+    margin_deg : float
+        Margin around the window left out of the "rest" [°].
+
+    Returns
+    -------
+    float
+        ρ ≥ 0 [−]; ∞ where the rest of the stroke is flat, NaN when the window or the stroke
+        holds no sample.
+    """
     lo, hi = window
     k = math.floor(min(0.5 * (lo + hi), 719.999) / 180.0)
     stroke = _in(angle, 180.0 * k, 180.0 * (k + 1)) & np.isfinite(y)
@@ -199,7 +269,21 @@ def _s_ratio(rho: float) -> float:
 
 
 def shape_correlation(measured: np.ndarray, predicted: np.ndarray) -> float:
-    """Pearson r of two curves on the same grid (NaN bins dropped); 0 when either is flat."""
+    """Pearson correlation of two curves on the same grid.
+
+    Parameters
+    ----------
+    measured : ndarray
+        First curve (the normalised AE).
+    predicted : ndarray
+        Second curve, same shape (the normalised |F_asperity|).
+
+    Returns
+    -------
+    float
+        r in [−1, 1] over the bins where both are finite; 0 when fewer than 3 bins remain or
+        either curve is flat there.
+    """
     ok = np.isfinite(measured) & np.isfinite(predicted)
     a, b = measured[ok], predicted[ok]
     if a.size < 3 or np.ptp(a) == 0 or np.ptp(b) == 0:
@@ -208,7 +292,18 @@ def shape_correlation(measured: np.ndarray, predicted: np.ndarray) -> float:
 
 
 def normalise(y: np.ndarray) -> np.ndarray:
-    """Min–max normalisation to [0, 1] (NaN kept)."""
+    """Min–max normalisation to [0, 1].
+
+    Parameters
+    ----------
+    y : ndarray
+        A curve in any unit; NaN values are ignored for the range and kept.
+
+    Returns
+    -------
+    ndarray
+        ``(y − min)/(max − min)`` [−], zeros for a flat curve.
+    """
     lo, hi = np.nanmin(y), np.nanmax(y)
     return (y - lo) / (hi - lo) if hi > lo else np.zeros_like(y)
 
@@ -348,10 +443,13 @@ class ValidationResult:
 
     @property
     def passed(self) -> bool:
+        """Whether the score reaches ``fail_under`` (the CLI's exit 0 rather than 1)."""
         return self.score >= self.fail_under
 
     @property
     def criteria(self) -> dict[str, Any]:
+        """The first window's criterion scores (``present``, ``offset``, ``shape``,
+        ``prominence``), its r and ρ, the weights, the margin [°] and the offset tolerance [°]."""
         first = self.windows[0]
         return {
             "present": first.present,
@@ -367,7 +465,15 @@ class ValidationResult:
         }
 
     def to_json(self) -> dict[str, Any]:
-        """The ``validate --json`` record of this pair."""
+        """The ``validate --json`` record of this pair.
+
+        Returns
+        -------
+        dict
+            ``score``, ``passed``, ``fail_under``, ``criteria``, the first window's peak
+            angles and offset [°], every window (``windows`` and the ``*_per_window`` lists),
+            and the ``recording`` and ``run`` it compared (operating points in rpm and N·m).
+        """
         wins = [w.to_json() for w in self.windows]
         first = wins[0]
         return {
@@ -404,7 +510,14 @@ class ValidationResult:
         }
 
     def to_dataframe(self) -> Any:
-        """One row per window; units in the column names."""
+        """One row per window; units in the column names.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Recording, model, window and margin [°], the measured and predicted peaks [°],
+            SNR [dB], peak force [N], offset [°], r, ρ and the criterion scores.
+        """
         import pandas as pd
 
         rows = []
@@ -438,7 +551,21 @@ class ValidationResult:
 
     def plot(self, ax: Any = None, margin_deg: float | None = None) -> Any:
         """AE versus crank angle with the windows shaded and the predicted asperity friction on a
-        twin axis (Li et al. 2017 Fig. 19 style); returns the Figure."""
+        twin axis (Li et al. 2017 Fig. 19 style).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw into these axes; default a new figure.
+        margin_deg : float, optional
+            Range shown beyond the windows on each side [°]; default
+            :data:`aetool.validate.plots.VIEW_MARGIN_DEG`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
+        """
         from aetool.validate.plots import comparison_figure
 
         return comparison_figure(self, ax=ax, margin_deg=margin_deg)

@@ -35,7 +35,19 @@ class OperatingPoint:
     torque_Nm: float | None
 
     def matches(self, other: OperatingPoint) -> bool:
-        """Same nominal point: speeds within 0.5 rpm and torques within 0.05 N·m."""
+        """Same nominal point: speeds within 0.5 rpm and torques within 0.05 N·m.
+
+        Parameters
+        ----------
+        other : OperatingPoint
+            The point to compare with.
+
+        Returns
+        -------
+        bool
+            True when both points are fully known and agree; False if either has an unknown
+            speed or torque.
+        """
         if (
             self.rpm is None
             or self.torque_Nm is None
@@ -46,6 +58,14 @@ class OperatingPoint:
         return abs(self.rpm - other.rpm) <= 0.5 and abs(self.torque_Nm - other.torque_Nm) <= 0.05
 
     def label(self) -> str:
+        """The point for messages.
+
+        Returns
+        -------
+        str
+            E.g. ``"1800 rpm / 40 N·m"``, ``?`` for an unknown speed or torque.
+        """
+
         def f(v: float | None, unit: str) -> str:
             return "?" if v is None else f"{v:g} {unit}"
 
@@ -114,6 +134,13 @@ def load_run(path: str | Path, model: str | None = None) -> ModelRun:
         RUN.h5 written by ``aetool simulate``.
     model : str, optional
         Model group; default ``improved2`` if the file has it, else ``original``.
+
+    Returns
+    -------
+    ModelRun
+        The group's crank grid [°], |asperity friction| [N] (liner side where written), its
+        other per-step series, the case name, operating point and step [°], and the predicted
+        piston-slap angles.
 
     Raises
     ------
@@ -216,7 +243,19 @@ class MeasuredAE:
 
 
 def recording_ops(store: str | Path) -> dict[str, OperatingPoint]:
-    """Recording id → nominal operating point, for every recording of a store (no data read)."""
+    """Recording id → nominal operating point, for every recording of a store (no data read).
+
+    Parameters
+    ----------
+    store : str or Path
+        An aetool recording store.
+
+    Returns
+    -------
+    dict of str to OperatingPoint
+        Nominal speed [rpm] and torque [N·m] of each recording, None where the channel map
+        gave none.
+    """
     from aetool.store import open_store
 
     def num(v: Any) -> float | None:
@@ -231,6 +270,19 @@ def recording_ops(store: str | Path) -> dict[str, OperatingPoint]:
 
 def load_measured(store: str | Path, rec_id: str | None = None) -> MeasuredAE:
     """Read the processed AE of one recording of a store.
+
+    Parameters
+    ----------
+    store : str or Path
+        An aetool recording store, processed by ``aetool process``.
+    rec_id : str, optional
+        Recording id; default the store's only recording.
+
+    Returns
+    -------
+    MeasuredAE
+        The AE RMS per crank-angle bin and cycle, the event settings, the operating point,
+        the STFT product and the measured mean speed [rpm].
 
     Raises
     ------

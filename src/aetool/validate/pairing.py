@@ -42,7 +42,23 @@ def _is_run(path: Path) -> bool:
 
 def run_paths(run: str | Path | Sequence[str | Path]) -> list[Path]:
     """RUN.h5 paths: the files given (checked when read), and in a folder its ``*.h5`` files that
-    are aetool runs (sorted; a store or other HDF5 file beside them is passed over)."""
+    are aetool runs (sorted; a store or other HDF5 file beside them is passed over).
+
+    Parameters
+    ----------
+    run : str, Path or sequence of them
+        RUN.h5 files and/or folders holding them.
+
+    Returns
+    -------
+    list of Path
+        The run files, in the order given (a folder's sorted by name).
+
+    Raises
+    ------
+    InputError
+        Nothing given, or a folder holding no aetool run.
+    """
     items = [run] if isinstance(run, str | Path) else list(run)
     if not items:
         raise InputError("RUN.h5: no run file given")
@@ -75,18 +91,29 @@ class ValidationSet:
 
     @property
     def score(self) -> float:
+        """Mean of the pairs' scores, in [0, 1]."""
         return float(np.mean([p.score for p in self.pairs]))
 
     @property
     def passed(self) -> bool:
+        """Whether every pair's score reaches ``fail_under``."""
         return all(p.passed for p in self.pairs)
 
     @property
     def criteria(self) -> dict[str, Any]:
+        """Each pair's :attr:`ValidationResult.criteria`, keyed ``"<recording>|<run file>"``."""
         return {f"{p.measured.recording_id}|{p.run.path.name}": p.criteria for p in self.pairs}
 
     def to_json(self) -> dict[str, Any]:
-        """The ``validate --json`` object (first pair's fields at the top, as for one pair)."""
+        """The ``validate --json`` object (first pair's fields at the top, as for one pair).
+
+        Returns
+        -------
+        dict
+            The first pair's record with the set's ``score`` and ``passed``, then ``pairs``
+            (every pair's record), ``trend`` (:func:`load_trend`) and ``skipped`` (run files
+            matching no recording).
+        """
         first = self.pairs[0].to_json()
         return {
             **first,
@@ -98,12 +125,25 @@ class ValidationSet:
         }
 
     def to_dataframe(self) -> Any:
+        """Every pair's windows in one table (:meth:`ValidationResult.to_dataframe`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per (pair, window); units in the column names.
+        """
         import pandas as pd
 
         return pd.concat([p.to_dataframe() for p in self.pairs], ignore_index=True)
 
     def plot(self) -> Any:
-        """One Fig.-19-style panel per pair, stacked; returns the Figure."""
+        """One Fig.-19-style panel per pair, stacked.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            AE and predicted asperity friction [N] over crank angle [°], one row per pair.
+        """
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(9, 3.6 * len(self.pairs)), layout="constrained")
@@ -174,7 +214,37 @@ def validate_pairs(
     fail_under: float = DEFAULT_FAIL_UNDER,
     force: bool = False,
 ) -> ValidationSet:
-    """Load and check every input, pair runs with recordings, score each pair, check the trend."""
+    """Load and check every input, pair runs with recordings, score each pair, check the trend.
+
+    Parameters
+    ----------
+    store : str or Path
+        Processed recording store.
+    run_files : sequence of Path
+        RUN.h5 files (see :func:`run_paths`).
+    rec_id : str, optional
+        Compare every run with this recording; default: pair by operating point.
+    model : str, optional
+        Model group of the runs; default ``improved2`` where present, else ``original``.
+    windows : sequence of (float, float), optional
+        Event windows LO HI [°]; default 375–385°.
+    margin_deg : float
+        Margin around each window [°].
+    fail_under : float
+        Score below which a pair fails, in [0, 1].
+    force : bool
+        Skip runs that match no recording instead of refusing.
+
+    Returns
+    -------
+    ValidationSet
+        The scored pairs, the load trend, the threshold and the skipped run files.
+
+    Raises
+    ------
+    InputError
+        An unreadable input, or a run matching no recording without ``force``.
+    """
     store = Path(store)
     runs = [load_run(p, model) for p in run_files]
     pairs, skipped = _match(store, runs, rec_id, force)

@@ -27,7 +27,22 @@ def _figure(ax: Any, size: tuple[float, float]) -> tuple[Any, Any]:
 
 def comparison_figure(result: Any, ax: Any = None, margin_deg: float | None = None) -> Any:
     """Measured AE (ensemble over cycles) versus crank angle with each event window shaded, the
-    measured peak and its bootstrap interval, and the predicted asperity friction on a twin axis."""
+    measured peak and its bootstrap interval, and the predicted asperity friction on a twin axis.
+
+    Parameters
+    ----------
+    result : ValidationResult
+        One recording against one model run.
+    ax : matplotlib Axes, optional
+        Draw into these axes; default a new figure.
+    margin_deg : float, optional
+        Range shown beyond the windows on each side [°]; default ``VIEW_MARGIN_DEG``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        AE RMS [the channel's unit] and |F_asperity| [N] over crank angle [°].
+    """
     fig, ax = _figure(ax, (9.0, 4.2))
     m, run = result.measured, result.run
     wins = [w.window_deg for w in result.windows]
@@ -113,7 +128,20 @@ def comparison_figure(result: Any, ax: Any = None, margin_deg: float | None = No
 
 def stft_figure(measured: Any, ax: Any = None) -> Any | None:
     """The recording's mean STFT power per crank-angle bin (the signal path's product), drawn with
-    :meth:`aetool.signal.spectral.Spectrogram.plot`; ``None`` if the store holds no STFT."""
+    :meth:`aetool.signal.spectral.Spectrogram.plot`.
+
+    Parameters
+    ----------
+    measured : MeasuredAE
+        The processed recording (its ``stft`` product).
+    ax : matplotlib Axes, optional
+        Draw into these axes; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or None
+        Power over crank angle [°] and frequency [Hz]; None if the store holds no STFT.
+    """
     st = measured.stft
     if not st or "mean_psd" not in st:
         return None
@@ -170,7 +198,20 @@ def _merge_empty_bins(
 
 
 def friction_figure(run: Any, ax: Any = None) -> Any:
-    """The model's friction components and minimum film thickness over the whole cycle."""
+    """The model's friction components and minimum film thickness over the whole cycle.
+
+    Parameters
+    ----------
+    run : ModelRun
+        One model group of a RUN.h5.
+    ax : matplotlib Axes, optional
+        Draw into these axes; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        |asperity|, |viscous| and |total| friction [N] over 0–720°, h_min on a twin axis.
+    """
     fig, ax = _figure(ax, (9.0, 3.8))
     th = run.crank_deg
     handles = []

@@ -54,7 +54,25 @@ class ReportFigure:
 
 
 def png_data_uri(figure: Any, dpi: int = 110) -> str:
-    """A matplotlib Figure (or PNG bytes) as a ``data:image/png;base64,...`` URI."""
+    """A matplotlib Figure (or PNG bytes) as a ``data:image/png;base64,...`` URI.
+
+    Parameters
+    ----------
+    figure : matplotlib.figure.Figure or bytes
+        The figure to save, or an already encoded PNG.
+    dpi : int
+        Resolution of the saved figure [dots per inch].
+
+    Returns
+    -------
+    str
+        The data URI, for an ``<img src>`` that needs no file or network.
+
+    Raises
+    ------
+    InputError
+        Bytes that are not a PNG.
+    """
     if isinstance(figure, bytes | bytearray):
         data = bytes(figure)
         if not data.startswith(b"\x89PNG"):
@@ -222,6 +240,11 @@ def render(
         Further figures (e.g. the wear-mark mapping), each group in a section of its own.
     title : str
         Page title.
+
+    Returns
+    -------
+    str
+        One self-contained HTML page (figures inlined as base64 PNG).
     """
     pairs = list(getattr(validation, "pairs", [validation]))
     trend = getattr(validation, "trend", None)
@@ -256,7 +279,25 @@ def render(
 
 def check_report_dir(out_dir: str | Path, force: bool = False) -> Path:
     """The report folder if the report may be written there: its parent exists, and it holds no
-    ``index.html`` unless ``force``."""
+    ``index.html`` unless ``force``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The report folder (created later if missing).
+    force : bool
+        Allow replacing an existing ``index.html``.
+
+    Returns
+    -------
+    Path
+        ``out_dir`` as a Path.
+
+    Raises
+    ------
+    InputError
+        ``out_dir`` is a file, its parent is missing, or it holds a page without ``force``.
+    """
     d = Path(out_dir)
     if d.exists() and not d.is_dir():
         raise InputError(f"{d}: exists and is not a folder (--report / --out expects a folder)")
@@ -274,9 +315,31 @@ def write_report(
     force: bool = False,
     title: str = "aetool validation report",
 ) -> Path:
-    """Write ``out_dir/index.html`` atomically (temporary file and ``os.replace``); returns its path.
+    """Write ``out_dir/index.html`` atomically (temporary file and ``os.replace``).
 
-    Raises InputError if the page exists and ``force`` is false (nothing is written then).
+    Parameters
+    ----------
+    validation : ValidationResult or ValidationSet
+        From :func:`aetool.validate`.
+    out_dir : str or Path
+        Report folder; created if missing (its parent must exist).
+    extra_figures : sequence of ReportFigure
+        Further figures, each group in a section of its own.
+    force : bool
+        Replace an existing ``index.html``.
+    title : str
+        Page title.
+
+    Returns
+    -------
+    Path
+        The written ``index.html``.
+
+    Raises
+    ------
+    InputError
+        If the page exists and ``force`` is false (nothing is written then), or the folder
+        cannot hold it (see :func:`check_report_dir`).
     """
     d = check_report_dir(out_dir, force)
     page = render(validation, extra_figures, title)

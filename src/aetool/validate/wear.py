@@ -70,6 +70,14 @@ class RingCrossing:
     direction: tuple[str, ...]
 
     def to_dict(self) -> dict[str, Any]:
+        """The crossing as a JSON-ready mark (the ``wear --json`` entry).
+
+        Returns
+        -------
+        dict
+            ``position_mm`` and ``liner_mm`` [mm], ``ring``, ``crank_deg`` [°], ``stroke``
+            and ``direction`` (lists, one entry per crossing).
+        """
         return {
             "position_mm": self.position_mm,
             "liner_mm": self.liner_mm,
@@ -98,19 +106,53 @@ def _ring(case: Case, ring: str | None) -> PackRing:
 
 
 def stroke_name(crank_deg: float) -> str:
-    """The stroke a crank angle (degrees, 0–720, combustion TDC at 360°) lies in."""
+    """The stroke a crank angle lies in.
+
+    Parameters
+    ----------
+    crank_deg : float
+        Crank angle [°] (0–720, combustion TDC at 360; taken modulo 720).
+
+    Returns
+    -------
+    str
+        ``"intake"`` (0–180°), ``"compression"`` (180–360°), ``"power"`` (360–540°) or
+        ``"exhaust"`` (540–720°).
+    """
     return STROKES[math.floor((crank_deg % 720.0) / 180.0) % 4]
 
 
 def ring_offsets_mm(case: Case | str | Path) -> dict[str, float]:
-    """Each ring's TDC position below the top ring's TDC position, mm (the top ring: 0)."""
+    """Each ring's TDC position below the top ring's TDC position.
+
+    Parameters
+    ----------
+    case : Case or path
+        Lubrication case with a ``[ring_pack]``.
+
+    Returns
+    -------
+    dict of str to float
+        Ring name → offset [mm] (the top ring: 0), in ring-pack order.
+    """
     c = _case(case)
     top = c.ring_pack[0].distance_from_crown
     return {r.name: (r.distance_from_crown - top) * 1e3 for r in c.ring_pack}
 
 
 def stroke_mm(case: Case | str | Path) -> float:
-    """Piston stroke, mm: every ring travels this far between its TDC and BDC positions."""
+    """Piston stroke: every ring travels this far between its TDC and BDC positions.
+
+    Parameters
+    ----------
+    case : Case or path
+        Lubrication case.
+
+    Returns
+    -------
+    float
+        Stroke [mm].
+    """
     return _case(case).engine.stroke * 1e3
 
 
@@ -246,6 +288,15 @@ def explain_liner_position(
     outside that ring's travel by more than ``tolerance_mm``; a mark just beyond a reversal
     — a band's centre measured a little above TDC, say — is taken at the reversal).
 
+    Parameters
+    ----------
+    case : Case or path
+        Lubrication case (ring pack, engine geometry).
+    liner_mm : float
+        Mark position [mm below the top ring's TDC position].
+    tolerance_mm : float
+        How far beyond a ring's travel [mm] a mark is still taken at that ring's reversal.
+
     Returns
     -------
     dict
@@ -303,6 +354,18 @@ def paper_check(case: Case | str | Path) -> dict[str, Any]:
     The paper places mark *d* 4 mm below the scraper ring's mark and states that it is where
     the top ring is at 380°. Both readings are computed here; they agree only if the ring
     spacing allows it, and the notes say whether it does.
+
+    Parameters
+    ----------
+    case : Case or path
+        Lubrication case (ring pack with a scraper/oil ring, engine geometry).
+
+    Returns
+    -------
+    dict
+        ``mark_liner_mm`` (4 mm below the scraper ring's TDC position, in mm below the top
+        ring's), ``top_ring_at_380_mm`` [mm], ``top_ring_crank_deg_at_mark`` [°],
+        ``agree`` (the two readings within 0.5 mm) and ``notes`` (sentences saying why).
     """
     c = _case(case)
     top, scraper = c.ring_pack[0], _scraper(c)
@@ -345,17 +408,55 @@ def paper_check(case: Case | str | Path) -> dict[str, Any]:
 
 
 def figure(case: Case | str | Path, marks: Any = (), ax: Any = None) -> Any:
-    """Ring positions vs crank angle with wear marks; see
-    :func:`aetool.validate.wear_plot.wear_figure`. Returns a matplotlib Figure."""
+    """Ring positions vs crank angle with wear marks (see
+    :func:`aetool.validate.wear_plot.wear_figure`).
+
+    Parameters
+    ----------
+    case : Case or path
+        Lubrication case.
+    marks : sequence of dict
+        Marks as :func:`aetool.validate.wear_marks.marks_from_positions` or
+        :func:`marks_from_image` return them.
+    ax : matplotlib Axes, optional
+        Draw into these axes; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Each ring's position [mm below the top ring's TDC position] over 0–720°, the marks as
+        lines with their crank angles.
+    """
     from aetool.validate.wear_plot import wear_figure
 
     return wear_figure(case, marks, ax=ax)
 
 
 def marks_from_image(case: Case | str | Path, image: str | Path, **kwargs: Any) -> Any:
-    """Wear bands of a liner panorama as marks; see
-    :func:`aetool.validate.wear_marks.marks_from_image` (``mm_per_px`` and ``tdc_px``, or
-    ``refs=[(px, mm), (px, mm)]``, give the scale)."""
+    """Wear bands of a liner panorama as marks (see
+    :func:`aetool.validate.wear_marks.marks_from_image`).
+
+    Parameters
+    ----------
+    case : Case or path
+        Lubrication case (ring pack, engine geometry).
+    image : str or Path
+        PNG/JPEG panorama of the liner.
+    **kwargs
+        The scale: ``mm_per_px`` [mm/px] and ``tdc_px`` [px] (the top ring's TDC position),
+        or ``refs=[(px, mm), (px, mm)]``; the rest (``axis``, ``baseline_mm``, ``min_snr``,
+        ``polarity``) go to the detection.
+
+    Returns
+    -------
+    (list of dict, dict)
+        The marks and a summary of the profile.
+
+    Raises
+    ------
+    InputError
+        No scale given, an unreadable image, or no band found.
+    """
     from aetool.validate.wear_image import PixelScale
     from aetool.validate.wear_marks import marks_from_image as _from_image
 

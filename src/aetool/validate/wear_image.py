@@ -43,7 +43,24 @@ class PixelScale:
 
     @classmethod
     def from_refs(cls, refs: list[tuple[float, float]]) -> PixelScale:
-        """Two reference marks ``(px, liner_mm)`` define scale and offset."""
+        """Two reference marks ``(px, liner_mm)`` define scale and offset.
+
+        Parameters
+        ----------
+        refs : list of (float, float)
+            Exactly two marks: pixel position [px] and liner position [mm below the top
+            ring's TDC position], differing in both.
+
+        Returns
+        -------
+        PixelScale
+            The scale [mm/px] and the pixel of the top ring's TDC position.
+
+        Raises
+        ------
+        InputError
+            Not two marks, or two marks at the same pixel or position.
+        """
         if len(refs) != 2:
             raise InputError(f"--ref given {len(refs)} times; expected two reference marks")
         (p1, m1), (p2, m2) = refs
@@ -56,6 +73,18 @@ class PixelScale:
         return cls(mm_per_px=k, tdc_px=p1 - m1 / k)
 
     def to_mm(self, px: NDArray | float) -> NDArray | float:
+        """Liner position of pixel positions.
+
+        Parameters
+        ----------
+        px : float or ndarray
+            Pixel position(s) along the bore axis [px].
+
+        Returns
+        -------
+        float or ndarray
+            ``(px − tdc_px) · mm_per_px`` [mm below the top ring's TDC position].
+        """
         return (np.asarray(px, dtype=float) - self.tdc_px) * self.mm_per_px
 
 
@@ -83,7 +112,23 @@ class Profile:
 
 
 def load_panorama(path: str | Path) -> NDArray:
-    """Read a PNG/JPEG (anything Pillow reads) as a 2-D grey image in [0, 1]."""
+    """Read a PNG/JPEG (anything Pillow reads) as a 2-D grey image in [0, 1].
+
+    Parameters
+    ----------
+    path : str or Path
+        Image file.
+
+    Returns
+    -------
+    ndarray, shape (rows, cols)
+        Grey level [−], scaled by the image's maximum.
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, or an image smaller than 3 × 3 pixels.
+    """
     from PIL import Image, UnidentifiedImageError
 
     p = Path(path)
@@ -105,8 +150,18 @@ def load_panorama(path: str | Path) -> NDArray:
 def axial_profile(image: NDArray, axis: str = "rows") -> NDArray:
     """Median intensity across the image for each position along the bore axis.
 
-    ``axis="rows"``: the bore axis runs down the rows (one profile value per row);
-    ``axis="cols"``: it runs along the columns.
+    Parameters
+    ----------
+    image : ndarray, shape (rows, cols)
+        Grey image (:func:`load_panorama`).
+    axis : {"rows", "cols"}
+        ``"rows"``: the bore axis runs down the rows (one profile value per row);
+        ``"cols"``: it runs along the columns.
+
+    Returns
+    -------
+    ndarray
+        Median grey level [−] per position along the bore axis [px].
     """
     if axis not in ("rows", "cols"):
         raise InputError(f"--axis {axis!r}: expected rows or cols")
@@ -154,6 +209,21 @@ def detrend(profile: NDArray, window_px: float, iterations: int = 4) -> Profile:
     reweighting, Cleveland 1979) over ``window_px``: bands are residuals far beyond the noise,
     get zero weight and do not pull the lighting toward them, as they would pull a running
     median on a lighting slope (leaving false bands of the other sign between close bands).
+
+    Parameters
+    ----------
+    profile : ndarray
+        Axial intensity profile (:func:`axial_profile`).
+    window_px : float
+        Width of the local regression [px].
+    iterations : int
+        Reweighting passes.
+
+    Returns
+    -------
+    Profile
+        The raw profile, its baseline, the relative contrast ``raw/baseline − 1`` [−] and
+        the contrast's robust noise σ [−].
     """
     raw = np.asarray(profile, dtype=float)
     n = len(raw)
@@ -192,8 +262,8 @@ def find_bands(
     scale : PixelScale
         Pixel → liner position (mm below the top ring's TDC position).
     baseline_mm : float
-        Width of the running-median lighting baseline, mm; should exceed about three times the
-        widest band (a median keeps what is narrower than half its window).
+        Width of the robust local-quadratic lighting baseline (:func:`detrend`), mm; should
+        exceed about three times the widest band.
     min_snr : float
         Least band prominence in units of the profile's robust noise σ.
     min_width_mm : float

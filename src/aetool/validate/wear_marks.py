@@ -20,10 +20,22 @@ from aetool.validate.wear_image import (
 def marks_from_positions(
     case: Case | str | Path, positions_mm: Sequence[float], ring: str | None = None
 ) -> list[dict[str, Any]]:
-    """One mark per position (mm below ``ring``'s TDC position; None: the top ring).
+    """One mark per position, mapped to the crank angles at which the ring is there.
 
-    Each mark: ``position_mm``, ``liner_mm`` (below the top ring's TDC position), ``ring``,
-    ``crank_deg``, ``stroke``, ``direction``.
+    Parameters
+    ----------
+    case : Case or path
+        Lubrication case (ring pack, engine geometry).
+    positions_mm : sequence of float
+        Mark positions [mm below ``ring``'s TDC position], 0 … stroke.
+    ring : str, optional
+        Ring name from ``[[ring_pack.rings]]``; default the top ring.
+
+    Returns
+    -------
+    list of dict
+        Each mark: ``position_mm``, ``liner_mm`` (below the top ring's TDC position) [mm],
+        ``ring``, ``crank_deg`` [°], ``stroke``, ``direction``.
     """
     c = _case(case)
     return [position_to_crank(c, ring, p).to_dict() for p in positions_mm]
@@ -51,8 +63,12 @@ def marks_from_image(
         Pixel → mm below the top ring's TDC position.
     axis : {"rows", "cols"}
         The image axis the bore axis runs along.
-    baseline_mm, min_snr, polarity
-        See :func:`aetool.validate.wear_image.find_bands`.
+    baseline_mm : float
+        Width of the lighting baseline [mm] (see :func:`aetool.validate.wear_image.find_bands`).
+    min_snr : float
+        Least band prominence in units of the profile's noise σ [−].
+    polarity : {"both", "bright", "dark"}
+        Whether worn bands appear brighter, darker, or either.
 
     Returns
     -------
