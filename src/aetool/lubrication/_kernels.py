@@ -612,36 +612,15 @@ def loads(P: np.ndarray, pa: np.ndarray, ph: Physics) -> tuple[float, float]:
 
 
 @jit
-def _solve_one(
-    s: int,
-    P: np.ndarray,
-    r: np.ndarray,
-    hT: np.ndarray,
-    hc: np.ndarray,
-    kf0: np.ndarray,
-    m_old: np.ndarray,
-    work: np.ndarray,
-    c_src: np.ndarray,
-    c_diag: np.ndarray,
-    coupled: bool,
-    dx: float,
-    U: float,
-    dt_inv: float,
-    P0: float,
-    PN: float,
-    p_cav: float,
-    ln_eta0: float,
-    Z: float,
-    tf: float,
-    jfo: bool,
-    tol_p: float,
-    max_newton: int,
-) -> tuple[bool, int]:
+def _solve_one(s: int, *a: Any) -> tuple[bool, int]:
     """Solve strip ``s`` (JFO, or Swift–Stieber with a JFO restart when it stalls).
 
-    Plain arrays and scalars, not the records: this runs once per strip and evaluation, and
-    every array taken out of a record costs a reference-count update.
+    ``a`` is the strip solvers' shared argument tuple (built once, in :func:`_solve_strips`):
+    plain arrays and scalars, not the records, because this runs once per strip and
+    evaluation and every array taken out of a record costs a reference-count update.
     """
+    (P, r, hT, hc, kf0, m_old, work, c_src, c_diag, coupled, dx, U, dt_inv, P0, PN, p_cav,
+     ln_eta0, Z, tf, jfo, tol_p, max_newton) = a
     args = (hT[s], hc[s], kf0[s], m_old[s], dx, U, dt_inv, P0, PN, p_cav, ln_eta0, Z, tf)
     Ps = P[s]
     rs = r[s]
@@ -661,9 +640,7 @@ def _solve_one(
     return ok, it
 
 
-# The strip solvers below take ``_solve_one``'s arguments after the strip index as one tuple,
-# ``a = (P, r, hT, hc, kf0, m_old, work, c_src, c_diag, coupled, dx, U, dt_inv, P0, PN, p_cav,
-# ln_eta0, Z, tf, jfo, tol_p, max_newton)``, so that the list is written once.
+# The strip solvers below pass ``_solve_one``'s argument tuple through unchanged.
 
 
 @jit
