@@ -12,6 +12,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 SCRIPT = "import sys; from aetool.cli import main; sys.exit(main(sys.argv[1:]))"
 COMPILE_LINE = "compiling kernels (first run only)"
 BAR = "simulate original:"
@@ -42,6 +44,8 @@ def _remaining_s(bar_text: str) -> list[int]:
     return out
 
 
+# a cold compile is 25-30 s of CPU: 64-83 s of wall time on a shared, loaded machine
+@pytest.mark.slow
 def test_cold_cache_compiles_before_the_bar_and_warm_cache_is_silent(tmp_path, case_path):
     cache = tmp_path / "numba-cache"
     cache.mkdir()
