@@ -55,7 +55,9 @@ def test_cold_cache_compiles_before_the_bar_and_warm_cache_is_silent(tmp_path, c
     start = cold.index(COMPILE_LINE)
     assert start < cold.index(BAR)
     # the compile line is finished (with its duration) before the bar draws
-    assert re.search(r"compiling kernels \(first run only\) \.\.\. done in \d+ s\n", cold)
+    assert re.search(
+        r"compiling kernels \(first run only\) for original \.\.\. done in \d+ s\n", cold
+    )
     # the bar times stepping only: its estimates stay near the few seconds the run takes
     etas = _remaining_s(cold[cold.index(BAR) :])
     assert etas and max(etas) < 120, etas

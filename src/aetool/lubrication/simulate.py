@@ -518,14 +518,16 @@ def run_steps(
     )
 
 
-def _compile_kernels(calls: list[tuple[Any, ...]], show_progress: bool) -> None:
+def _compile_kernels(calls: list[tuple[Any, ...]], show_progress: bool, model: str) -> None:
     """Compile the stepper for these argument lists before the timed loop, saying so on
     stderr when numba's cache does not have it (a first run: about a minute, which would
-    otherwise show as a progress bar with an ETA of an hour)."""
+    otherwise show as a progress bar with an ETA of an hour). Improved model 2's local
+    stress factors are a second signature, so ``--model all`` may say it twice."""
     t0 = time.perf_counter()
 
     def say() -> None:
-        status_line("aetool: compiling kernels (first run only) ...", show_progress, end="")
+        text = f"aetool: compiling kernels (first run only) for {model} ..."
+        status_line(text, show_progress, end="")
 
     if compile_ahead(K.run_steps, calls, on_cold=say):
         status_line(f" done in {time.perf_counter() - t0:.0f} s", show_progress)
@@ -828,6 +830,7 @@ def _run_model(
              status, fields),
         ],
         show_progress,
+        model,
     )
     with progress(total=total, desc=desc, unit="step", enabled=show_progress) as bar:
         for cycle in range(num.warmup_cycles):
