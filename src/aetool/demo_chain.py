@@ -21,7 +21,8 @@ from aetool._version import __version__
 
 #: solver settings of the demo: coarse enough to run four operating points in well under a
 #: minute, fine enough that h_min and friction are within a few per cent of the case defaults
-DEMO_RESOLUTION = {"nodes": 61, "strips": 16}
+DEMO_NODES = 61  # nodes across the ring face
+DEMO_STRIPS = 16  # circumferential strips of the improved models
 
 
 def _fmt(value: float | None, spec: str = ".2f") -> str:
@@ -38,7 +39,24 @@ def _case_for(rpm: float | None, torque: float | None) -> Path | None:
 
 
 def figure(process_result: Any, sim: Any, title: str) -> Any:
-    """AE RMS ensemble around combustion TDC above the model's friction and film thickness."""
+    """AE RMS ensemble around combustion TDC above the model's friction and film thickness.
+
+    Parameters
+    ----------
+    process_result : ProcessResult
+        One recording's ``process`` result (AE ensemble and its detected events).
+    sim : SimulationResult or None
+        The model of its operating point (improved model 2 in the demo); None draws the AE
+        only.
+    title : str
+        Figure title prefix (the recording id).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Measured AE over 320–440° above the asperity and viscous friction [N] and h_min
+        [µm] of the model.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -55,7 +73,7 @@ def figure(process_result: Any, sim: Any, title: str) -> Any:
         sel = (th >= lo) & (th <= hi)
         ax_f.plot(th[sel], sim.friction_asperity[sel], color="tab:red", label="asperity friction (model)")
         ax_f.plot(th[sel], sim.friction_viscous[sel], color="tab:orange", label="viscous friction (model)")
-        ax_f.set_ylabel("friction on ring (N)")
+        ax_f.set_ylabel("friction, liner side (N)")
         ax_h = ax_f.twinx()
         ax_h.plot(th[sel], sim.hmin[sel] * 1e6, color="tab:blue", lw=1.0, ls="--", label="$h_{min}$ (model)")
         ax_h.set_ylabel("minimum film $h_{min}$ (µm)")
@@ -72,10 +90,22 @@ def figure(process_result: Any, sim: Any, title: str) -> Any:
 def run_chain(store: Path, out: Path) -> dict[str, Any]:
     """Process every recording of ``store``, simulate its operating point, write the report.
 
-    Returns the demo's JSON fields: ``report`` (the HTML validation report, ``report/index.html``),
-    ``report_md`` (the Markdown summary), ``processed`` (the ``process`` records), ``simulated``
-    (the ``simulate`` records, one per operating point) and ``validation`` (the ``validate``
-    record: score, pairs, load trend).
+    Parameters
+    ----------
+    store : Path
+        An ingested recording store (the demo's bench-simulator recordings).
+    out : Path
+        Folder for the figures, the RUN.h5 files, ``report.md`` and ``report/``; a rerun
+        replaces the demo's own files there.
+
+    Returns
+    -------
+    dict
+        The demo's JSON fields: ``report`` (the HTML validation report,
+        ``report/index.html``), ``report_md`` (the Markdown summary), ``processed`` (the
+        ``process`` records), ``simulated`` (the ``simulate`` records, one per model and
+        operating point) and ``validation`` (the ``validate`` record: score, pairs, load
+        trend).
     """
     import matplotlib.pyplot as plt
 
@@ -84,7 +114,9 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
     from aetool.signal.pipeline import process_store
 
     results = process_store(store, progress=True)
-    rows, simulated, figures = [], [], []
+    rows: list[tuple[Any, Any]] = []
+    simulated: list[dict[str, Any]] = []
+    figures: list[Path] = []
     from aetool.store import open_store
 
     with open_store(store) as s:
@@ -97,7 +129,7 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
             # all three models at a demo resolution (the improved ones on 16 strips); the
             # validation scores improved model 2, the original is drawn beside it
             comp = simulate(load_case(case_path), model="all", show_progress=True,
-                            **DEMO_RESOLUTION)
+                            nodes=DEMO_NODES, strips=DEMO_STRIPS)
             comp.to_hdf5(out / f"run_{result.recording_id}.h5", force=True)
             sim = comp["improved2"]
             simulated.extend({"case": str(case_path), **r.summary()} for r in comp)
@@ -109,7 +141,7 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
         rows.append((result, sim))
     report = out / "report.md"
     report.write_text(_report_text(rows, figures, store), encoding="utf-8")
-    payload = {"report_md": str(report), "processed": [r.summary() for r in results], "simulated": simulated}
+    payload: dict[str, Any] = {"report_md": str(report), "processed": [r.summary() for r in results], "simulated": simulated}
     runs = [out / f"run_{r.recording_id}.h5" for r, sim in rows if sim is not None]
     if runs:
         from aetool.validate.pairing import validate_pairs
