@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +48,31 @@ _S_ENCODER, _S_CAM, _S_TDC, _S_PRESSURE, _S_SPEED, _S_BURST, _S_SPIKES = 6, 7, 8
 _S_GLITCH = 13
 #: ADC step of a pressure sensor recorded in volts (±10 V input)
 LSB_PRESSURE_V = 10.0 / 32768
+
+
+def sample_count(n_main: int, fs_main_hz: float, fs_hz: float) -> int:
+    """Samples of a channel at ``fs_hz`` spanning the same time as ``n_main`` samples at ``fs_main_hz``.
+
+    The count is taken in exact rational arithmetic on the two rates (each float converted
+    exactly), so that a channel at the main rate gets ``n_main`` samples by construction and a
+    slower one the samples at ``k / fs_hz ≤ (n_main − 1) / fs_main_hz``: rounding the duration
+    in floating point first loses a sample for some lengths and rates.
+
+    Parameters
+    ----------
+    n_main : int
+        Samples of the main (AE, encoder) channels, ≥ 1.
+    fs_main_hz : float
+        Their sample rate [Hz].
+    fs_hz : float
+        The channel's sample rate [Hz], ≤ ``fs_main_hz``.
+
+    Returns
+    -------
+    int
+        ``floor((n_main − 1) · fs_hz / fs_main_hz) + 1`` samples, exact.
+    """
+    return math.floor(Fraction(n_main - 1) * Fraction(fs_hz) / Fraction(fs_main_hz)) + 1
 
 
 @dataclass
@@ -401,7 +427,7 @@ class _Synth:
 
     def _pressure(self, fs: float, bar: Any) -> NDArray:
         cfg = self.cfg
-        n = math.floor(self.duration_s * fs) + 1
+        n = sample_count(self.n, self.cfg.fs_hz, fs)
         rng = np.random.default_rng([cfg.seed, _S_PRESSURE])
         out = self.alloc("Pressure", n)
         for n0, n1 in self._blocks(n, None):
@@ -421,7 +447,7 @@ class _Synth:
         from scipy import signal as sps
 
         cfg = self.cfg
-        n = math.floor(self.duration_s * fs) + 1
+        n = sample_count(self.n, self.cfg.fs_hz, fs)
         rng = np.random.default_rng([cfg.seed, _S_SPEED])
         out = self.alloc("Speed", n)
         a = math.exp(-1.0 / (fs * cfg.speed_tau_s))
