@@ -100,10 +100,6 @@ class Engine:
     def crank_radius(self) -> float:
         return self.stroke / 2.0
 
-    @property
-    def piston_area(self) -> float:
-        return math.pi * self.bore**2 / 4.0
-
 
 @dataclass(frozen=True)
 class Pressure:

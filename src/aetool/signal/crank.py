@@ -234,10 +234,6 @@ class CrankAngle:
         """Instantaneous speed (rpm) at ``t_s``: dθ/dt of the interpolant / 6."""
         return self._theta.derivative()(np.asarray(t_s, dtype=np.float64)) / 6.0
 
-    def cycle_angle(self, t_s: Any) -> np.ndarray:
-        """Angle within the cycle, 0–720°."""
-        return np.mod(self.angle_at(t_s), 720.0)
-
     # ------------------------------------------------------------------ summary
     @property
     def t_start_s(self) -> float:
