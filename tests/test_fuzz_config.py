@@ -50,5 +50,5 @@ def test_bounded_setting_is_kept_or_refused_in_one_line(section, key, value):
     ],
 )
 def test_the_costly_settings_are_refused(text):
-    with pytest.raises(InputError, match=r"expected .*–"):
+    with pytest.raises(InputError, match=r"expected a value in \[\d.*\]"):
         parse_config(text)

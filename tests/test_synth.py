@@ -274,7 +274,7 @@ def test_single_rate_and_memmap_give_the_same_ae(tmp_path):
 # ---------------------------------------------------------------- configuration
 @pytest.mark.parametrize(
     "field,value",
-    [("rpm", 20.0), ("torque_Nm", -1.0), ("cycles", 0), ("fs_hz", 1e3), ("wheel_missing", 40),
+    [("rpm", 20.0), ("torque_Nm", -1.0), ("cycles", 0), ("fs_hz", 1e3), ("wheel_missing", 58),
      ("tdc_offset_deg", 360.0), ("start_angle_deg", 800.0), ("seed", -1),
      ("ramp_rpm_per_s", -6000.0), ("flywheel_inertia_kgm2", 0.0), ("rpm", float("nan"))],
 )
@@ -364,7 +364,7 @@ def test_cli_writes_recording_map_and_truth(tmp_path, run_cli):
 
 @pytest.mark.parametrize(
     "argv",
-    [["--rpm", "-5"], ["--cycles", "0"], ["--missing", "45"], ["--fs", "10"], ["--teeth", "x"],
+    [["--rpm", "-5"], ["--cycles", "0"], ["--missing", "58"], ["--fs", "10"], ["--teeth", "x"],
      ["--format", "nosuch"]],
 )
 def test_cli_bad_input_exit_2_and_nothing_written(tmp_path, run_cli, argv):
@@ -519,5 +519,5 @@ def test_glitches_hum_and_reversed_polarity():
                                        ("tooth_amplitude_modulation", 0.7), ("pressure_V_per_bar", 0.0),
                                        ("ae", "no")])
 def test_impairment_settings_are_checked(key, value):
-    with pytest.raises(InputError, match=f"synth {key} = "):
+    with pytest.raises(InputError, match=rf"\[synth\] {key} = "):
         SynthConfig(**{key: value})

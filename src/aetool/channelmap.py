@@ -8,16 +8,16 @@ own name, its role guessed from the name when the name makes it obvious.
 
 from __future__ import annotations
 
-import math
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from aetool.config import OMIT, Document, Key, Table, read_text
 from aetool.errors import InputError
 from aetool.formats.base import SourceChannel, SourceHeader
+from aetool.wheel import WHEEL_KEYS, Wheel
 
 ROLES = ("ae", "encoder", "tdc", "cam", "speed", "pressure", "angle")
 
@@ -55,67 +55,13 @@ class ChannelSpec:
 
 
 @dataclass(frozen=True)
-class CrankSpec:
-    """The ``[crank]`` table: wheel geometry and how phase is found
-    (``acquisition_formats/CHANNEL_MAP.md``)."""
-
-    teeth: int = 60
-    missing: int = 2
-    #: gaps per revolution: 1 (60-2, 36-1) or 2 (36-2-2 style)
-    gaps: int = 1
-    #: crank degrees from the reference edge to TDC; None: not given (0° with a warning)
-    tdc_offset_deg: float | None = None
-    edge: str = "rising"
-    phase: str = "pressure"
-    threshold: float | str = "auto"
-    #: half-width of the Schmitt band as a fraction of the (local) swing; None: decoder default
-    hysteresis: float | None = None
-    #: pulses narrower than this are glitches, crank degrees; None: a fifth of the pitch
-    min_pulse_deg: float | None = None
-    #: crank angle (0–720°, combustion TDC at 360°) of the cam marker's rising edge, for
-    #: phase = "cam"; None: the decoder's default (the edge lies in the revolution 0–360°)
-    cam_angle_deg: float | None = None
-
-    def __post_init__(self) -> None:
-        for key in ("teeth", "missing", "gaps"):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise InputError(f"[crank] {key} = {value!r}: expected a whole number")
-        for key in ("tdc_offset_deg", "hysteresis", "min_pulse_deg", "cam_angle_deg"):
-            value = getattr(self, key)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)
-                                      or not math.isfinite(value)):
-                raise InputError(f"[crank] {key} = {value!r}: expected a finite number")
-        if self.teeth < 2:
-            raise InputError(f"[crank] teeth = {self.teeth}: needs at least 2 tooth positions")
-        if not 0 <= self.missing < self.teeth:
-            raise InputError(f"[crank] missing = {self.missing}: expected 0 ≤ missing < teeth")
-        if self.edge not in ("rising", "falling"):
-            raise InputError(f"[crank] edge = {self.edge!r}: expected 'rising' or 'falling'")
-        if self.phase not in ("pressure", "cam", "none"):
-            raise InputError(f"[crank] phase = {self.phase!r}: expected 'pressure', 'cam' or 'none'")
-        if not (self.threshold == "auto" or (isinstance(self.threshold, int | float)
-                                             and not isinstance(self.threshold, bool)
-                                             and math.isfinite(self.threshold))):
-            raise InputError(f"[crank] threshold = {self.threshold!r}: expected a number or 'auto'")
-        if self.hysteresis is not None and not 0 < self.hysteresis < 0.5:
-            raise InputError(f"[crank] hysteresis = {self.hysteresis!r}: expected 0 < h < 0.5 (fraction of the swing)")
-        if self.min_pulse_deg is not None and not 0 <= self.min_pulse_deg < 180.0 / self.teeth:
-            raise InputError(f"[crank] min_pulse_deg = {self.min_pulse_deg!r}: expected 0 ≤ width < half a pitch")
-        if self.cam_angle_deg is not None and not 0 <= self.cam_angle_deg < 720:
-            raise InputError(f"[crank] cam_angle_deg = {self.cam_angle_deg}: expected 0 ≤ angle < 720 deg")
-        if self.gaps not in (1, 2):
-            raise InputError(f"[crank] gaps = {self.gaps}: expected 1 or 2 gaps per revolution")
-
-
-@dataclass(frozen=True)
 class ChannelMap:
     """A parsed channel map; ``text`` is the TOML as given (stored with the recording)."""
 
     channels: tuple[ChannelSpec, ...] = ()
     time: Mapping[str, Any] = field(default_factory=dict)
     binary: Mapping[str, Any] = field(default_factory=dict)
-    crank: CrankSpec = field(default_factory=CrankSpec)
+    crank: Wheel = field(default_factory=Wheel)
     engine: Mapping[str, Any] = field(default_factory=dict)
     text: str = ""
     path: Path | None = None
@@ -141,112 +87,83 @@ class ChannelMap:
         return None if value is None else float(value)
 
 
-def _number(where: str, key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise InputError(f"{where} {key} = {value!r}: expected a finite number")
-    return float(value)
+#: keys of a ``[channels.<name>]`` table (``source`` and ``role`` are read on their own)
+CHANNEL_KEYS: tuple[Key, ...] = (
+    Key("unit", "string", None),
+    Key("scale", "number", 1.0),
+    Key("offset", "number", 0.0),
+    Key("gain_dB", "number", None, lo=-200.0, hi=200.0, hi_open=True, lo_open=True),
+)
+#: keys of ``[engine]`` (operating point and geometry), checked and kept as given (in the
+#: units of their names: the combustion analysis reads them so)
+ENGINE_KEYS: tuple[Key, ...] = (
+    Key("rpm", "number", OMIT, lo=0.0, lo_open=True),
+    Key("torque_Nm", "number", OMIT),
+    Key("bore_mm", "number", OMIT, lo=0.0, lo_open=True),
+    Key("stroke_mm", "number", OMIT, lo=0.0, lo_open=True),
+    Key("conrod_mm", "number", OMIT, lo=0.0, lo_open=True),
+    Key("compression_ratio", "number", OMIT, lo=0.0, lo_open=True),
+)
+#: keys of ``[time]`` that are checked here (the rest belong to the text and binary readers)
+TIME_KEYS: tuple[Key, ...] = (Key("fs_hz", "number", OMIT, lo=0.0, lo_open=True),)
 
 
-#: keys of a ``[channels.<name>]`` table
-CHANNEL_KEYS = ("source", "role", "unit", "scale", "offset", "gain_dB")
-#: keys of ``[engine]`` (operating point and geometry)
-ENGINE_KEYS = ("rpm", "torque_Nm", "bore_mm", "stroke_mm", "conrod_mm", "compression_ratio")
-
-
-def _check_engine(where: str, table: Any) -> dict[str, Any]:
-    if not isinstance(table, dict):
-        raise InputError(f"{where} [engine]: expected a table")
-    extra = sorted(set(table) - set(ENGINE_KEYS))
-    if extra:
-        raise InputError(f"{where} [engine]: unknown key {extra[0]!r} (expected {list(ENGINE_KEYS)})")
-    for key, value in table.items():
-        x = _number(where, f"[engine] {key}", value)
-        if key == "torque_Nm":
-            continue
-        if x <= 0:
-            unit = {"rpm": "rpm", "compression_ratio": ""}.get(key, "mm")
-            raise InputError(f"{where} [engine] {key} = {value!r}: expected > 0 {unit}".rstrip())
-    return dict(table)
+def _channel(table: Table, name: str) -> ChannelSpec:
+    if not name.strip():
+        raise InputError(f'{table.where}: [channels.""]: a channel needs a name')
+    source = table.raw("source")
+    if not isinstance(source, str | int) or isinstance(source, bool) or (isinstance(source, int) and source < 0):
+        raise table.error("source", source, "expected a name or 0-based index")
+    role = table.raw("role", name if name in ROLES else "other")
+    if role not in (*ROLES, "other"):
+        raise table.error("role", role, f"expected one of {[*ROLES, 'other']}")
+    values = table.read(CHANNEL_KEYS)
+    if values["scale"] == 0:
+        raise table.error("scale", table.raw("scale"), "expected a non-zero factor (value = raw * scale + offset)")
+    table.done()
+    return ChannelSpec(name=name, role=str(role), source=source, **values)
 
 
 def parse_channel_map(text: str, path: Path | None = None) -> ChannelMap:
-    """Parse channel-map TOML text; :class:`InputError` names the key that is wrong."""
+    """Parse channel-map TOML text.
+
+    Parameters
+    ----------
+    text : str
+        The map's TOML.
+    path : Path or None
+        The file it came from, for the messages and :attr:`ChannelMap.path`.
+
+    Returns
+    -------
+    ChannelMap
+        The map, ``text`` kept as given.
+
+    Raises
+    ------
+    InputError
+        One line naming the file, the table and key, and what is wrong.
+    """
     where = str(path) if path else "channel map"
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{where}: not valid TOML ({exc})") from exc
-    known = {"channels", "time", "crank", "engine", "binary"}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise InputError(f"{where}: unknown table [{unknown[0]}] (expected {sorted(known)})")
-    specs = []
-    channels = data.get("channels", {})
+    doc = Document(text, where, ("channels", "time", "crank", "engine", "binary"))
+    doc.done()
+    channels = doc.raw("channels", {})
     if not isinstance(channels, dict):
         raise InputError(f"{where} channels = {channels!r}: expected tables [channels.<name>]")
-    for name, table in channels.items():
-        key = f"[channels.{name}]"
-        if not name.strip():
-            raise InputError(f'{where} [channels.""]: a channel needs a name')
-        if not isinstance(table, dict):
-            raise InputError(f"{where} {key}: expected a table")
-        extra = sorted(set(table) - set(CHANNEL_KEYS))
-        if extra:
-            raise InputError(f"{where} {key}: unknown key {extra[0]!r} (expected {list(CHANNEL_KEYS)})")
-        if "source" not in table:
-            raise InputError(f"{where} {key}: missing key 'source'")
-        source = table["source"]
-        if not isinstance(source, str | int) or isinstance(source, bool) or (isinstance(source, int) and source < 0):
-            raise InputError(f"{where} {key} source = {source!r}: expected a name or 0-based index")
-        role = table.get("role", name if name in ROLES else "other")
-        if role not in (*ROLES, "other"):
-            raise InputError(f"{where} {key} role = {role!r}: expected one of {[*ROLES, 'other']}")
-        unit = table.get("unit")
-        if unit is not None and not isinstance(unit, str):
-            raise InputError(f"{where} {key} unit = {unit!r}: expected a unit name (\"V\", \"bar\")")
-        scale = _number(where, f"{key} scale", table.get("scale", 1.0))
-        if scale == 0:
-            raise InputError(f"{where} {key} scale = 0: expected a non-zero factor (value = raw * scale + offset)")
-        gain = None if "gain_dB" not in table else _number(where, f"{key} gain_dB", table["gain_dB"])
-        if gain is not None and not -200.0 < gain < 200.0:
-            raise InputError(f"{where} {key} gain_dB = {gain!r}: expected a finite gain in dB (-200 … 200)")
-        specs.append(
-            ChannelSpec(
-                name=name,
-                role=str(role),
-                source=source,
-                unit=unit,
-                scale=scale,
-                offset=_number(where, f"{key} offset", table.get("offset", 0.0)),
-                gain_dB=gain,
-            )
-        )
-    crank_table = data.get("crank", {})
-    if not isinstance(crank_table, dict):
-        raise InputError(f"{where} crank = {crank_table!r}: expected a table [crank]")
-    allowed = set(CrankSpec.__dataclass_fields__)
-    extra = sorted(set(crank_table) - allowed)
-    if extra:
-        raise InputError(f"{where} [crank]: unknown key {extra[0]!r} (expected {sorted(allowed)})")
-    try:
-        crank = CrankSpec(**crank_table)
-    except InputError as exc:
-        raise InputError(f"{where} {exc}") from exc
-    time = data.get("time", {})
-    if not isinstance(time, dict):
-        raise InputError(f"{where} time = {time!r}: expected a table [time]")
-    if "fs_hz" in time and _number(where, "[time] fs_hz", time["fs_hz"]) <= 0:
-        raise InputError(f"{where} [time] fs_hz = {time['fs_hz']}: expected > 0 Hz")
-    engine = _check_engine(where, data.get("engine", {}))
-    binary = data.get("binary", {})
-    if not isinstance(binary, dict):
-        raise InputError(f"{where} binary = {binary!r}: expected a table [binary]")
+    specs = [_channel(Table(table, f"channels.{name}", where), name) for name, table in channels.items()]
+    crank = doc.table("crank", {}).build(Wheel, WHEEL_KEYS)
+    time = doc.table("time", {})
+    time.read(TIME_KEYS)  # checked; the table is kept as given for the readers
+    engine = doc.table("engine", {})
+    engine.read(ENGINE_KEYS)
+    engine.done()
+    binary = doc.table("binary", {})
     return ChannelMap(
         channels=tuple(specs),
-        time=time,
-        binary=binary,
+        time=dict(time.data),
+        binary=dict(binary.data),
         crank=crank,
-        engine=engine,
+        engine=dict(engine.data),
         text=text,
         path=path,
     )
@@ -267,15 +184,25 @@ def gain_dB_of(channel_map_text: str, role: str = "ae") -> float | None:
 
 
 def load_channel_map(path: str | Path) -> ChannelMap:
-    """Read and parse a channel-map file."""
+    """Read and parse a channel-map file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.channels.toml`` file (UTF-8).
+
+    Returns
+    -------
+    ChannelMap
+        The parsed map.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read, is not UTF-8 or not valid TOML, or a key is wrong.
+    """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read channel map ({exc.strerror})") from exc
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: channel map is not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
-    return parse_channel_map(text, path)
+    return parse_channel_map(read_text(path, "channel map"), path)
 
 
 def beside(path: str | Path) -> Path | None:

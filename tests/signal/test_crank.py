@@ -175,7 +175,7 @@ def test_speed_outside_plausible_range():
 
 def test_bad_setting_is_named():
     rec, _ = make_recording(rpm=1800.0, cycles=2.5, ae=False)
-    with pytest.raises(InputError, match="crank gaps = 3"):
+    with pytest.raises(InputError, match=r"\[crank\] gaps = 3: expected 1 or 2"):
         rec.crank_angle(gaps=3)
     with pytest.raises(InputError, match="unknown setting 'bogus'"):
         rec.crank_angle(bogus=1)

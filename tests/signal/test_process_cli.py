@@ -35,7 +35,7 @@ def test_shipped_config_is_the_defaults():
     ("[highpass]\ncutoff_hz = -5.0", r"\[highpass\] cutoff_hz = -5.0: expected > 0 Hz"),
     ("[highpass]\ncutof_hz = 5.0", r"\[highpass\]: unknown key 'cutof_hz'"),
     ("[angle]\nbin_deg = 0.7", r"\[angle\] bin_deg = 0.7: .*deg"),
-    ("[events]\nwindows = [[380, 370]]", r"\[events\] window = \[380, 370\] deg"),
+    ("[events]\nwindows = [[380, 370]]", r"\[events\] windows = \[\[380, 370\]\]: \[380, 370\] deg: expected lo < hi"),
     ("[denoise]\nmethod = 'Fancy'", r"\[denoise\] method = 'Fancy'"),
     ("[stft]\nhop = 5000", r"\[stft\] hop = 5000: .*samples"),
     ("[crank]\nrpm_max = 50.0", r"\[crank\] rpm_min = 100.0"),

@@ -43,9 +43,11 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import median_filter
 
+from aetool.config import Key, check_keys, setting_error
 from aetool.errors import InputError
 from aetool.recording import Channel, Recording
 from aetool.signal.edges import debounce, detect_edges, find_edges, pulse_edges_in, remove_glitches
+from aetool.wheel import Wheel
 
 #: default plausible speed range, rpm
 RPM_RANGE = (100.0, 10000.0)
@@ -53,118 +55,63 @@ RPM_RANGE = (100.0, 10000.0)
 _KNOTS_PER_S = 20000.0
 
 
-@dataclass(frozen=True)
-class CrankSettings:
-    """Settings of crank decoding: the ``[crank]`` table plus decoding limits.
+#: the decoder's own ``[crank]`` settings beyond the wheel (:data:`aetool.wheel.WHEEL_KEYS`)
+DECODE_KEYS: tuple[Key, ...] = (
+    Key("rpm_min", "number", RPM_RANGE[0], lo=0.0, lo_open=True),
+    Key("rpm_max", "number", RPM_RANGE[1], lo=0.0, lo_open=True),
+    Key("max_repairs", "integer", 10, lo=0),
+    Key("min_period_fraction", "number", 0.3, lo=0.0, hi=1.0, hi_open=True),
+    Key("pressure_window_deg", "number", 40.0, lo=0.0, hi=180.0, lo_open=True),
+    Key("min_cycles", "integer", 2, lo=1),
+    Key("chunk_samples", "integer", 1 << 22, lo=1024),
+    Key("source", "string", "auto", choices=("auto", "encoder", "angle", "speed")),
+)
 
-    Parameters
+
+@dataclass(frozen=True)
+class CrankSettings(Wheel):
+    """Settings of crank decoding: the wheel (:class:`aetool.wheel.Wheel`, the ``[crank]``
+    table, with its one rule for decodable wheels) plus decoding limits.
+
+    Attributes
     ----------
-    teeth, missing, gaps
-        Tooth positions per revolution (including the missing ones), missing teeth per gap,
-        gaps per revolution (1, or 2 for 36-2-2 style wheels). ``missing = 0``: plain encoder
-        with ``teeth`` pulses per revolution plus a ``tdc`` marker.
-    tdc_offset_deg
-        Crank degrees from the reference edge to TDC; ``None`` (not given): 0° with a warning
-        (estimate it from a motored cycle, :func:`aetool.engine.combustion.tdc_from_pressure`).
-    edge
-        ``"rising"`` or ``"falling"``: which edge marks a tooth.
-    phase
-        ``"pressure"``, ``"cam"`` or ``"none"``.
-    threshold
-        Mid (timing) level in the encoder's unit, or ``"auto"`` (follows the local envelope of
-        the tooth signal, see :mod:`aetool.signal.edges`).
-    hysteresis
-        Half-width of the Schmitt band as a fraction of the (local) swing, 0 < h < 0.5;
-        ``None``: 0.2 for ``"auto"``, 0.3 for a numeric threshold.
-    min_pulse_deg
-        Pulses (and dropouts) narrower than this many crank degrees are glitches and dropped;
-        ``None``: a fifth of the tooth pitch.
-    rpm_min, rpm_max
+    rpm_min, rpm_max : float
         Plausible speed range in rpm; a revolution outside it is an error.
-    max_repairs
+    max_repairs : int
         Missed/extra teeth that may be repaired before the recording is refused.
-    min_period_fraction
+    min_period_fraction : float
         Edges closer than this fraction of the shortest plausible tooth period (at ``rpm_max``)
         are bounce and dropped.
-    cam_angle_deg
-        Nominal crank angle (0–720°) of the cam marker's rising edge; within ±90° is enough
-        for one-gap wheels (default 180°: the edge lies in the revolution 0–360°).
-    pressure_window_deg
-        Half-width of the window around each candidate TDC searched for the pressure peak.
-    min_cycles
+    pressure_window_deg : float
+        Half-width of the window around each candidate TDC searched for the pressure peak, deg.
+    min_cycles : int
         Complete 720° cycles required.
-    chunk_samples
+    chunk_samples : int
         Samples per block when streaming a channel.
-    source
+    source : str
         ``"auto"`` (encoder, else angle, else speed), or one of those roles.
+
+    Notes
+    -----
+    ``hysteresis`` ``None`` means 0.2 for ``threshold = "auto"`` and 0.3 for a numeric one;
+    ``cam_angle_deg`` within ±90° of the true edge is enough for one-gap wheels.
     """
 
-    teeth: int = 60
-    missing: int = 2
-    gaps: int = 1
-    tdc_offset_deg: float | None = None
-    edge: str = "rising"
-    phase: str = "pressure"
-    threshold: float | str = "auto"
-    hysteresis: float | None = None
-    min_pulse_deg: float | None = None
     rpm_min: float = RPM_RANGE[0]
     rpm_max: float = RPM_RANGE[1]
     max_repairs: int = 10
     min_period_fraction: float = 0.3
-    cam_angle_deg: float = 180.0
     pressure_window_deg: float = 40.0
     min_cycles: int = 2
     chunk_samples: int = 1 << 22
     source: str = "auto"
 
     def __post_init__(self) -> None:
-        def bad(key: str, value: Any, why: str) -> InputError:
-            return InputError(f"crank {key} = {value!r}: {why}")
-
-        if int(self.teeth) < 2:
-            raise bad("teeth", self.teeth, "needs at least 2 tooth positions")
-        if self.gaps not in (1, 2):
-            raise bad("gaps", self.gaps, "expected 1 or 2 gaps per revolution")
-        if self.teeth % self.gaps:
-            raise bad("gaps", self.gaps, f"teeth = {self.teeth} is not divisible by the number of gaps")
-        if not 0 <= self.missing < self.teeth // self.gaps - 1:
-            raise bad("missing", self.missing, f"expected 0 ≤ missing < {self.teeth // self.gaps - 1}")
-        if self.edge not in ("rising", "falling"):
-            raise bad("edge", self.edge, "expected 'rising' or 'falling'")
-        if self.phase not in ("pressure", "cam", "none"):
-            raise bad("phase", self.phase, "expected 'pressure', 'cam' or 'none'")
-        if not (self.threshold == "auto" or (isinstance(self.threshold, int | float)
-                                             and not isinstance(self.threshold, bool)
-                                             and math.isfinite(self.threshold))):
-            raise bad("threshold", self.threshold, "expected a number (channel unit) or 'auto'")
-        if self.hysteresis is not None and not (
-                isinstance(self.hysteresis, int | float) and 0 < self.hysteresis < 0.5):
-            raise bad("hysteresis", self.hysteresis, "expected 0 < h < 0.5 (fraction of the swing)")
-        pitch = 360.0 / max(int(self.teeth), 1)
-        if self.min_pulse_deg is not None and not (
-                isinstance(self.min_pulse_deg, int | float) and 0 <= self.min_pulse_deg < 0.5 * pitch):
-            raise bad("min_pulse_deg", self.min_pulse_deg, f"expected 0 ≤ width < half a pitch ({0.5 * pitch:g}°)")
-        if self.tdc_offset_deg is not None and not (
-                isinstance(self.tdc_offset_deg, int | float) and math.isfinite(self.tdc_offset_deg)):
-            raise bad("tdc_offset_deg", self.tdc_offset_deg, "expected a finite angle in degrees")
-        if not 0 < self.rpm_min < self.rpm_max:
-            raise bad("rpm_min", self.rpm_min, f"expected 0 < rpm_min < rpm_max = {self.rpm_max} rpm")
-        if self.max_repairs < 0:
-            raise bad("max_repairs", self.max_repairs, "expected ≥ 0")
-        if not 0 <= self.min_period_fraction < 1:
-            raise bad("min_period_fraction", self.min_period_fraction, "expected 0 ≤ value < 1")
-        if self.min_cycles < 1:
-            raise bad("min_cycles", self.min_cycles, "expected ≥ 1")
-        if self.chunk_samples < 1024:
-            raise bad("chunk_samples", self.chunk_samples, "expected ≥ 1024 samples")
-        if self.source not in ("auto", "encoder", "angle", "speed"):
-            raise bad("source", self.source, "expected 'auto', 'encoder', 'angle' or 'speed'")
-
-    @property
-    def offset_deg(self) -> float:
-        """``tdc_offset_deg``, 0 when not given."""
-        return 0.0 if self.tdc_offset_deg is None else float(self.tdc_offset_deg)
+        super().__post_init__()
+        check_keys(self, "crank", DECODE_KEYS)
+        if not self.rpm_min < self.rpm_max:
+            raise setting_error("", "crank", "rpm_min", self.rpm_min,
+                                f"expected 0 < rpm_min < rpm_max = {self.rpm_max} rpm")
 
     @classmethod
     def from_recording(cls, recording: Recording, **overrides: Any) -> CrankSettings:

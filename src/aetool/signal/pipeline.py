@@ -25,178 +25,38 @@ from __future__ import annotations
 
 import html
 import itertools
-import tomllib
 import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from aetool.config import OMIT, Document, Key, Table, check_keys, read_text, setting_error
 from aetool.errors import InputError, StoreError
 from aetool.progress import progress as progress_bar
 from aetool.provenance import history_entry
 from aetool.recording import Channel, Recording
 from aetool.signal._stream import threaded
 from aetool.signal.angle import CycleMatrix, EnergyBinner, bins_per_cycle, speed_matrix
-from aetool.signal.crank import CrankAngle, CrankSettings, crank_angle
-from aetool.signal.denoise import DenoiseSettings, block_margin, denoise_blocks
+from aetool.signal.crank import DECODE_KEYS, CrankAngle, CrankSettings, crank_angle
+from aetool.signal.denoise import (
+    METHODS,
+    MODES,
+    SIGMA_MODES,
+    DenoiseSettings,
+    block_margin,
+    denoise_blocks,
+)
 from aetool.signal.events import EventResult, EventSettings, detect_events
 from aetool.signal.filters import design_highpass, highpass_blocks, lookahead_samples
 from aetool.signal.resample import angle_grid
 from aetool.signal.spectral import AngleSpectrum, StftStream, make_stft
+from aetool.wheel import WHEEL_KEYS
 
 DEFAULT_CHUNK = 1 << 20
-
-
-def _bad(section: str, key: str, value: Any, why: str) -> InputError:
-    return InputError(f"pipeline [{section}] {key} = {value!r}: {why}")
-
-
-@dataclass(frozen=True)
-class HighpassConfig:
-    """``[highpass]``: Butterworth high-pass (see :mod:`aetool.signal.filters`)."""
-
-    enabled: bool = True
-    cutoff_hz: float = 100e3
-    order: int = 4
-    zero_phase: bool = True
-
-    def __post_init__(self) -> None:
-        if not self.cutoff_hz > 0:
-            raise _bad("highpass", "cutoff_hz", self.cutoff_hz, "expected > 0 Hz")
-        if not 1 <= self.order <= 16:
-            raise _bad("highpass", "order", self.order, "expected an integer 1–16")
-
-
-@dataclass(frozen=True)
-class DenoiseConfig:
-    """``[denoise]``: wavelet shrinkage (see :mod:`aetool.signal.denoise`)."""
-
-    enabled: bool = True
-    wavelet: str = "sym4"
-    level: int = 5
-    method: str = "BayesShrink"
-    mode: str = "soft"
-    sigma_mode: str = "level"
-
-    def __post_init__(self) -> None:
-        try:
-            self.settings()
-        except InputError as exc:
-            raise InputError(f"pipeline [denoise] {str(exc).removeprefix('denoise ')}") from None
-
-    def settings(self) -> DenoiseSettings:
-        return DenoiseSettings(wavelet=self.wavelet, level=self.level, method=self.method, mode=self.mode,
-                               sigma_mode=self.sigma_mode)
-
-
-@dataclass(frozen=True)
-class AngleConfig:
-    """``[angle]``: crank-angle grids."""
-
-    bin_deg: float = 0.1
-    channel_bin_deg: float = 1.0
-
-    def __post_init__(self) -> None:
-        for key in ("bin_deg", "channel_bin_deg"):
-            value = getattr(self, key)
-            try:
-                bins_per_cycle(value)
-            except InputError:
-                raise _bad("angle", key, value, "expected > 0 deg dividing 720° into whole bins") from None
-
-
-@dataclass(frozen=True)
-class StftConfig:
-    """``[stft]``: spectrogram settings."""
-
-    enabled: bool = True
-    nperseg: int = 1024
-    hop: int = 1024
-    window: str = "hann"
-    bin_deg: float = 5.0
-    bands_hz: tuple[tuple[float, float], ...] = ((100e3, 300e3), (300e3, 500e3))
-
-    def __post_init__(self) -> None:
-        if self.nperseg < 8:
-            raise _bad("stft", "nperseg", self.nperseg, "expected ≥ 8 samples")
-        if not 1 <= self.hop <= self.nperseg:
-            raise _bad("stft", "hop", self.hop, f"expected 1 ≤ hop ≤ nperseg = {self.nperseg} samples")
-        try:
-            bins_per_cycle(self.bin_deg)
-        except InputError:
-            raise _bad("stft", "bin_deg", self.bin_deg, "expected > 0 deg dividing 720°") from None
-        bands = tuple((float(b[0]), float(b[1])) for b in self.bands_hz)
-        for lo, hi in bands:
-            if not 0 <= lo < hi:
-                raise _bad("stft", "bands_hz", [lo, hi], "expected [lo, hi] Hz with 0 ≤ lo < hi")
-        object.__setattr__(self, "bands_hz", bands)
-
-
-@dataclass(frozen=True)
-class ClippingConfig:
-    """``[clipping]``: detection of a saturated AE channel."""
-
-    min_run: int = 3
-    warn_fraction: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.min_run < 1:
-            raise _bad("clipping", "min_run", self.min_run, "expected ≥ 1 sample")
-        if not 0 <= self.warn_fraction < 1:
-            raise _bad("clipping", "warn_fraction", self.warn_fraction, "expected 0 ≤ fraction < 1")
-
-
-@dataclass(frozen=True)
-class PipelineConfig:
-    """The whole pipeline configuration (``acquisition_formats/pipeline.toml``)."""
-
-    chunk_samples: int = DEFAULT_CHUNK
-    channel: str = ""
-    dtype: str = "float32"
-    threads: bool = True
-    crank: Mapping[str, Any] = field(default_factory=dict)
-    highpass: HighpassConfig = field(default_factory=HighpassConfig)
-    denoise: DenoiseConfig = field(default_factory=DenoiseConfig)
-    angle: AngleConfig = field(default_factory=AngleConfig)
-    stft: StftConfig = field(default_factory=StftConfig)
-    events: EventSettings = field(default_factory=EventSettings)
-    clipping: ClippingConfig = field(default_factory=ClippingConfig)
-
-    def __post_init__(self) -> None:
-        if not 4096 <= int(self.chunk_samples) <= 1 << 30:
-            raise _bad("pipeline", "chunk_samples", self.chunk_samples, "expected 4096–2**30 samples")
-        if self.dtype not in ("float32", "float64"):
-            raise _bad("pipeline", "dtype", self.dtype, "expected 'float32' or 'float64'")
-        known = set(CrankSettings.__dataclass_fields__) - {"chunk_samples"}
-        extra = sorted(set(self.crank) - known)
-        if extra:
-            raise InputError(f"pipeline [crank]: unknown key {extra[0]!r} (expected one of {sorted(known)})")
-        try:
-            CrankSettings(**{**self.crank, "chunk_samples": self.chunk_samples})
-        except InputError as exc:
-            raise InputError(f"pipeline [crank] {str(exc).removeprefix('crank ')}") from None
-        except TypeError as exc:
-            raise InputError(f"pipeline [crank]: {exc}") from None
-
-    def with_windows(self, windows: Sequence[Sequence[float]] | None) -> PipelineConfig:
-        """A copy with other event windows (``--window``)."""
-        if not windows:
-            return self
-        ev = EventSettings(**{**self.events.__dict__, "windows": tuple(tuple(map(float, w)) for w in windows)})
-        return PipelineConfig(**{**{f.name: getattr(self, f.name) for f in fields(self)}, "events": ev})
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["crank"] = dict(self.crank)
-        return d
-
-
-_SECTIONS = {"highpass": HighpassConfig, "denoise": DenoiseConfig, "angle": AngleConfig, "stft": StftConfig,
-             "events": EventSettings, "clipping": ClippingConfig}
 
 
 #: documented bounds of the settings whose size sets the work and memory of a run (values
@@ -215,101 +75,336 @@ BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {
 }
 
 
-def _check_bounds(name: str, values: Mapping[str, Any]) -> None:
-    for key, value in values.items():
-        bound = BOUNDS.get((name, key))
-        if bound is None or isinstance(value, bool) or not isinstance(value, int | float):
-            continue
-        lo, hi, unit = bound
-        if not lo <= value <= hi:
-            raise _bad(name, key, value, f"expected {lo:g}–{hi:g} {unit}")
+def _bounded(section: str, name: str, kind: str = "number") -> Key:
+    lo, hi, unit = BOUNDS[(section, name)]
+    return Key(name, kind, lo=lo, hi=hi, unit=unit)
 
 
-def _section(name: str, cls: type, table: Any) -> Any:
-    if not isinstance(table, Mapping):
-        raise InputError(f"pipeline [{name}]: expected a table")
-    known = {f.name for f in fields(cls)}
-    extra = sorted(set(table) - known)
-    if extra:
-        raise InputError(f"pipeline [{name}]: unknown key {extra[0]!r} (expected one of {sorted(known)})")
-    values = dict(table)
-    for f in fields(cls):
-        if f.name in values:
-            v = values[f.name]
-            default = getattr(cls(), f.name) if f.name != "windows" else None
-            if isinstance(default, bool) and not isinstance(v, bool):
-                raise _bad(name, f.name, v, "expected true or false")
-            if isinstance(default, int | float) and not isinstance(default, bool) and (
-                    isinstance(v, bool) or not isinstance(v, int | float)):
-                raise _bad(name, f.name, v, "expected a number")
-            if isinstance(default, int) and not isinstance(default, bool) and isinstance(v, float):
-                if not v.is_integer():
-                    raise _bad(name, f.name, v, "expected an integer")
-                values[f.name] = int(v)
-            if isinstance(default, str) and not isinstance(v, str):
-                raise _bad(name, f.name, v, "expected a string")
-            if f.name in ("windows", "bands_hz"):
-                if not isinstance(v, list) or not all(isinstance(w, list) and len(w) == 2 for w in v):
-                    raise _bad(name, f.name, v, "expected a list of [lo, hi] pairs")
-                values[f.name] = tuple(tuple(float(x) for x in w) for w in v)
+def _whole_bins(section: str, key: str, value: float) -> None:
     try:
-        section = cls(**values)
-    except InputError as exc:
-        msg = str(exc)
-        if msg.startswith("pipeline"):
-            raise
-        raise InputError(f"pipeline [{name}] {msg.split(' ', 1)[1] if msg.startswith(name) else msg}") from None
-    except (OverflowError, ValueError, ZeroDivisionError) as exc:  # a value beyond what the checks can compute
-        _check_bounds(name, values)
-        raise InputError(f"pipeline [{name}]: {exc}") from None
-    _check_bounds(name, values)  # after the section's own checks, which word their own messages
-    return section
+        bins_per_cycle(value)
+    except InputError:
+        raise setting_error("", section, key, value, "expected > 0 deg dividing 720° into whole bins") from None
+
+
+HIGHPASS_KEYS = (
+    Key("enabled", "boolean"),
+    Key("cutoff_hz", "number", lo=0.0, lo_open=True),
+    Key("order", "integer", lo=1, hi=16),
+    Key("zero_phase", "boolean"),
+)
+DENOISE_KEYS = (
+    Key("enabled", "boolean"),
+    Key("wavelet", "string"),
+    _bounded("denoise", "level", "integer"),
+    Key("method", "string", choices=METHODS),
+    Key("mode", "string", choices=MODES),
+    Key("sigma_mode", "string", choices=SIGMA_MODES),
+)
+ANGLE_KEYS = (_bounded("angle", "bin_deg"), _bounded("angle", "channel_bin_deg"))
+STFT_KEYS = (
+    Key("enabled", "boolean"),
+    _bounded("stft", "nperseg", "integer"),
+    _bounded("stft", "hop", "integer"),
+    Key("window", "string"),
+    _bounded("stft", "bin_deg"),
+    Key("bands_hz", "pairs", lo=0.0),
+)
+EVENT_KEYS = (
+    Key("windows", "pairs", lo=0.0, hi=720.0, unit="deg"),
+    _bounded("events", "baseline_deg"),
+    Key("min_snr_db", "number", unit="dB"),
+    _bounded("events", "n_boot", "integer"),
+    Key("ci", "number", lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+    Key("seed", "integer", lo=0),
+    Key("statistic", "string", choices=("mean", "median")),
+)
+CLIPPING_KEYS = (
+    _bounded("clipping", "min_run", "integer"),
+    Key("warn_fraction", "number", lo=0.0, hi=1.0, hi_open=True),
+)
+PIPELINE_KEYS = (
+    Key("chunk_samples", "integer", lo=4096, hi=1 << 30, expected="4096–2**30 samples"),
+    Key("channel", "string"),
+    Key("dtype", "string", choices=("float32", "float64")),
+    Key("threads", "boolean"),
+)
+#: the pipeline's ``[crank]`` table: overrides of the recording's wheel and decoding settings
+CRANK_KEYS = tuple(replace(k, default=OMIT) for k in (*WHEEL_KEYS, *DECODE_KEYS) if k.name != "chunk_samples")
+
+
+def _optional(keys: tuple[Key, ...]) -> tuple[Key, ...]:
+    """The keys as a file gives them: each may be left out (the dataclass default applies)."""
+    return tuple(replace(k, default=OMIT) for k in keys)
+
+
+@dataclass(frozen=True)
+class HighpassConfig:
+    """``[highpass]``: Butterworth high-pass (see :mod:`aetool.signal.filters`).
+
+    Attributes
+    ----------
+    enabled : bool
+        Apply the filter.
+    cutoff_hz : float
+        −3 dB corner, Hz (> 0).
+    order : int
+        Butterworth order, 1–16.
+    zero_phase : bool
+        Filter forward and backward (no phase shift of the bursts).
+    """
+
+    enabled: bool = True
+    cutoff_hz: float = 100e3
+    order: int = 4
+    zero_phase: bool = True
+
+    def __post_init__(self) -> None:
+        check_keys(self, "highpass", HIGHPASS_KEYS)
+
+
+@dataclass(frozen=True)
+class DenoiseConfig:
+    """``[denoise]``: wavelet shrinkage (see :mod:`aetool.signal.denoise`).
+
+    Attributes
+    ----------
+    enabled : bool
+        Apply it.
+    wavelet : str
+        An orthogonal discrete PyWavelets wavelet (``"sym4"``).
+    level : int
+        Decomposition levels, 1–20.
+    method, mode, sigma_mode : str
+        Threshold rule, shrinkage and noise estimate (:class:`DenoiseSettings`).
+    """
+
+    enabled: bool = True
+    wavelet: str = "sym4"
+    level: int = 5
+    method: str = "BayesShrink"
+    mode: str = "soft"
+    sigma_mode: str = "level"
+
+    def __post_init__(self) -> None:
+        check_keys(self, "denoise", DENOISE_KEYS)
+        self.settings()  # the wavelet and the method/mode combination are checked there
+
+    def settings(self) -> DenoiseSettings:
+        """The denoiser's settings.
+
+        Returns
+        -------
+        DenoiseSettings
+            The same wavelet, level and rules.
+        """
+        return DenoiseSettings(wavelet=self.wavelet, level=self.level, method=self.method, mode=self.mode,
+                               sigma_mode=self.sigma_mode)
+
+
+@dataclass(frozen=True)
+class AngleConfig:
+    """``[angle]``: crank-angle grids.
+
+    Attributes
+    ----------
+    bin_deg : float
+        Bin of the AE RMS per crank angle, deg (dividing 720°).
+    channel_bin_deg : float
+        Bin of the pressure and speed per crank angle, deg (dividing 720°).
+    """
+
+    bin_deg: float = 0.1
+    channel_bin_deg: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_keys(self, "angle", ANGLE_KEYS)
+        for key in ("bin_deg", "channel_bin_deg"):
+            _whole_bins("angle", key, getattr(self, key))
+
+
+@dataclass(frozen=True)
+class StftConfig:
+    """``[stft]``: spectrogram settings.
+
+    Attributes
+    ----------
+    enabled : bool
+        Compute it.
+    nperseg, hop : int
+        Segment length and step, samples (hop ≤ nperseg).
+    window : str
+        SciPy window name.
+    bin_deg : float
+        Crank-angle bin of the cycle-averaged spectrogram, deg (dividing 720°).
+    bands_hz : tuple of (float, float)
+        Frequency bands whose energy is kept per angle, Hz.
+    """
+
+    enabled: bool = True
+    nperseg: int = 1024
+    hop: int = 1024
+    window: str = "hann"
+    bin_deg: float = 5.0
+    bands_hz: tuple[tuple[float, float], ...] = ((100e3, 300e3), (300e3, 500e3))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bands_hz", tuple((float(lo), float(hi)) for lo, hi in self.bands_hz))
+        check_keys(self, "stft", STFT_KEYS)
+        if not self.hop <= self.nperseg:
+            raise setting_error("", "stft", "hop", self.hop, f"expected 1 ≤ hop ≤ nperseg = {self.nperseg} samples")
+        _whole_bins("stft", "bin_deg", self.bin_deg)
+
+
+@dataclass(frozen=True)
+class ClippingConfig:
+    """``[clipping]``: detection of a saturated AE channel.
+
+    Attributes
+    ----------
+    min_run : int
+        Equal samples in a row at an extreme that make a flat top (float channels), samples.
+    warn_fraction : float
+        Clipped fraction above which a warning is given, 0 ≤ x < 1.
+    """
+
+    min_run: int = 3
+    warn_fraction: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_keys(self, "clipping", CLIPPING_KEYS)
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """The whole pipeline configuration (``acquisition_formats/pipeline.toml``).
+
+    Attributes
+    ----------
+    chunk_samples : int
+        Samples per streamed block, 4096–2**30.
+    channel : str
+        AE channel name; empty: the recording's ``ae`` role.
+    dtype : str
+        ``"float32"`` or ``"float64"`` after the high-pass.
+    threads : bool
+        Run the stages on their own threads.
+    crank : Mapping
+        Overrides of the recording's ``[crank]`` table (:class:`CrankSettings` fields).
+    highpass, denoise, angle, stft, events, clipping
+        The sections.
+    """
+
+    chunk_samples: int = DEFAULT_CHUNK
+    channel: str = ""
+    dtype: str = "float32"
+    threads: bool = True
+    crank: Mapping[str, Any] = field(default_factory=dict)
+    highpass: HighpassConfig = field(default_factory=HighpassConfig)
+    denoise: DenoiseConfig = field(default_factory=DenoiseConfig)
+    angle: AngleConfig = field(default_factory=AngleConfig)
+    stft: StftConfig = field(default_factory=StftConfig)
+    events: EventSettings = field(default_factory=EventSettings)
+    clipping: ClippingConfig = field(default_factory=ClippingConfig)
+
+    def __post_init__(self) -> None:
+        check_keys(self, "pipeline", PIPELINE_KEYS)
+        crank = Table(dict(self.crank), "crank")
+        crank.read(CRANK_KEYS)
+        crank.done()
+        CrankSettings(**{**self.crank, "chunk_samples": self.chunk_samples})
+
+    def with_windows(self, windows: Sequence[Sequence[float]] | None) -> PipelineConfig:
+        """A copy with other event windows (``--window``).
+
+        Parameters
+        ----------
+        windows : sequence of (float, float) or None
+            Crank-angle windows ``(lo, hi)``, deg; ``None`` or empty: this configuration.
+
+        Returns
+        -------
+        PipelineConfig
+            The copy.
+        """
+        if not windows:
+            return self
+        ev = EventSettings(**{**self.events.__dict__, "windows": tuple(tuple(map(float, w)) for w in windows)})
+        return PipelineConfig(**{**{f.name: getattr(self, f.name) for f in fields(self)}, "events": ev})
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (the crank overrides as a dict).
+
+        Returns
+        -------
+        dict
+            Every section's fields.
+        """
+        d = asdict(self)
+        d["crank"] = dict(self.crank)
+        return d
+
+
+_SECTIONS: dict[str, tuple[type, tuple[Key, ...]]] = {
+    "highpass": (HighpassConfig, HIGHPASS_KEYS), "denoise": (DenoiseConfig, DENOISE_KEYS),
+    "angle": (AngleConfig, ANGLE_KEYS), "stft": (StftConfig, STFT_KEYS), "events": (EventSettings, EVENT_KEYS),
+    "clipping": (ClippingConfig, CLIPPING_KEYS),
+}
 
 
 def parse_config(text: str, path: Path | None = None) -> PipelineConfig:
-    """Parse pipeline TOML; :class:`InputError` names the file, key, value and unit."""
+    """Parse pipeline TOML.
+
+    Parameters
+    ----------
+    text : str
+        The configuration's TOML (``acquisition_formats/pipeline.toml`` documents every key).
+    path : Path or None
+        The file it came from, for the messages.
+
+    Returns
+    -------
+    PipelineConfig
+        The configuration, defaults for what is left out.
+
+    Raises
+    ------
+    InputError
+        One line naming the file, the table and key, the value and the expected range with unit.
+    """
     where = str(path) if path else "pipeline config"
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{where}: not valid TOML ({exc})") from None
-    try:
-        known = {"pipeline", "crank", *_SECTIONS}
-        extra = sorted(set(data) - known)
-        if extra:
-            raise InputError(f"pipeline: unknown table [{extra[0]}] (expected {sorted(known)})")
-        top = data.get("pipeline", {})
-        unknown = sorted(set(top) - {"chunk_samples", "channel", "dtype", "threads"})
-        if unknown:
-            raise InputError(
-                f"pipeline [pipeline]: unknown key {unknown[0]!r} (expected chunk_samples, channel, dtype, threads)")
-        threads = top.get("threads", True)
-        if not isinstance(threads, bool):
-            raise _bad("pipeline", "threads", threads, "expected true or false")
-        chunk = top.get("chunk_samples", DEFAULT_CHUNK)
-        if isinstance(chunk, bool) or not isinstance(chunk, int):
-            raise _bad("pipeline", "chunk_samples", chunk, "expected an integer number of samples")
-        channel = top.get("channel", "")
-        if not isinstance(channel, str):
-            raise _bad("pipeline", "channel", channel, "expected a channel name")
-        kwargs = {name: _section(name, cls, data[name]) for name, cls in _SECTIONS.items() if name in data}
-        dtype = top.get("dtype", "float32")
-        return PipelineConfig(chunk_samples=chunk, channel=channel, dtype=dtype, threads=threads,
-                              crank=dict(data.get("crank", {})), **kwargs)
-    except InputError as exc:
-        raise InputError(f"{where}: {exc}") from None
+    doc = Document(text, where, ("pipeline", "crank", *_SECTIONS))
+    doc.done()
+    sections = {name: doc.table(name, {}).build(cls, _optional(keys))
+                for name, (cls, keys) in _SECTIONS.items() if name in doc.data}
+    crank = doc.table("crank", {})
+    overrides = crank.read(CRANK_KEYS)
+    crank.done()
+    return doc.table("pipeline", {}).build(PipelineConfig, _optional(PIPELINE_KEYS), crank=overrides, **sections)
 
 
 def load_config(path: str | Path | None) -> PipelineConfig:
-    """The configuration in ``path`` (defaults for ``None``)."""
+    """The configuration in ``path``.
+
+    Parameters
+    ----------
+    path : str, Path or None
+        A pipeline TOML file; ``None``: the defaults.
+
+    Returns
+    -------
+    PipelineConfig
+        The configuration.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read or a key is wrong (see :func:`parse_config`).
+    """
     if path is None:
         return PipelineConfig()
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read pipeline config ({exc.strerror})") from None
-    return parse_config(text, path)
+    return parse_config(read_text(path, "pipeline config"), path)
 
 
 # ---------------------------------------------------------------------- clipping

@@ -6,24 +6,38 @@ Every field carries its unit in the docstring; ``__post_init__`` raises
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from aetool.config import Key, check_keys, setting_error
 from aetool.errors import InputError
+from aetool.wheel import Wheel
 
 #: reference operating point at which event and slap amplitudes are specified
 REFERENCE_RPM = 1800.0
 REFERENCE_TORQUE_NM = 40.0
 
 
-def _need(ok: bool, name: str, value: Any, expected: str) -> None:
-    if not ok:
-        raise InputError(f"synth {name} = {value!r}: expected {expected}")
+def _n(name: str, lo: float | None = None, hi: float | None = None, **kw: Any) -> Key:
+    """A number setting of the simulator, kept in the unit of its name."""
+    return Key(name, "number", lo=lo, hi=hi, convert=False, **kw)
 
 
-def _finite(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+def _i(name: str, lo: int, hi: int | None = None) -> Key:
+    return Key(name, "integer", lo=lo, hi=hi)
+
+
+#: the settings of an event, checked as the ``[event <name>]`` table
+EVENT_KEYS: tuple[Key, ...] = (
+    Key("name", "string"),
+    _n("angle_deg", 0.0, 720.0, hi_open=True),
+    _n("amplitude_V", 0.0),
+    _n("rise_s", 0.0, lo_open=True),
+    _n("decay_s", 0.0, lo_open=True),
+    _n("jitter_deg", 0.0, 10.0),
+    _n("amplitude_jitter", 0.0, 1.0, hi_open=True),
+    Key("scaling", "string", choices=("none", "pressure", "pressure_speed")),
+)
 
 
 @dataclass(frozen=True)
@@ -61,21 +75,12 @@ class EventSpec:
     scaling: str = "none"
 
     def __post_init__(self) -> None:
-        where = f"event {self.name!r}"
-        _need(bool(self.name) and isinstance(self.name, str), "event name", self.name, "a name")
-        _need(_finite(self.angle_deg) and 0 <= self.angle_deg < 720, f"{where} angle_deg",
-              self.angle_deg, "0 ≤ angle < 720 °")
-        _need(_finite(self.amplitude_V) and self.amplitude_V >= 0, f"{where} amplitude_V",
-              self.amplitude_V, "≥ 0 V")
-        _need(_finite(self.rise_s) and 0 < self.rise_s, f"{where} rise_s", self.rise_s, "> 0 s")
-        _need(_finite(self.decay_s) and self.decay_s > self.rise_s, f"{where} decay_s",
-              self.decay_s, f"> rise_s = {self.rise_s} s")
-        _need(_finite(self.jitter_deg) and 0 <= self.jitter_deg <= 10, f"{where} jitter_deg",
-              self.jitter_deg, "0–10 °")
-        _need(_finite(self.amplitude_jitter) and 0 <= self.amplitude_jitter < 1,
-              f"{where} amplitude_jitter", self.amplitude_jitter, "0 ≤ x < 1 (relative)")
-        _need(self.scaling in ("none", "pressure", "pressure_speed"), f"{where} scaling",
-              self.scaling, "'none', 'pressure' or 'pressure_speed'")
+        if not (isinstance(self.name, str) and self.name):
+            raise setting_error("", "synth", "event name", self.name, "expected a name")
+        table = f"synth event {self.name!r}"
+        check_keys(self, table, EVENT_KEYS)
+        if not self.decay_s > self.rise_s:
+            raise setting_error("", table, "decay_s", self.decay_s, f"expected > rise_s = {self.rise_s} s")
 
 
 #: the two events of Li et al. (2017) Fig. 19: the strong AE peak at combustion TDC and the
@@ -86,6 +91,58 @@ DEFAULT_EVENTS: tuple[EventSpec, ...] = (
     EventSpec("asperity", 380.0, 0.15, rise_s=20e-6, decay_s=120e-6, jitter_deg=0.3,
               scaling="pressure_speed"),
 )
+
+
+#: the settings of a simulated recording (the wheel's are :data:`aetool.wheel.WHEEL_KEYS`)
+SYNTH_KEYS: tuple[Key, ...] = (
+    _n("rpm", 100.0, 4000.0),
+    _n("torque_Nm", 0.0, 58.5),
+    _i("cycles", 1, 100_000),
+    _n("fs_hz", 2e5, 2e7),
+    _i("seed", 0),
+    _n("tooth_duty", 0.1, 0.9, expected="0.1–0.9 (fraction of a pitch)"),
+    _n("cam_width_deg", 1.0, 360.0),
+    Key("start_angle_deg", "number", None, lo=0.0, hi=720.0, hi_open=True),
+    _n("tail_deg", 0.0, 720.0),
+    Key("speed_fluctuation", "number", None, lo=0.0, hi=0.2),
+    _n("flywheel_inertia_kgm2", 0.05, lo_open=True),
+    _n("ramp_rpm_per_s", -5000.0, 5000.0, unit="rpm"),
+    _n("piston_mass_kg", 0.1, 20.0),
+    _n("noise_white_V", 0.0),
+    _n("noise_pink_V", 0.0),
+    _n("mains_hz", 0.0, 1000.0),
+    _n("mains_V", 0.0),
+    _n("slap_V", 0.0),
+    Key("slap_modes_hz", "numbers", lo=10.0),
+    _n("slap_damping", 0.001, 0.5),
+    _n("friction_V", 0.0),
+    _n("adc_full_scale_V", 0.0, lo_open=True),
+    _i("overrange_bursts", 0, 1000),
+    _n("overrange_V", 0.0),
+    _n("encoder_high_V", 0.1, 12.0),
+    _n("encoder_noise_V", 0.0),
+    _n("encoder_rise_s", 0.0, 1e-3, lo_open=True),
+    _n("encoder_spikes_per_s", 0.0, unit="-"),
+    _n("pressure_noise_bar", 0.0),
+    _n("speed_tau_s", 0.0, 1.0, lo_open=True),
+    _n("speed_noise_rpm", 0.0),
+    _n("pressure_fs_hz", 100.0),
+    _n("speed_fs_hz", 100.0),
+    Key("ae", "boolean"),
+    Key("encoder_sensor", "string", choices=("hall", "vr")),
+    _n("tooth_amplitude_modulation", 0.0, 0.5, hi_open=True),
+    Key("weak_tooth", "integer", None, lo=0),
+    _n("weak_tooth_amplitude", 0.0, 1.0),
+    _n("encoder_glitches_per_rev", 0.0, 100.0),
+    _n("encoder_glitch_width_s", 0.0, 1e-3, lo_open=True),
+    _n("encoder_hum_V", 0.0, 5.0),
+    Key("encoder_inverted", "boolean"),
+    Key("pressure_V_per_bar", "number", None, lo=0.001, hi=10.0, convert=False, unit="-"),
+    _n("pressure_offset_V", -10.0, 10.0),
+)
+#: simulator field → ``[crank]`` key of the wheel it draws
+WHEEL_FIELDS = {"wheel_teeth": "teeth", "wheel_missing": "missing", "tdc_offset_deg": "tdc_offset_deg",
+                "cam_edge_deg": "cam_angle_deg"}
 
 
 @dataclass(frozen=True)
@@ -248,105 +305,42 @@ class SynthConfig:
     pressure_offset_V: float = 0.0
 
     def __post_init__(self) -> None:
-        f = _finite
-        _need(f(self.rpm) and 100 <= self.rpm <= 4000, "rpm", self.rpm, "100–4000 rpm")
-        _need(f(self.torque_Nm) and 0 <= self.torque_Nm <= 58.5, "torque_Nm", self.torque_Nm,
-              "0–58.5 N·m")
-        _need(isinstance(self.cycles, int) and not isinstance(self.cycles, bool)
-              and 1 <= self.cycles <= 100_000, "cycles", self.cycles, "an integer 1–100000")
-        _need(f(self.fs_hz) and 2e5 <= self.fs_hz <= 2e7, "fs_hz", self.fs_hz,
-              "200 kHz – 20 MHz")
-        _need(isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0,
-              "seed", self.seed, "an integer ≥ 0")
-        _need(isinstance(self.wheel_teeth, int) and 2 <= self.wheel_teeth <= 3600,
-              "wheel_teeth", self.wheel_teeth, "an integer 2–3600 teeth")
-        _need(isinstance(self.wheel_missing, int)
-              and 0 <= self.wheel_missing <= self.wheel_teeth // 2,
-              "wheel_missing", self.wheel_missing, f"an integer 0–{self.wheel_teeth // 2} teeth")
-        _need(f(self.tdc_offset_deg) and 0 <= self.tdc_offset_deg < 360, "tdc_offset_deg",
-              self.tdc_offset_deg, "0 ≤ offset < 360 °")
-        _need(f(self.tooth_duty) and 0.1 <= self.tooth_duty <= 0.9, "tooth_duty",
-              self.tooth_duty, "0.1–0.9 (fraction of a pitch)")
-        _need(f(self.cam_edge_deg) and 0 <= self.cam_edge_deg < 720, "cam_edge_deg",
-              self.cam_edge_deg, "0 ≤ angle < 720 °")
-        _need(f(self.cam_width_deg) and 1 <= self.cam_width_deg <= 360, "cam_width_deg",
-              self.cam_width_deg, "1–360 °")
-        if self.start_angle_deg is not None:
-            _need(f(self.start_angle_deg) and 0 <= self.start_angle_deg < 720,
-                  "start_angle_deg", self.start_angle_deg, "0 ≤ angle < 720 ° or None")
-        _need(f(self.tail_deg) and 0 <= self.tail_deg <= 720, "tail_deg", self.tail_deg,
-              "0–720 °")
-        if self.speed_fluctuation is not None:
-            _need(f(self.speed_fluctuation) and 0 <= self.speed_fluctuation <= 0.2,
-                  "speed_fluctuation", self.speed_fluctuation, "0–0.2 (relative) or None")
-        _need(f(self.flywheel_inertia_kgm2) and self.flywheel_inertia_kgm2 > 0.05,
-              "flywheel_inertia_kgm2", self.flywheel_inertia_kgm2, "> 0.05 kg·m²")
-        _need(f(self.ramp_rpm_per_s) and abs(self.ramp_rpm_per_s) <= 5000, "ramp_rpm_per_s",
-              self.ramp_rpm_per_s, "−5000…5000 rpm/s")
-        _need(f(self.piston_mass_kg) and 0.1 <= self.piston_mass_kg <= 20, "piston_mass_kg",
-              self.piston_mass_kg, "0.1–20 kg")
-        _need(isinstance(self.events, tuple) and all(isinstance(e, EventSpec) for e in self.events),
-              "events", self.events, "a tuple of EventSpec")
+        check_keys(self, "synth", SYNTH_KEYS)
+        for key in ("tdc_offset_deg", "cam_edge_deg"):
+            value = getattr(self, key)
+            if not (isinstance(value, int | float) and not isinstance(value, bool)):
+                raise setting_error("", "synth", key, value, "expected a finite number (deg)")
+        try:
+            wheel = self.wheel
+        except InputError as exc:
+            raise InputError(f"synth wheel ({', '.join(f'{k} = {getattr(self, k)!r}' for k in WHEEL_FIELDS)}): "
+                             f"{exc}") from None
+        if not isinstance(self.events, tuple) or not all(isinstance(e, EventSpec) for e in self.events):
+            raise setting_error("", "synth", "events", self.events, "expected a tuple of EventSpec")
         names = [e.name for e in self.events]
-        _need(len(set(names)) == len(names), "events", names, "unique event names")
-        for key in ("noise_white_V", "noise_pink_V", "mains_V", "slap_V", "friction_V",
-                    "encoder_noise_V", "encoder_spikes_per_s", "pressure_noise_bar",
-                    "speed_noise_rpm"):
-            value = getattr(self, key)
-            unit = key.rsplit("_", 1)[-1].replace("per", "1/s")
-            _need(f(value) and value >= 0, key, value, f"≥ 0 ({unit})")
-        _need(f(self.mains_hz) and 0 <= self.mains_hz <= 1000, "mains_hz", self.mains_hz,
-              "0–1000 Hz")
-        _need(isinstance(self.slap_modes_hz, tuple) and len(self.slap_modes_hz) > 0
-              and all(f(x) and 10 <= x < self.fs_hz / 2 for x in self.slap_modes_hz),
-              "slap_modes_hz", self.slap_modes_hz, "a tuple of frequencies 10 Hz – fs/2")
-        _need(f(self.slap_damping) and 0.001 <= self.slap_damping <= 0.5, "slap_damping",
-              self.slap_damping, "0.001–0.5 (damping ratio)")
-        _need(f(self.adc_full_scale_V) and self.adc_full_scale_V > 0, "adc_full_scale_V",
-              self.adc_full_scale_V, "> 0 V")
-        _need(isinstance(self.overrange_bursts, int) and 0 <= self.overrange_bursts <= 1000,
-              "overrange_bursts", self.overrange_bursts, "an integer 0–1000")
-        _need(f(self.overrange_V) and self.overrange_V >= 0, "overrange_V", self.overrange_V,
-              "≥ 0 V")
-        _need(f(self.encoder_high_V) and 0.1 <= self.encoder_high_V <= 12, "encoder_high_V",
-              self.encoder_high_V, "0.1–12 V")
-        _need(f(self.encoder_rise_s) and 0 < self.encoder_rise_s <= 1e-3, "encoder_rise_s",
-              self.encoder_rise_s, "0–1 ms")
-        _need(f(self.speed_tau_s) and 0 < self.speed_tau_s <= 1, "speed_tau_s",
-              self.speed_tau_s, "0–1 s")
+        if len(set(names)) != len(names):
+            raise setting_error("", "synth", "events", names, "expected unique event names")
+        if not self.slap_modes_hz or max(self.slap_modes_hz) >= self.fs_hz / 2:
+            raise setting_error("", "synth", "slap_modes_hz", self.slap_modes_hz,
+                                f"expected one or more frequencies 10 Hz – fs/2 ({self.fs_hz / 2:g} Hz)")
         for key in ("pressure_fs_hz", "speed_fs_hz"):
-            value = getattr(self, key)
-            _need(f(value) and 100 <= value <= self.fs_hz, key, value,
-                  f"100 Hz – fs_hz ({self.fs_hz:g} Hz)")
-        _need(isinstance(self.ae, bool), "ae", self.ae, "true or false")
-        _need(isinstance(self.encoder_inverted, bool), "encoder_inverted", self.encoder_inverted,
-              "true or false")
-        _need(self.encoder_sensor in ("hall", "vr"), "encoder_sensor", self.encoder_sensor,
-              "'hall' or 'vr'")
-        _need(f(self.tooth_amplitude_modulation) and 0 <= self.tooth_amplitude_modulation < 0.5,
-              "tooth_amplitude_modulation", self.tooth_amplitude_modulation, "0 ≤ m < 0.5 (relative)")
-        present = self.wheel_teeth - self.wheel_missing
-        if self.weak_tooth is not None:
-            _need(isinstance(self.weak_tooth, int) and not isinstance(self.weak_tooth, bool)
-                  and 0 <= self.weak_tooth < present, "weak_tooth", self.weak_tooth,
-                  f"a tooth index 0–{present - 1} (0 = first tooth after the gap) or None")
-        _need(f(self.weak_tooth_amplitude) and 0 <= self.weak_tooth_amplitude <= 1,
-              "weak_tooth_amplitude", self.weak_tooth_amplitude, "0–1 (relative)")
-        _need(f(self.encoder_glitches_per_rev) and 0 <= self.encoder_glitches_per_rev <= 100,
-              "encoder_glitches_per_rev", self.encoder_glitches_per_rev, "0–100 per revolution")
-        _need(f(self.encoder_glitch_width_s) and 0 < self.encoder_glitch_width_s <= 1e-3,
-              "encoder_glitch_width_s", self.encoder_glitch_width_s, "0–1 ms")
-        _need(f(self.encoder_hum_V) and 0 <= self.encoder_hum_V <= 5, "encoder_hum_V",
-              self.encoder_hum_V, "0–5 V")
-        if self.pressure_V_per_bar is not None:
-            _need(f(self.pressure_V_per_bar) and 0.001 <= self.pressure_V_per_bar <= 10,
-                  "pressure_V_per_bar", self.pressure_V_per_bar, "0.001–10 V/bar or None")
-        _need(f(self.pressure_offset_V) and abs(self.pressure_offset_V) <= 10, "pressure_offset_V",
-              self.pressure_offset_V, "−10…10 V")
+            if getattr(self, key) > self.fs_hz:
+                raise setting_error("", "synth", key, getattr(self, key), f"expected 100 Hz – fs_hz ({self.fs_hz:g} Hz)")
+        present = wheel.teeth_per_gap
+        if self.weak_tooth is not None and not self.weak_tooth < present:
+            raise setting_error("", "synth", "weak_tooth", self.weak_tooth,
+                                f"expected a tooth index 0–{present - 1} (0 = first tooth after the gap) or None")
         # the speed channel is an int16 at 0.125 rpm/LSB: keep the whole run inside it
         end_rpm = self.rpm + self.ramp_rpm_per_s * self.cycles * 120.0 / self.rpm
-        _need(100 <= end_rpm <= 4000, "ramp_rpm_per_s", self.ramp_rpm_per_s,
-              f"a ramp that keeps the speed in 100–4000 rpm (ends near {end_rpm:.0f} rpm)")
+        if not 100 <= end_rpm <= 4000:
+            raise setting_error("", "synth", "ramp_rpm_per_s", self.ramp_rpm_per_s,
+                                f"expected a ramp that keeps the speed in 100–4000 rpm (ends near {end_rpm:.0f} rpm)")
+
+    @property
+    def wheel(self) -> Wheel:
+        """The crank wheel drawn, as the channel map's ``[crank]`` table gives it."""
+        return Wheel(teeth=self.wheel_teeth, missing=self.wheel_missing, tdc_offset_deg=self.tdc_offset_deg,
+                     cam_angle_deg=self.cam_edge_deg)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (events as a list of tables)."""

@@ -639,6 +639,7 @@ def channel_map_toml(
     """
     scaling = scaling or {}
     sources = sources or {}
+    wheel = cfg.wheel
     lines = [
         f"# aetool synth {__version__}: QCH1125 bench simulation, {cfg.rpm:g} rpm, "
         f"{cfg.torque_Nm:g} Nm, seed {cfg.seed}",
@@ -669,13 +670,13 @@ def channel_map_toml(
         lines.append("")
     lines += [
         "[crank]",
-        f"teeth = {cfg.wheel_teeth}",
-        f"missing = {cfg.wheel_missing}",
-        f"tdc_offset_deg = {cfg.tdc_offset_deg!r}",
-        'edge = "rising"',
-        'phase = "pressure"',
-        f"cam_angle_deg = {float(cfg.cam_edge_deg)!r}",
-        'threshold = "auto"',
+        f"teeth = {wheel.teeth}",
+        f"missing = {wheel.missing}",
+        f"tdc_offset_deg = {wheel.tdc_offset_deg!r}",
+        f'edge = "{wheel.edge}"',
+        f'phase = "{wheel.phase}"',
+        f"cam_angle_deg = {float(wheel.cam_angle_deg)!r}",
+        f'threshold = "{wheel.threshold}"',
         "",
         "[engine]",
         f"rpm = {cfg.rpm!r}",
