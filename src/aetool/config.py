@@ -25,38 +25,21 @@ import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from aetool.errors import InputError
 
 #: unit suffix of a key name → (label, factor, offset): SI value = value · factor + offset
 UNITS: dict[str, tuple[str, float, float]] = {
-    "m": ("m", 1.0, 0.0),
-    "mm": ("mm", 1e-3, 0.0),
-    "um": ("µm", 1e-6, 0.0),
-    "Pa": ("Pa", 1.0, 0.0),
-    "kPa": ("kPa", 1e3, 0.0),
-    "bar": ("bar", 1e5, 0.0),
-    "MPa": ("MPa", 1e6, 0.0),
-    "GPa": ("GPa", 1e9, 0.0),
-    "s": ("s", 1.0, 0.0),
-    "ms": ("ms", 1e-3, 0.0),
-    "C": ("°C", 1.0, 273.15),
-    "K": ("K", 1.0, 0.0),
-    "Hz": ("Hz", 1.0, 0.0),
-    "hz": ("Hz", 1.0, 0.0),
-    "kg": ("kg", 1.0, 0.0),
-    "kgm3": ("kg/m³", 1.0, 0.0),
-    "kgm2": ("kg·m²", 1.0, 0.0),
-    "Pas": ("Pa·s", 1.0, 0.0),
-    "L": ("L", 1e-3, 0.0),
-    # the project's own units, kept
-    "deg": ("deg", 1.0, 0.0),
-    "rpm": ("rpm", 1.0, 0.0),
-    "Nm": ("N·m", 1.0, 0.0),
-    "dB": ("dB", 1.0, 0.0),
+    "m": ("m", 1.0, 0.0), "mm": ("mm", 1e-3, 0.0), "um": ("µm", 1e-6, 0.0), "L": ("L", 1e-3, 0.0),
+    "Pa": ("Pa", 1.0, 0.0), "kPa": ("kPa", 1e3, 0.0), "bar": ("bar", 1e5, 0.0), "MPa": ("MPa", 1e6, 0.0),
+    "GPa": ("GPa", 1e9, 0.0), "s": ("s", 1.0, 0.0), "ms": ("ms", 1e-3, 0.0), "C": ("°C", 1.0, 273.15),
+    "K": ("K", 1.0, 0.0), "Hz": ("Hz", 1.0, 0.0), "hz": ("Hz", 1.0, 0.0), "kg": ("kg", 1.0, 0.0),
+    "kgm3": ("kg/m³", 1.0, 0.0), "kgm2": ("kg·m²", 1.0, 0.0), "Pas": ("Pa·s", 1.0, 0.0),
+    # the project's own units, kept as they are
+    "deg": ("deg", 1.0, 0.0), "rpm": ("rpm", 1.0, 0.0), "Nm": ("N·m", 1.0, 0.0), "dB": ("dB", 1.0, 0.0),
     "V": ("V", 1.0, 0.0),
-}
+}  # fmt: skip
 
 
 class _Required:
@@ -367,6 +350,26 @@ def _shown(value: Any) -> Any:
     if isinstance(value, float) and math.isfinite(value) and value != 0:
         return float(f"{value:.12g}")
     return value
+
+
+class Checked:
+    """Base of a settings dataclass whose fields are declared by keys: after construction
+    every field is checked (:func:`check_keys`) against the keys, under the table's name.
+
+    A subclass names both: ``class Oil(Checked, table="oil", keys=OIL_KEYS)``.
+    """
+
+    TABLE: ClassVar[str] = ""
+    KEYS: ClassVar[tuple[Key, ...]] = ()
+
+    def __init_subclass__(cls, table: str = "", keys: tuple[Key, ...] = (), **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if table:
+            cls.TABLE, cls.KEYS = table, keys
+
+    def __post_init__(self) -> None:
+        """Check the fields (see :func:`check_keys`)."""
+        check_keys(self, self.TABLE, self.KEYS)
 
 
 class Table:

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from aetool.config import OMIT, Document, Key, Table, check_keys, read_text, setting_error
+from aetool.config import OMIT, Checked, Document, Key, Table, check_keys, read_text, setting_error
 from aetool.errors import InputError, StoreError
 from aetool.progress import progress as progress_bar
 from aetool.provenance import history_entry
@@ -139,7 +139,7 @@ def _optional(keys: tuple[Key, ...]) -> tuple[Key, ...]:
 
 
 @dataclass(frozen=True)
-class HighpassConfig:
+class HighpassConfig(Checked, table="highpass", keys=HIGHPASS_KEYS):
     """``[highpass]``: Butterworth high-pass (see :mod:`aetool.signal.filters`).
 
     Attributes
@@ -158,9 +158,6 @@ class HighpassConfig:
     cutoff_hz: float = 100e3
     order: int = 4
     zero_phase: bool = True
-
-    def __post_init__(self) -> None:
-        check_keys(self, "highpass", HIGHPASS_KEYS)
 
 
 @dataclass(frozen=True)
@@ -229,8 +226,6 @@ class StftConfig:
 
     Attributes
     ----------
-    enabled : bool
-        Compute it.
     nperseg, hop : int
         Segment length and step, samples (hop ≤ nperseg).
     window : str
@@ -239,6 +234,8 @@ class StftConfig:
         Crank-angle bin of the cycle-averaged spectrogram, deg (dividing 720°).
     bands_hz : tuple of (float, float)
         Frequency bands whose energy is kept per angle, Hz.
+    enabled : bool
+        Compute the spectrogram at all.
     """
 
     enabled: bool = True
@@ -257,7 +254,7 @@ class StftConfig:
 
 
 @dataclass(frozen=True)
-class ClippingConfig:
+class ClippingConfig(Checked, table="clipping", keys=CLIPPING_KEYS):
     """``[clipping]``: detection of a saturated AE channel.
 
     Attributes
@@ -270,9 +267,6 @@ class ClippingConfig:
 
     min_run: int = 3
     warn_fraction: float = 0.0
-
-    def __post_init__(self) -> None:
-        check_keys(self, "clipping", CLIPPING_KEYS)
 
 
 @dataclass(frozen=True)
@@ -726,13 +720,7 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
         msg = f"AE channel {ae.name!r} clipped: {100 * frac:.4g} % of samples at full scale"
         warn.append(msg)
         warnings.warn(msg, stacklevel=2)
-    pressure = None
-    if recording.has_role("pressure"):
-        pressure = angle_grid(recording.channel("pressure"), ca, cfg.angle.channel_bin_deg, chunk)
-        history.append(history_entry("resample_pressure", {"bin_deg": cfg.angle.channel_bin_deg,
-                                                           "antialias_taps": pressure.attrs["antialias_taps"]}))
-    speed = speed_matrix(ca, cfg.angle.channel_bin_deg)
-    combustion = _combustion(recording, pressure, history, warn)
+    pressure, speed, combustion = _angle_channels(recording, ca, cfg, chunk, history, warn)
     return ProcessResult(recording.id, ca, matrix, events, pressure, speed, stft_products, frac, tuple(warn),
                          tuple(history), cfg, combustion)
 
@@ -752,15 +740,22 @@ def _run_without_ae(recording: Recording, cfg: PipelineConfig, versions: dict[st
     warn.extend(ca.diagnostics.get("warnings", []))
     for w in ca.diagnostics.get("warnings", []):
         warnings.warn(w, stacklevel=2)
+    pressure, speed, combustion = _angle_channels(recording, ca, cfg, chunk, history, warn)
+    return ProcessResult(recording.id, ca, None, None, pressure, speed, None, 0.0, tuple(warn), tuple(history),
+                         cfg, combustion, skipped)
+
+
+def _angle_channels(recording: Recording, ca: CrankAngle, cfg: PipelineConfig, chunk: int,
+                    history: list[dict[str, Any]], warn: list[str]) -> tuple[CycleMatrix | None, Any, Any]:
+    """The pressure (if any) and the speed on the crank-angle grid, and the combustion
+    analysis of the pressure."""
     pressure = None
     if recording.has_role("pressure"):
         pressure = angle_grid(recording.channel("pressure"), ca, cfg.angle.channel_bin_deg, chunk)
         history.append(history_entry("resample_pressure", {"bin_deg": cfg.angle.channel_bin_deg,
                                                            "antialias_taps": pressure.attrs["antialias_taps"]}))
     speed = speed_matrix(ca, cfg.angle.channel_bin_deg)
-    combustion = _combustion(recording, pressure, history, warn)
-    return ProcessResult(recording.id, ca, None, None, pressure, speed, None, 0.0, tuple(warn), tuple(history),
-                         cfg, combustion, skipped)
+    return pressure, speed, _combustion(recording, pressure, history, warn)
 
 
 def _combustion(recording: Recording, pressure: CycleMatrix | None, history: list[dict[str, Any]],
