@@ -33,7 +33,18 @@ _ROLE_PATTERNS = {
 
 
 def guess_role(name: str) -> str:
-    """The role a channel name makes obvious, else ``"other"``."""
+    """The role a channel name makes obvious, else ``"other"``.
+
+    Parameters
+    ----------
+    name : str
+        Source channel name (a TDMS/MDF group prefix is ignored).
+
+    Returns
+    -------
+    str
+        One of :data:`ROLES`, or ``"other"``.
+    """
     low = name.lower().rsplit("/", 1)[-1]
     for role, pattern in _ROLE_PATTERNS.items():
         if re.search(pattern, low):
@@ -78,11 +89,13 @@ class ChannelMap:
 
     @property
     def rpm(self) -> float | None:
+        """Engine speed of the operating point (``[engine] rpm``), rpm; ``None`` when not given."""
         value = self.engine.get("rpm")
         return None if value is None else float(value)
 
     @property
     def torque_Nm(self) -> float | None:
+        """Brake torque of the operating point (``[engine] torque_Nm``), N·m; ``None`` when not given."""
         value = self.engine.get("torque_Nm")
         return None if value is None else float(value)
 
@@ -170,7 +183,20 @@ def parse_channel_map(text: str, path: Path | None = None) -> ChannelMap:
 
 
 def gain_dB_of(channel_map_text: str, role: str = "ae") -> float | None:
-    """The ``gain_dB`` of the first channel with ``role`` in a channel map's text, if given."""
+    """The ``gain_dB`` of the first channel with ``role`` in a channel map's text, if given.
+
+    Parameters
+    ----------
+    channel_map_text : str
+        The map's TOML as stored with a recording (empty: none).
+    role : str
+        Channel role to look for.
+
+    Returns
+    -------
+    float or None
+        The preamplifier gain, dB; ``None`` when no such channel gives one or the text is not a valid map.
+    """
     if not channel_map_text:
         return None
     try:
@@ -209,6 +235,16 @@ def beside(path: str | Path) -> Path | None:
     """The channel map that sits beside a recording (``<stem>.channels.toml``), if any.
 
     ``run.csv`` → ``run.channels.toml``; a multi-file recording (``run.pridb``) the same.
+
+    Parameters
+    ----------
+    path : str or Path
+        The recording's (first) file.
+
+    Returns
+    -------
+    Path or None
+        The map's path, ``None`` when there is no such file.
     """
     p = Path(path)
     stem = p.name[: -len(p.suffix)] if p.suffix else p.name
@@ -252,7 +288,20 @@ def _find(header: SourceHeader, source: str | int, key: str) -> SourceChannel:
 
 def resolve(header: SourceHeader, cmap: ChannelMap | None) -> list[ResolvedChannel]:
     """Match the map against the file's channels; every source channel not named by the map
-    is kept too, under its own name with a guessed role (nothing is silently dropped)."""
+    is kept too, under its own name with a guessed role (nothing is silently dropped).
+
+    Parameters
+    ----------
+    header : SourceHeader
+        The file's channels as its reader lists them.
+    cmap : ChannelMap or None
+        The channel map; ``None``: every channel under its own name and guessed role.
+
+    Returns
+    -------
+    list of ResolvedChannel
+        The map's channels in its order, then the others in the file's order.
+    """
     resolved: list[ResolvedChannel] = []
     used: set[str] = set()
     if cmap is not None:
@@ -292,6 +341,17 @@ def resolve(header: SourceHeader, cmap: ChannelMap | None) -> list[ResolvedChann
 
 
 def sanitize_name(name: str) -> str:
-    """A store-safe channel name: HDF5 path separators and blanks replaced."""
+    """A store-safe channel name: HDF5 path separators and blanks replaced.
+
+    Parameters
+    ----------
+    name : str
+        Source channel name.
+
+    Returns
+    -------
+    str
+        The name with ``/``, ``\\`` and blanks replaced by ``_`` (``"channel"`` if nothing is left).
+    """
     clean = re.sub(r"[/\\\s]+", "_", name.strip()).strip("_.")
     return clean or "channel"

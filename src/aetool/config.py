@@ -163,7 +163,18 @@ class Key:
         return (factor, offset) if self.convert else (1.0, 0.0)
 
     def to_si(self, value: Any) -> Any:
-        """A checked value in SI (numbers and lists of numbers; others unchanged)."""
+        """A checked value in SI (numbers and lists of numbers; others unchanged).
+
+        Parameters
+        ----------
+        value : Any
+            A value already checked (:meth:`check`), in the key's own unit.
+
+        Returns
+        -------
+        Any
+            The value in SI (a tuple for lists).
+        """
         factor, offset = self._factor()
         if (factor, offset) == (1.0, 0.0) or isinstance(value, str) or value is None:
             return value
@@ -174,7 +185,18 @@ class Key:
         return value * factor + offset
 
     def from_si(self, value: Any) -> Any:
-        """An SI value back in the key's own unit (to check a dataclass built in Python)."""
+        """An SI value back in the key's own unit (to check a dataclass built in Python).
+
+        Parameters
+        ----------
+        value : Any
+            A field value in SI.
+
+        Returns
+        -------
+        Any
+            The value in the key's own unit (rounded to 12 significant digits, so that a bound given in the file's unit is met exactly).
+        """
         factor, offset = self._factor()
         if (factor, offset) == (1.0, 0.0) or not _is_number(value):
             if (
@@ -187,7 +209,13 @@ class Key:
         return (value - offset) / factor
 
     def range_text(self) -> str:
-        """The range as the messages word it (``> 0 mm``, ``a value in [0, 1]``)."""
+        """The range as the messages word it (``> 0 mm``, ``a value in [0, 1]``).
+
+        Returns
+        -------
+        str
+            The wording after ``expected``; empty when the key has no range.
+        """
         if self.expected:
             return self.expected
         if self.kind == "number_or_string":
@@ -204,7 +232,18 @@ class Key:
         return ""
 
     def in_range(self, x: float) -> bool:
-        """Whether ``x`` (the key's own unit) lies in the range."""
+        """Whether ``x`` (the key's own unit) lies in the range.
+
+        Parameters
+        ----------
+        x : float
+            A value in the key's own unit.
+
+        Returns
+        -------
+        bool
+            ``True`` inside the range (or when there is none).
+        """
         if self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo):
             return False
         return not (self.hi is not None and (x >= self.hi if self.hi_open else x > self.hi))
@@ -212,6 +251,16 @@ class Key:
     def check(self, value: Any) -> Any:
         """``value`` (the key's own unit) checked; returns it normalised (integral floats of an
         ``integer`` key as int, lists as tuples).
+
+        Parameters
+        ----------
+        value : Any
+            The value as given, in the key's own unit.
+
+        Returns
+        -------
+        Any
+            The value normalised: an ``int`` for ``integer``, a ``float`` for ``number``, tuples for lists.
 
         Raises
         ------
@@ -398,15 +447,53 @@ class Table:
         return f"{self.where}: " if self.where else ""
 
     def error(self, key: str, value: Any, why: str) -> InputError:
-        """The one-line error of ``key = value`` in this table (see :func:`setting_error`)."""
+        """The one-line error of ``key = value`` in this table (see :func:`setting_error`).
+
+        Parameters
+        ----------
+        key : str
+            The key.
+        value : Any
+            Its value as given.
+        why : str
+            What was expected.
+
+        Returns
+        -------
+        InputError
+            ``<file>: [<table>] <key> = <value>: <why>``.
+        """
         return setting_error(self.where, self.name, key, value, why)
 
     def has(self, key: str) -> bool:
-        """Whether the table gives ``key``."""
+        """Whether the table gives ``key``.
+
+        Parameters
+        ----------
+        key : str
+            The key.
+
+        Returns
+        -------
+        bool
+            ``True`` when the key is in the table.
+        """
         return key in self.data
 
     def raw(self, key: str, default: Any = REQUIRED) -> Any:
         """The value as given (marks the key as known); ``default`` when left out.
+
+        Parameters
+        ----------
+        key : str
+            The key.
+        default : Any
+            Returned when the key is left out; :data:`REQUIRED`: the key must be given.
+
+        Returns
+        -------
+        Any
+            The value as ``tomllib`` gave it, or ``default``.
 
         Raises
         ------
@@ -421,7 +508,18 @@ class Table:
         return default
 
     def get(self, key: Key) -> Any:
-        """One declared key: checked in its own unit, returned in SI (or ``OMIT``)."""
+        """One declared key: checked in its own unit, returned in SI (or ``OMIT``).
+
+        Parameters
+        ----------
+        key : Key
+            The declaration.
+
+        Returns
+        -------
+        Any
+            The value in SI; the key's default (in SI) when left out, or :data:`OMIT`.
+        """
         value = self.raw(key.name, key.default)
         if value is OMIT:
             return OMIT
@@ -433,7 +531,18 @@ class Table:
             raise self.error(key.name, value, str(exc)) from None
 
     def read(self, keys: Sequence[Key]) -> dict[str, Any]:
-        """Every declared key: ``{field: SI value}``, the left-out ``OMIT`` keys not included."""
+        """Every declared key: ``{field: SI value}``, the left-out ``OMIT`` keys not included.
+
+        Parameters
+        ----------
+        keys : sequence of Key
+            The declarations.
+
+        Returns
+        -------
+        dict
+            ``{field name: SI value}``.
+        """
         out = {}
         for key in keys:
             value = self.get(key)
@@ -442,17 +551,56 @@ class Table:
         return out
 
     def number(self, name: str, default: Any = REQUIRED, **spec: Any) -> Any:
-        """A number key (``Key(name, "number", default, **spec)``), in SI."""
+        """A number key (``Key(name, "number", default, **spec)``), in SI.
+
+        Parameters
+        ----------
+        name : str
+            The key (unit in the name).
+        default : Any
+            Value in the key's unit when left out; :data:`REQUIRED` by default.
+        **spec
+            Further :class:`Key` fields (``lo``, ``hi``, ``lo_open``, ...).
+
+        Returns
+        -------
+        Any
+            The number in SI, or :data:`OMIT`.
+        """
         return self.get(Key(name, "number", default, **spec))
 
     def table(self, name: str, default: Any = REQUIRED) -> Table:
-        """A sub-table (``[ring_pack]`` of a case, ``[channels.<name>]``)."""
+        """A sub-table (``[ring_pack]`` of a case, ``[channels.<name>]``).
+
+        Parameters
+        ----------
+        name : str
+            The sub-table's key.
+        default : Any
+            Used when it is left out (e.g. ``{}``); :data:`REQUIRED` by default.
+
+        Returns
+        -------
+        Table
+            The sub-table, named ``<table>.<name>``.
+        """
         return Table(
             self.raw(name, default), f"{self.name}.{name}" if self.name else name, self.where
         )
 
     def tables(self, name: str) -> list[Table]:
-        """An array of tables (``[[ring_pack.rings]]``), at least one."""
+        """An array of tables (``[[ring_pack.rings]]``), at least one.
+
+        Parameters
+        ----------
+        name : str
+            The array's key.
+
+        Returns
+        -------
+        list of Table
+            One table per element, named ``<table>.<name>[i]``.
+        """
         value = self.raw(name)
         if not isinstance(value, list) or not value:
             raise self.error(
@@ -478,7 +626,22 @@ class Table:
 
     def build(self, cls: Any, keys: Sequence[Key], **more: Any) -> Any:
         """``cls(**read(keys), **more)`` with the table checked complete; an error of ``cls``'s
-        own cross-field checks gets the file in front."""
+        own cross-field checks gets the file in front.
+
+        Parameters
+        ----------
+        cls : type
+            The dataclass.
+        keys : sequence of Key
+            The table's declarations.
+        **more
+            Further constructor arguments (fields read on their own).
+
+        Returns
+        -------
+        Any
+            The instance.
+        """
         values = self.read(keys)
         self.done()
         try:
@@ -508,7 +671,20 @@ class Document(Table):
         self.known_tables = tuple(tables)
 
     def table(self, name: str, default: Any = REQUIRED) -> Table:
-        """A top-level table; ``default`` (e.g. ``{}``) when left out, else it is required."""
+        """A top-level table; ``default`` (e.g. ``{}``) when left out, else it is required.
+
+        Parameters
+        ----------
+        name : str
+            The table's name.
+        default : Any
+            Used when the table is left out (e.g. ``{}``); :data:`REQUIRED`: the table must be given.
+
+        Returns
+        -------
+        Table
+            The table.
+        """
         self.used.add(name)
         if name not in self.data:
             if default is REQUIRED:

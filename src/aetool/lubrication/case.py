@@ -161,6 +161,7 @@ class Engine:
 
     @property
     def crank_radius(self) -> float:
+        """Crank radius, half the stroke, m."""
         return self.stroke / 2.0
 
 
@@ -232,7 +233,18 @@ class Ring:
             table_profile([0.0], self.profile_x, self.profile_h, self.axial_height)
 
     def face_profile(self, x: Any) -> Any:
-        """Profile height above the lowest point at x (m)."""
+        """Profile height above the lowest point at x (m).
+
+        Parameters
+        ----------
+        x : array_like
+            Axial positions across the ring face from its lower edge, m.
+
+        Returns
+        -------
+        ndarray
+            Profile height above the lowest point of the face, m.
+        """
         from aetool.lubrication.film import parabolic_profile, table_profile
 
         if self.profile == "parabolic":
@@ -489,12 +501,30 @@ class Case:
         return math.hypot(self.ring.roughness, self.liner.roughness)
 
     def with_numerics(self, **changes: Any) -> Case:
-        """A copy with some numerical settings changed (validated)."""
+        """A copy with some numerical settings changed (validated).
+
+        Parameters
+        ----------
+        **changes
+            :class:`Numerics` fields to change (SI, e.g. ``step_deg=0.25``).
+
+        Returns
+        -------
+        Case
+            The copy (its numerics checked).
+        """
         from dataclasses import replace
 
         return replace(self, numerics=replace(self.numerics, **changes))
 
     def to_dict(self) -> dict[str, Any]:
+        """The case as nested dicts (SI values), without its TOML text.
+
+        Returns
+        -------
+        dict
+            Every table's fields.
+        """
         return {k: v for k, v in asdict(self).items() if k not in ("text",)}
 
 

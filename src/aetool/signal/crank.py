@@ -115,7 +115,20 @@ class CrankSettings(Wheel):
 
     @classmethod
     def from_recording(cls, recording: Recording, **overrides: Any) -> CrankSettings:
-        """The recording's ``[crank]`` table with ``overrides`` (``None`` values ignored)."""
+        """The recording's ``[crank]`` table with ``overrides`` (``None`` values ignored).
+
+        Parameters
+        ----------
+        recording : Recording
+            The recording; its ``crank`` mapping is the channel map's ``[crank]`` table.
+        **overrides
+            Settings that replace the recording's (``None``: keep it).
+
+        Returns
+        -------
+        CrankSettings
+            The checked settings.
+        """
         known = set(cls.__dataclass_fields__)
         table = {k: v for k, v in dict(recording.crank or {}).items() if k in known and v is not None}
         table.update({k: v for k, v in overrides.items() if v is not None})
@@ -166,7 +179,18 @@ class CrankAngle:
 
     # ------------------------------------------------------------------ evaluation
     def angle_at(self, t_s: Any) -> np.ndarray:
-        """Unwrapped crank angle (deg) at times ``t_s`` (s); NaN outside the knots."""
+        """Unwrapped crank angle (deg) at times ``t_s`` (s); NaN outside the knots.
+
+        Parameters
+        ----------
+        t_s : array_like
+            Times, s.
+
+        Returns
+        -------
+        ndarray
+            Unwrapped crank angle, deg (NaN outside the knots).
+        """
         return self._theta(np.asarray(t_s, dtype=np.float64))
 
     def time_at(self, angle_deg: Any) -> np.ndarray:
@@ -174,20 +198,43 @@ class CrankAngle:
 
         PCHIP of t(θ) through the same knots: the inverse of :meth:`angle_at` to second order
         in the speed change across one tooth (far below 0.01° for an engine's firing ripple).
+
+        Parameters
+        ----------
+        angle_deg : array_like
+            Unwrapped crank angles, deg.
+
+        Returns
+        -------
+        ndarray
+            Times, s (NaN outside the knots).
         """
         return self._time(np.asarray(angle_deg, dtype=np.float64))
 
     def speed_rpm(self, t_s: Any) -> np.ndarray:
-        """Instantaneous speed (rpm) at ``t_s``: dθ/dt of the interpolant / 6."""
+        """Instantaneous speed (rpm) at ``t_s``: dθ/dt of the interpolant / 6.
+
+        Parameters
+        ----------
+        t_s : array_like
+            Times, s.
+
+        Returns
+        -------
+        ndarray
+            Speed, rpm (NaN outside the knots).
+        """
         return self._theta.derivative()(np.asarray(t_s, dtype=np.float64)) / 6.0
 
     # ------------------------------------------------------------------ summary
     @property
     def t_start_s(self) -> float:
+        """Time of the first knot, s."""
         return float(self.knot_times_s[0])
 
     @property
     def t_stop_s(self) -> float:
+        """Time of the last knot, s."""
         return float(self.knot_times_s[-1])
 
     @property
@@ -209,6 +256,7 @@ class CrankAngle:
 
     @property
     def cycle_indices(self) -> np.ndarray:
+        """Indices ``c`` of the complete cycles (cycle c spans θ ∈ [720c, 720(c+1)) deg)."""
         return np.arange(self.first_cycle, self.first_cycle + self.n_cycles)
 
     @property
@@ -217,7 +265,13 @@ class CrankAngle:
         return self.time_at(720.0 * self.cycle_indices)
 
     def revolution_rpm(self) -> tuple[np.ndarray, np.ndarray]:
-        """Mean speed of each complete revolution: (mid times s, rpm)."""
+        """Mean speed of each complete revolution: (mid times s, rpm).
+
+        Returns
+        -------
+        tuple of ndarray
+            Mid times of the revolutions (s) and their mean speeds (rpm); the whole span's mean when there is no complete revolution.
+        """
         k0 = math.ceil(self.knot_angles_deg[0] / 360.0)
         k1 = math.floor(self.knot_angles_deg[-1] / 360.0)
         if k1 - k0 < 1:
@@ -227,7 +281,13 @@ class CrankAngle:
         return 0.5 * (times[1:] + times[:-1]), 60.0 / np.diff(times)
 
     def to_tree(self) -> dict[str, Any]:
-        """What the store keeps (knots and diagnostics)."""
+        """What the store keeps (knots and diagnostics).
+
+        Returns
+        -------
+        dict
+            Knot arrays (s, deg), source, accuracy, phase method, mean speed (rpm), cycle count, settings and diagnostics.
+        """
         return {
             "knot_times_s": self.knot_times_s,
             "knot_angles_deg": self.knot_angles_deg,
@@ -243,7 +303,13 @@ class CrankAngle:
 
     def to_dataframe(self) -> Any:
         """Knots with the interpolated speed: columns ``t_s``, ``theta_deg``, ``cycle``,
-        ``cycle_angle_deg``, ``rpm``."""
+        ``cycle_angle_deg``, ``rpm``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per knot.
+        """
         import pandas as pd
 
         t = self.knot_times_s
@@ -254,7 +320,18 @@ class CrankAngle:
         })
 
     def plot(self, ax: Any = None) -> Any:
-        """Instantaneous speed versus time with cycle starts marked; returns the Figure."""
+        """Instantaneous speed versus time with cycle starts marked; returns the Figure.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes or None
+            Axes to draw into; ``None``: a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
+        """
         from aetool._plotting import figure_for
 
         fig, ax = figure_for(ax, figsize=(8, 3.5))
@@ -1028,6 +1105,17 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
     edges between gaps (teeth present), hence ``teeth``; the mean and per-revolution speed
     (one gap per revolution assumed); which way the signal is polarised (the gap reads low
     on a normal pickup); the weakest tooth (its pulse height against the median tooth's).
+
+    Parameters
+    ----------
+    recording : Recording
+        A recording with an ``encoder`` channel.
+    threshold : float or str
+        Edge threshold in the encoder's unit, or ``"auto"``.
+    hysteresis : float or None
+        Half-width of the Schmitt band as a fraction of the swing; ``None``: the default.
+    chunk_samples : int
+        Samples per streamed block.
 
     Returns
     -------

@@ -423,6 +423,13 @@ class ClipMeter:
         self.lo_count = 0
 
     def add(self, raw: np.ndarray) -> None:
+        """Count the clipped samples of the next block of raw codes.
+
+        Parameters
+        ----------
+        raw : ndarray
+            Raw samples in the channel's stored dtype.
+        """
         self.n += raw.size
         if raw.size == 0:
             return
@@ -443,6 +450,7 @@ class ClipMeter:
 
     @property
     def fraction(self) -> float:
+        """Fraction of the samples seen so far that are clipped (0–1)."""
         c = self.count if self.dtype.kind in "iu" else self.hi_count + self.lo_count
         return c / self.n if self.n else 0.0
 
@@ -482,7 +490,13 @@ class ProcessResult:
     skipped: tuple[str, ...] = ()
 
     def summary(self) -> dict[str, Any]:
-        """The ``process --json`` record of this recording."""
+        """The ``process --json`` record of this recording.
+
+        Returns
+        -------
+        dict
+            JSON-able: id, mean speed (rpm), cycles, events, clipped fraction, warnings, ...
+        """
         _, rpm_rev = self.crank.revolution_rpm()
         out = {"id": self.recording_id, "rpm_mean": self.crank.rpm_mean, "cycles": self.crank.n_cycles,
                "events": self.events.to_json() if self.events is not None else [],
@@ -497,7 +511,13 @@ class ProcessResult:
         return out
 
     def to_tree(self) -> dict[str, Any]:
-        """The ``/recordings/<id>/processed`` group."""
+        """The ``/recordings/<id>/processed`` group.
+
+        Returns
+        -------
+        dict
+            Arrays and attributes as :func:`aetool.store.write_tree` writes them.
+        """
         tree: dict[str, Any] = {
             "crank": self.crank.to_tree(), "speed": self.speed.to_tree(), "clipped_fraction": self.clipped_fraction,
             "warnings": list(self.warnings), "history": list(self.history), "config": self.config.to_dict(),
@@ -526,7 +546,18 @@ class ProcessResult:
     def plot(self, gain_dB: float | None = None) -> Any:
         """AE RMS ensemble around TDC with the detected events (amplitudes in dB_AE too when
         the AE preamplifier gain is given); without AE, the combustion analysis (or the crank
-        speed)."""
+        speed).
+
+        Parameters
+        ----------
+        gain_dB : float or None
+            AE preamplifier gain, dB; ``None``: the one stored with the channel, if any.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
+        """
         if self.events is not None and self.ae is not None:
             return self.events.plot(self.ae, gain_dB=gain_dB)
         if self.combustion is not None:
@@ -534,6 +565,13 @@ class ProcessResult:
         return self.crank.plot()
 
     def to_dataframe(self) -> Any:
+        """The crank-angle knots with the speed (see :meth:`CrankAngle.to_dataframe`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per knot.
+        """
         if self.events is None:
             return self.crank.to_dataframe()
         return self.events.to_dataframe()
@@ -583,6 +621,11 @@ def run(recording: Recording, config: PipelineConfig | None = None, progress: bo
         Show a progress bar on stderr.
     windows
         Event windows overriding the configuration's.
+
+    Returns
+    -------
+    ProcessResult
+        Crank angle, AE products (or why they were skipped), pressure, speed, combustion metrics, warnings and history.
     """
     cfg = (config or PipelineConfig()).with_windows(windows)
     versions = _versions()
@@ -803,6 +846,26 @@ def process_store(
     belong to data the store no longer holds). Warnings raised while processing are collected
     into each result's ``warnings`` and re-issued. ``wait_s`` bounds the wait for another
     writer's lock (default :data:`aetool.store.DEFAULT_WAIT_S`).
+
+    Parameters
+    ----------
+    store_path : str or Path
+        The store.
+    rec_ids : sequence of str or None
+        Recordings to process; ``None``: all.
+    config : PipelineConfig or None
+        Configuration (defaults if ``None``).
+    progress : bool
+        Show progress bars on stderr.
+    windows : sequence of (float, float) or None
+        Event windows overriding the configuration's, deg.
+    wait_s : float or None
+        Longest wait for another writer's lock, s.
+
+    Returns
+    -------
+    list of ProcessResult
+        One per recording, in order.
     """
     from aetool.names import check_name
     from aetool.store import (

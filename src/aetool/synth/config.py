@@ -343,7 +343,13 @@ class SynthConfig:
                      cam_angle_deg=self.cam_edge_deg)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able form (events as a list of tables)."""
+        """JSON-able form (events as a list of tables).
+
+        Returns
+        -------
+        dict
+            Every field; events as a list of tables, the slap modes as a list.
+        """
         out = asdict(self)
         out["events"] = [asdict(e) for e in self.events]
         out["slap_modes_hz"] = list(self.slap_modes_hz)

@@ -101,14 +101,53 @@ class SynthResult:
 
     def true_angle_deg(self, t_s: NDArray) -> NDArray:
         """Unwrapped true crank angle in degrees at times ``t_s`` (s after the first sample):
-        0 = gas-exchange TDC of cycle 0, 360 = its combustion TDC."""
+        0 = gas-exchange TDC of cycle 0, 360 = its combustion TDC.
+
+        Parameters
+        ----------
+        t_s : ndarray
+            Times after the first sample, s.
+
+        Returns
+        -------
+        ndarray
+            True unwrapped crank angle, deg.
+        """
         return self.motion.angle_deg(t_s)
 
     def true_time_s(self, theta_deg: NDArray) -> NDArray:
-        """Inverse of :meth:`true_angle_deg`: time in s at unwrapped angle ``theta_deg``."""
+        """Inverse of :meth:`true_angle_deg`: time in s at unwrapped angle ``theta_deg``.
+
+        Parameters
+        ----------
+        theta_deg : ndarray
+            Unwrapped crank angles, deg.
+
+        Returns
+        -------
+        ndarray
+            Times after the first sample, s.
+        """
         return self.motion.time_s(theta_deg)
 
     def signal(self, name: str) -> Signal:
+        """One simulated channel by name.
+
+        Parameters
+        ----------
+        name : str
+            ``"AE"``, ``"Encoder"``, ``"Cam"``, ``"TDC"``, ``"Pressure"`` or ``"Speed"``.
+
+        Returns
+        -------
+        Signal
+            Its raw codes, rate and scaling.
+
+        Raises
+        ------
+        InputError
+            No channel of that name.
+        """
         for sig in self.signals:
             if sig.name == name:
                 return sig
@@ -636,6 +675,24 @@ def channel_map_toml(
     ``scaling`` maps a signal name to the map's ``(scale, offset)`` (default: the format keeps
     the signal's own scaling, so the map adds none); ``sources`` to the name or index the file
     knows it by; ``time_table`` is written as ``[time]``.
+
+    Parameters
+    ----------
+    cfg : SynthConfig
+        The simulation (wheel and operating point).
+    signals : list of Signal
+        The channels as written.
+    scaling : dict or None
+        Signal name → the map's ``(scale, offset)``.
+    sources : dict or None
+        Signal name → the name or index the file knows it by.
+    time_table : dict or None
+        The ``[time]`` table, for text and raw formats.
+
+    Returns
+    -------
+    str
+        The map's TOML (it loads as ``cfg.wheel`` and the operating point).
     """
     scaling = scaling or {}
     sources = sources or {}

@@ -72,19 +72,52 @@ class CrankMotion:
         return y + self._q(np.mod(y, CYCLE))
 
     def angle_deg(self, t_s: ArrayLike) -> NDArray:
-        """Unwrapped crank angle θ(t) in degrees (0 = gas-exchange TDC of cycle 0)."""
+        """Unwrapped crank angle θ(t) in degrees (0 = gas-exchange TDC of cycle 0).
+
+        Parameters
+        ----------
+        t_s : array_like
+            Times, s.
+
+        Returns
+        -------
+        ndarray
+            Unwrapped crank angle, deg.
+        """
         t = np.asarray(t_s, dtype=float)
         return self._big_g_inv(self._y0 + self.omega0 * t + 0.5 * self.alpha * t * t)
 
     def speed_deg_s(self, t_s: ArrayLike) -> NDArray:
-        """Crank speed dθ/dt in °/s."""
+        """Crank speed dθ/dt in °/s.
+
+        Parameters
+        ----------
+        t_s : array_like
+            Times, s.
+
+        Returns
+        -------
+        ndarray
+            Crank speed, deg/s.
+        """
         t = np.asarray(t_s, dtype=float)
         y = self._y0 + self.omega0 * t + 0.5 * self.alpha * t * t
         return (1.0 + self._dq(np.mod(y, CYCLE))) * (self.omega0 + self.alpha * t)
 
     def time_s(self, theta_deg: ArrayLike) -> NDArray:
         """Time in s at which the crank reaches ``theta_deg`` (exact inverse of
-        :meth:`angle_deg`); NaN for angles a run-down never reaches."""
+        :meth:`angle_deg`); NaN for angles a run-down never reaches.
+
+        Parameters
+        ----------
+        theta_deg : array_like
+            Unwrapped crank angles, deg.
+
+        Returns
+        -------
+        ndarray
+            Times, s (NaN where never reached).
+        """
         x = self._big_g(np.asarray(theta_deg, dtype=float)) - self._y0
         disc = self.omega0**2 + 2.0 * self.alpha * x
         with np.errstate(invalid="ignore"):

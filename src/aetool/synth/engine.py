@@ -34,7 +34,18 @@ _STEP_DEG = 0.1  # pressure-trace grid
 
 
 def friction_torque_Nm(rpm: float) -> float:
-    """Engine friction torque, N·m, from the Millington–Hartles fmep correlation."""
+    """Engine friction torque, N·m, from the Millington–Hartles fmep correlation.
+
+    Parameters
+    ----------
+    rpm : float
+        Engine speed, rpm.
+
+    Returns
+    -------
+    float
+        Friction torque, N·m.
+    """
     sp = 2.0 * STROKE_M * rpm / 60.0
     fmep_pa = 1e3 * (75.0 + 48.0 * rpm / 1000.0 + 0.4 * sp * sp)
     return fmep_pa * DISPLACEMENT_M3 / (4.0 * math.pi)
@@ -73,12 +84,42 @@ def _cylinder_pressure_bar(theta_deg: ArrayLike, rpm: float, torque_Nm: float) -
 
 
 def piston_speed(theta_deg: ArrayLike, rpm: float) -> NDArray:
-    """Piston sliding speed ds/dt in m/s (slider-crank, design note)."""
+    """Piston sliding speed ds/dt in m/s (slider-crank, design note).
+
+    Parameters
+    ----------
+    theta_deg : array_like
+        Crank angles, deg.
+    rpm : float
+        Engine speed, rpm.
+
+    Returns
+    -------
+    ndarray
+        Piston speed, m/s.
+    """
     return velocity(theta_deg, CRANK_RADIUS_M, CONROD_M, rpm)
 
 
 def side_thrust_N(theta_deg: ArrayLike, rpm: float, torque_Nm: float, mass_kg: float) -> NDArray:
-    """Piston side thrust F_y in N (eq. 2 corrected, :func:`aetool.engine.slap.side_thrust`)."""
+    """Piston side thrust F_y in N (eq. 2 corrected, :func:`aetool.engine.slap.side_thrust`).
+
+    Parameters
+    ----------
+    theta_deg : array_like
+        Crank angles, deg.
+    rpm : float
+        Engine speed, rpm.
+    torque_Nm : float
+        Brake torque (sets the cylinder pressure), N·m.
+    mass_kg : float
+        Reciprocating mass, kg.
+
+    Returns
+    -------
+    ndarray
+        Side thrust, N.
+    """
     from aetool.engine.slap import side_thrust
 
     gas = (_cylinder_pressure_bar(theta_deg, rpm, torque_Nm) * 1e5 - CRANKCASE_PA) * PISTON_AREA_M2
@@ -119,6 +160,24 @@ def speed_shape(
     constant load + friction torque equal to their mean,
     ``½ J ω² = ½ J ω̄² + ∫ (T_g + T_m − T̄) dθ``. The speed dips through compression and rises
     after combustion TDC. ``fluctuation`` (half peak-to-peak, relative) rescales that shape.
+
+    Parameters
+    ----------
+    rpm : float
+        Mean speed, rpm.
+    torque_Nm : float
+        Brake torque, N·m.
+    inertia_kgm2 : float
+        Rotating inertia of crankshaft and flywheel, kg·m².
+    mass_kg : float
+        Reciprocating mass, kg.
+    fluctuation : float or None
+        Relative half peak-to-peak speed fluctuation to rescale to; ``None``: as computed.
+
+    Returns
+    -------
+    SpeedShape
+        ω/ω̄ over one cycle 0–720 deg.
     """
     th = np.linspace(0.0, 720.0, 14401)
     w_mean = 2.0 * math.pi * rpm / 60.0

@@ -29,7 +29,20 @@ _PINK_A = np.array([1.0, -2.494956002, 2.017265875, -0.522189400])
 
 def quantize(value: NDArray, lsb: float) -> tuple[NDArray, int]:
     """int16 ADC codes of ``value`` with step ``lsb``; out-of-range samples clip at the int16
-    limits like a saturating ADC. Returns the codes and how many samples clipped."""
+    limits like a saturating ADC. Returns the codes and how many samples clipped.
+
+    Parameters
+    ----------
+    value : ndarray
+        Physical values (the channel's unit).
+    lsb : float
+        ADC step (the channel's unit per code).
+
+    Returns
+    -------
+    tuple of (ndarray, int)
+        int16 codes and the number of clipped samples.
+    """
     codes = np.rint(value / lsb)
     clipped = int(np.count_nonzero((codes > 32767) | (codes < -32768)))
     return np.clip(codes, -32768, 32767).astype(np.int16), clipped
@@ -48,6 +61,20 @@ def smooth_step(distance_deg: NDArray, speed_deg_s: NDArray, rise_s: float) -> N
 
     ``distance_deg`` is the signed crank angle past the edge; it is turned into time with the
     instantaneous speed because a pickup's rise time is electrical (seconds), not angular.
+
+    Parameters
+    ----------
+    distance_deg : ndarray
+        Signed crank angle past the edge, deg.
+    speed_deg_s : ndarray
+        Instantaneous crank speed, deg/s.
+    rise_s : float
+        10–90 % rise time, s.
+
+    Returns
+    -------
+    ndarray
+        Level 0–1.
     """
     return 0.5 * (1.0 + np.tanh(distance_deg / speed_deg_s * (_TANH_RISE / rise_s)))
 
@@ -106,7 +133,20 @@ class Transient:
 
 
 def burst_envelope_peak(rise_s: float, decay_s: float) -> float:
-    """Time after onset of the maximum of ``exp(−τ/τd) − exp(−τ/τr)``, s."""
+    """Time after onset of the maximum of ``exp(−τ/τd) − exp(−τ/τr)``, s.
+
+    Parameters
+    ----------
+    rise_s : float
+        Rise time constant τr, s.
+    decay_s : float
+        Decay time constant τd, s.
+
+    Returns
+    -------
+    float
+        Time of the peak after onset, s.
+    """
     return math.log(decay_s / rise_s) * rise_s * decay_s / (decay_s - rise_s)
 
 
@@ -115,6 +155,20 @@ def burst_envelope(tau_s: NDArray, rise_s: float, decay_s: float) -> NDArray:
 
     The classic model of a single AE hit (fast rise through the sensor's response, exponential
     ring-down), e.g. Grosse & Ohtsu, *Acoustic Emission Testing*, 2008, ch. 3.
+
+    Parameters
+    ----------
+    tau_s : ndarray
+        Time after onset, s.
+    rise_s : float
+        Rise time constant, s.
+    decay_s : float
+        Decay time constant, s.
+
+    Returns
+    -------
+    ndarray
+        Envelope, peak 1 (dimensionless).
     """
     tp = burst_envelope_peak(rise_s, decay_s)
     norm = math.exp(-tp / decay_s) - math.exp(-tp / rise_s)
@@ -130,6 +184,22 @@ def burst_waveform(tr: Transient, t_s: NDArray, fs_hz: float, base_seed: int) ->
     wide-band AE sensor on a cast-iron liner rings at), plus 10 % band-limited noise. Their
     beat is faster than 10 µs, so the envelope — whose peak is the event's true angle — is a
     property of the burst and not of one noise draw.
+
+    Parameters
+    ----------
+    tr : Transient
+        The burst.
+    t_s : ndarray
+        Sample times within its span, s.
+    fs_hz : float
+        Sample rate, Hz.
+    base_seed : int
+        Recording seed (the burst's own stream derives from it).
+
+    Returns
+    -------
+    ndarray
+        Samples, V.
     """
     rng = np.random.default_rng([base_seed, *tr.seed])
     # below ~1.1 MS/s the 100–400 kHz band does not fit under Nyquist: the tones move down
@@ -162,6 +232,24 @@ def ring_waveform(tr: Transient, t_s: NDArray, modes_hz: tuple[float, ...], damp
 
     An impulse on a lightly damped structure: ``Σ a_m e^{−ζ ω_m τ} sin(ω_m √(1−ζ²) τ)``;
     modes and damping per Li et al. (2017) §2 (first four liner modes 929–3129 Hz).
+
+    Parameters
+    ----------
+    tr : Transient
+        The slap.
+    t_s : ndarray
+        Sample times within its span, s.
+    modes_hz : tuple of float
+        Liner mode frequencies, Hz.
+    damping : float
+        Modal damping ratio.
+    weights : ndarray
+        Relative mode amplitudes.
+
+    Returns
+    -------
+    ndarray
+        Samples, V.
     """
     tau = t_s - tr.t0_s
     out = np.zeros_like(tau)
@@ -189,6 +277,30 @@ def pulse_train_level(
     ``width_deg`` wide; ``present[k]`` says whether it exists (missing teeth are ``False``).
     The current pulse and both neighbours are summed so that edges close to a block or
     pulse boundary are exact.
+
+    Parameters
+    ----------
+    theta_deg : ndarray
+        Unwrapped crank angles, deg.
+    speed_deg_s : ndarray
+        Crank speed at those angles, deg/s.
+    period_deg : float
+        Period of the train (360 for a wheel, 720 for a cam), deg.
+    first_edge_deg : float
+        Rising edge of pulse 0, deg.
+    pitch_deg : float
+        Pulse spacing, deg.
+    width_deg : float
+        Pulse width, deg.
+    present : ndarray of bool
+        Which pulses exist.
+    rise_s : float
+        Edge rise time, s.
+
+    Returns
+    -------
+    ndarray
+        Level 0–1.
     """
     n = len(present)
     phi = np.mod(theta_deg - first_edge_deg, period_deg)
@@ -204,5 +316,18 @@ def pulse_train_level(
 
 
 def speed_rpm(motion: CrankMotion, t_s: NDArray) -> NDArray:
-    """Instantaneous crank speed in rev/min."""
+    """Instantaneous crank speed in rev/min.
+
+    Parameters
+    ----------
+    motion : CrankMotion
+        The crank motion.
+    t_s : ndarray
+        Times, s.
+
+    Returns
+    -------
+    ndarray
+        Speed, rpm.
+    """
     return motion.speed_deg_s(t_s) / 6.0
