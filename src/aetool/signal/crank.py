@@ -166,6 +166,9 @@ class CrankAngle:
     phase_method: str
     settings: Mapping[str, Any] = field(default_factory=dict)
     diagnostics: Mapping[str, Any] = field(default_factory=dict)
+    #: θ(t) and t(θ) through the knots, built from them (not arguments)
+    _theta: PchipInterpolator = field(init=False, repr=False, compare=False)
+    _time: PchipInterpolator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.knot_times_s, dtype=np.float64)
@@ -520,7 +523,8 @@ def _tooth_edges(enc: Channel, cfg: CrankSettings, diag: dict[str, Any]) -> tupl
         mids = 0.5 * (times[1:] + times[:-1])
         limit = width_deg / pitch * _local_period(times, pol, mids)
         before = times.size
-        times, pol = remove_glitches(times, pol, limit)
+        # remove_glitches compares per edge, so an array of limits works (annotated float)
+        times, pol = remove_glitches(times, pol, limit)  # type: ignore[arg-type]
         times, pol = _drop_narrow_pulses(times, pol)
         diag["glitch_edges_removed"] = int(before - times.size)
     diag["min_pulse_deg"] = width_deg
@@ -799,8 +803,8 @@ def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, c
             missed.append(float(mid))
             missed_pos.append(i - ga)
             emit(q, np.insert(seg_edges, i - ga, mid))
-        elif count == seg + 1 and _extra_tooth(r, ga + 1, gb) is not None:
-            i = _extra_tooth(r, ga + 1, gb)  # period index before the spurious edge i + 1
+        elif count == seg + 1 and (spurious := _extra_tooth(r, ga + 1, gb)) is not None:
+            i = spurious  # period index before the spurious edge i + 1
             extra.append(float(edges[i + 1]))
             emit(q, np.delete(seg_edges, i + 1 - (ga + 1)))
         elif count == seg - 1 and ok.all() and gap_period is not None and max(r[ga], r[gb]) > gap_period + 0.5:
@@ -915,7 +919,8 @@ def _from_angle_channel(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]
     period = 720.0 if probe_max > 400.0 else 360.0
     knots_t: list[np.ndarray] = []
     knots_a: list[np.ndarray] = []
-    prev_raw = prev_unw = None
+    prev_raw: float | None = None
+    prev_unw = 0.0
     chunk = cfg.chunk_samples - cfg.chunk_samples % step
     for start, block in ch.iter_values(chunk):
         if prev_raw is None:
@@ -1047,7 +1052,7 @@ def _resolve_phase(rec: Recording, cfg: CrankSettings, t: np.ndarray, theta_p: n
     # pressure: per candidate, median over cycles of the max pressure near its firing TDC
     p = rec.channel("pressure")
     w = cfg.pressure_window_deg
-    peaks = [dict() for _ in candidates]
+    peaks: list[dict[int, float]] = [{} for _ in candidates]
     for start, block in p.iter_values(cfg.chunk_samples):
         tt = p.t0_s + (start + np.arange(block.size)) / p.fs_hz
         inside = (tt >= t[0]) & (tt <= t[-1])
@@ -1133,7 +1138,8 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
     times, pol, th = detect_edges(enc, threshold, chunk_samples, hysteresis, tracking=True)
     if times.size > 2:
         mids = 0.5 * (times[1:] + times[:-1])
-        times, pol = remove_glitches(times, pol, 0.2 * _local_period(times, pol, mids) / 1.0)
+        # a limit per edge (remove_glitches compares elementwise; it is annotated float)
+        times, pol = remove_glitches(times, pol, 0.2 * _local_period(times, pol, mids))  # type: ignore[arg-type]
     rising = times[pol == 1]
     if rising.size < 20:
         raise InputError(f"encoder channel {enc.name!r}: {rising.size} rising edges; too few to check the wheel "
@@ -1181,8 +1187,8 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
             heights.setdefault(k + shift, []).append(h)
     med = {k: float(np.median(v)) for k, v in heights.items()}
     typical = float(np.median(list(med.values()))) if med else math.nan
-    weakest = min(med, key=med.get) if med else None
-    weak = None if weakest is None else {"tooth": int(weakest), "height": med[weakest], "median_height": typical,
+    weakest = min(med, key=lambda k: med[k]) if med else None
+    weak: dict[str, Any] | None = None if weakest is None else {"tooth": int(weakest), "height": med[weakest], "median_height": typical,
                                           "relative": med[weakest] / typical if typical else math.nan,
                                           "unit": enc.unit}
     edge = "falling" if inverted else "rising"

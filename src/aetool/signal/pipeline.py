@@ -585,7 +585,7 @@ class ProcessResult:
 
         steps = " → ".join(html.escape(str(h.get("step", "?"))) for h in self.history)
         return (head + f"applied: {steps or 'nothing'}<br>"
-                + events_html(self.events, self.ae.attrs.get("gain_dB")))
+                + events_html(self.events, None if self.ae is None else self.ae.attrs.get("gain_dB")))
 
 
 def _json_tree(d: Any) -> Any:
@@ -729,12 +729,12 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
     with progress_bar(total=n, desc=f"process {recording.id}", unit="S", unit_scale=True, enabled=progress) as bar:
         for start, block in stream:
             binner.add(start, block)
-            if stft_stream is not None:
+            if stft_stream is not None and spectrum is not None:
                 p, power = stft_stream.add(block)
                 if p.size:
                     spectrum.add(p, power)
             bar.update(block.size)
-        if stft_stream is not None:
+        if stft_stream is not None and spectrum is not None:
             p, power = stft_stream.finish()
             if p.size:
                 spectrum.add(p, power)
@@ -744,7 +744,7 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
                                                   "lookahead_samples": lookahead_samples(sos), **versions}))
     if cfg.denoise.enabled:
         history.append(history_entry("denoise", {**asdict(cfg.denoise), "channel": ae.name,
-                                                 "block_margin": block_margin(dn_settings.wavelet, dn_settings.level),
+                                                 "block_margin": block_margin(cfg.denoise.wavelet, cfg.denoise.level),
                                                  "chunk_samples": chunk, **versions}))
     if gaps:
         _mask_gaps(binner, gaps, ae, cfg, fs, dn_settings, warn)

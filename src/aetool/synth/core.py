@@ -272,7 +272,7 @@ class _Synth:
         for ie, ev in enumerate(cfg.events):
             factor = self._event_amplitude_factor(ev.scaling, ev.angle_deg)
             nominal_amp = ev.amplitude_V * factor
-            rows = {"cycles": [], "per_cycle_deg": [], "per_cycle_t_s": [],
+            rows: dict[str, list[float]] = {"cycles": [], "per_cycle_deg": [], "per_cycle_t_s": [],
                     "per_cycle_amplitude_V": []}
             for k in self._cycle_range():
                 jitter = float(rng.normal(0.0, ev.jitter_deg)) if ev.jitter_deg > 0 else 0.0
@@ -552,7 +552,7 @@ class _Synth:
         s_fs = fs if self.single_rate else cfg.speed_fs_hz
         lsb_ae = cfg.adc_full_scale_V / 32768.0
         encoder, glitches = self._encoder(teeth, weak, first_edge, bar)
-        signals = [Signal("AE", ae, fs, "V", lsb_ae)] if cfg.ae else []
+        signals = [Signal("AE", ae, fs, "V", lsb_ae)] if ae is not None else []
         signals.append(Signal("Encoder", encoder, fs, "V", LSB_MARKER_V))
         if cfg.wheel_missing == 0:
             signals.append(Signal("TDC", self._marker("TDC", _S_TDC, tdc, bar), fs, "V",
