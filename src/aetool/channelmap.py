@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from aetool.config import OMIT, Document, Key, Table, read_text
 from aetool.errors import InputError
 from aetool.formats.base import SourceChannel, SourceHeader
+from aetool.lubrication.case import ENGINE_GEOMETRY_KEYS
 from aetool.wheel import WHEEL_KEYS, Wheel
 
 ROLES = ("ae", "encoder", "tdc", "cam", "speed", "pressure", "angle")
@@ -107,15 +108,12 @@ CHANNEL_KEYS: tuple[Key, ...] = (
     Key("offset", "number", 0.0),
     Key("gain_dB", "number", None, lo=-200.0, hi=200.0, hi_open=True, lo_open=True),
 )
-#: keys of ``[engine]`` (operating point and geometry), checked and kept as given (in the
-#: units of their names: the combustion analysis reads them so)
+#: keys of ``[engine]`` (operating point and geometry), each optional, checked and kept as
+#: given (in the units of their names: the combustion analysis reads them so). Geometry and
+#: speed follow the case files' rule; the torque may be negative (a motored run).
 ENGINE_KEYS: tuple[Key, ...] = (
-    Key("rpm", "number", OMIT, lo=0.0, lo_open=True),
+    *(replace(k, default=OMIT) for k in ENGINE_GEOMETRY_KEYS),
     Key("torque_Nm", "number", OMIT),
-    Key("bore_mm", "number", OMIT, lo=0.0, lo_open=True),
-    Key("stroke_mm", "number", OMIT, lo=0.0, lo_open=True),
-    Key("conrod_mm", "number", OMIT, lo=0.0, lo_open=True),
-    Key("compression_ratio", "number", OMIT, lo=0.0, lo_open=True),
 )
 #: keys of ``[time]`` that are checked here (the rest belong to the text and binary readers)
 TIME_KEYS: tuple[Key, ...] = (Key("fs_hz", "number", OMIT, lo=0.0, lo_open=True),)

@@ -23,7 +23,7 @@ import difflib
 import math
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -405,7 +405,8 @@ class Checked:
     """Base of a settings dataclass whose fields are declared by keys: after construction
     every field is checked (:func:`check_keys`) against the keys, under the table's name.
 
-    A subclass names both: ``class Oil(Checked, table="oil", keys=OIL_KEYS)``.
+    A subclass names both, ``class Oil(Checked, table="oil", keys=OIL_KEYS)``, or gives
+    each field its key: ``viscosity: float = field(metadata={"key": Key("viscosity_Pas")})``.
     """
 
     TABLE: ClassVar[str] = ""
@@ -416,9 +417,24 @@ class Checked:
         if table:
             cls.TABLE, cls.KEYS = table, keys
 
+    @classmethod
+    def keys(cls) -> tuple[Key, ...]:
+        """The keys that declare the fields.
+
+        Returns
+        -------
+        tuple of Key
+            ``KEYS`` as given to the class, else each field's ``metadata["key"]`` (its
+            :attr:`Key.attr` set to the field's name).
+        """
+        if not cls.KEYS:
+            cls.KEYS = tuple(replace(f.metadata["key"], attr=f.name) for f in fields(cls)  # type: ignore[arg-type]
+                             if "key" in f.metadata)
+        return cls.KEYS
+
     def __post_init__(self) -> None:
         """Check the fields (see :func:`check_keys`)."""
-        check_keys(self, self.TABLE, self.KEYS)
+        check_keys(self, self.TABLE, self.keys())
 
 
 class Table:

@@ -47,12 +47,16 @@ def _in(name: str, lo: float, hi: float, **kw: Any) -> Key:
 # --------------------------------------------------------------------------------------------
 # the keys of each table (ranges in the unit of the key's name)
 
-ENGINE_KEYS = (
+#: the engine's geometry and speed, the same in a case file and a channel map's ``[engine]``
+ENGINE_GEOMETRY_KEYS = (
     _pos("bore_mm"),
     _pos("stroke_mm"),
     _pos("conrod_mm"),
     _in("compression_ratio", 1.0, 40.0, lo_open=True),
     _in("rpm", 0.0, 20000.0, lo_open=True),
+)
+ENGINE_KEYS = (
+    *ENGINE_GEOMETRY_KEYS,
     _in("torque_Nm", 0.0, 1e5, attr="torque"),
     _pos("reciprocating_mass_kg", attr="reciprocating_mass"),
     _in("piston_clearance_mm", 0.0, 10.0),
@@ -252,81 +256,47 @@ class Ring:
         return table_profile(x, self.profile_x, self.profile_h, self.axial_height)
 
 
-LINER_KEYS = (
-    _pos("roughness_um"),
-    _pos("youngs_modulus_GPa"),
-    _in("poisson_ratio", 0.0, 0.5, hi_open=True),
-    _in("temperature_tdc_C", -30.0, 350.0),
-    _in("temperature_bdc_C", -30.0, 350.0),
-)
-
-
 @dataclass(frozen=True)
-class Liner(Checked, table="liner", keys=LINER_KEYS):
+class Liner(Checked, table="liner"):
     """Liner surface and temperature. Roughness m, modulus Pa, temperatures K."""
 
-    roughness: float
-    youngs_modulus: float
-    poisson_ratio: float
-    temperature_tdc: float
-    temperature_bdc: float
-
-
-OIL_KEYS = (
-    _pos("viscosity_Pas", attr="viscosity"),
-    _in("viscosity_temperature_C", -30.0, 300.0),
-    _pos("density_kgm3", attr="density"),
-    _in("roelands_Z", 0.0, 2.0, lo_open=True),
-    _in("roelands_S", 0.0, 5.0, lo_open=True),
-    _in("ambient_temperature_C", -50.0, 100.0),
-)
+    roughness: float = field(metadata={"key": _pos("roughness_um")})
+    youngs_modulus: float = field(metadata={"key": _pos("youngs_modulus_GPa")})
+    poisson_ratio: float = field(metadata={"key": _in("poisson_ratio", 0.0, 0.5, hi_open=True)})
+    temperature_tdc: float = field(metadata={"key": _in("temperature_tdc_C", -30.0, 350.0)})
+    temperature_bdc: float = field(metadata={"key": _in("temperature_bdc_C", -30.0, 350.0)})
 
 
 @dataclass(frozen=True)
-class Oil(Checked, table="oil", keys=OIL_KEYS):
+class Oil(Checked, table="oil"):
     """Lubricant. Viscosity Pa·s at ``viscosity_temperature`` (K), density kg/m³."""
 
-    viscosity: float
-    viscosity_temperature: float
-    density: float
-    roelands_Z: float
-    roelands_S: float
-    ambient_temperature: float
-
-
-CONTACT_KEYS = (
-    _pos("sigma_beta_mu"),
-    _pos("sigma_over_beta"),
-    _in("boundary_friction", 0.0, 1.0),
-    Key("f52", "string", choices=("exact", "fit")),
-    Key("modulus", "string", choices=("1/E", "2/E")),
-)
+    viscosity: float = field(metadata={"key": _pos("viscosity_Pas")})
+    viscosity_temperature: float = field(metadata={"key": _in("viscosity_temperature_C", -30.0, 300.0)})
+    density: float = field(metadata={"key": _pos("density_kgm3")})
+    roelands_Z: float = field(metadata={"key": _in("roelands_Z", 0.0, 2.0, lo_open=True)})
+    roelands_S: float = field(metadata={"key": _in("roelands_S", 0.0, 5.0, lo_open=True)})
+    ambient_temperature: float = field(metadata={"key": _in("ambient_temperature_C", -50.0, 100.0)})
 
 
 @dataclass(frozen=True)
-class Contact(Checked, table="contact", keys=CONTACT_KEYS):
+class Contact(Checked, table="contact"):
     """Greenwood–Tripp and boundary friction parameters (dimensionless)."""
 
-    sigma_beta_mu: float
-    sigma_over_beta: float
-    boundary_friction: float
-    f52: str
-    modulus: str
-
-
-BOUNDARY_KEYS = (
-    _in("inter_ring_fraction", 0.0, 1.0),
-    _in("cavitation_pressure_Pa", -101325.0, 1e6, attr="cavitation_pressure"),
-)
+    sigma_beta_mu: float = field(metadata={"key": _pos("sigma_beta_mu")})
+    sigma_over_beta: float = field(metadata={"key": _pos("sigma_over_beta")})
+    boundary_friction: float = field(metadata={"key": _in("boundary_friction", 0.0, 1.0)})
+    f52: str = field(metadata={"key": Key("f52", "string", choices=("exact", "fit"))})
+    modulus: str = field(metadata={"key": Key("modulus", "string", choices=("1/E", "2/E"))})
 
 
 @dataclass(frozen=True)
-class Boundary(Checked, table="boundary", keys=BOUNDARY_KEYS):
+class Boundary(Checked, table="boundary"):
     """Edge pressures: inter-ring gauge pressure = fraction × cylinder gauge pressure; cavitation
     pressure (gauge, Pa)."""
 
-    inter_ring_fraction: float
-    cavitation_pressure: float
+    inter_ring_fraction: float = field(metadata={"key": _in("inter_ring_fraction", 0.0, 1.0)})
+    cavitation_pressure: float = field(metadata={"key": _in("cavitation_pressure_Pa", -101325.0, 1e6)})
 
 
 @dataclass(frozen=True)
@@ -601,10 +571,10 @@ def _build(doc: Document, text: str, base_dir: str) -> Case:
         engine,
         _pressure(doc.table("pressure")),
         _ring(doc.table("ring")),
-        doc.table("liner").build(Liner, LINER_KEYS),
-        doc.table("oil").build(Oil, OIL_KEYS),
-        doc.table("contact").build(Contact, CONTACT_KEYS),
-        doc.table("boundary").build(Boundary, BOUNDARY_KEYS),
+        doc.table("liner").build(Liner, Liner.keys()),
+        doc.table("oil").build(Oil, Oil.keys()),
+        doc.table("contact").build(Contact, Contact.keys()),
+        doc.table("boundary").build(Boundary, Boundary.keys()),
         _ring_pack(doc.table("ring_pack")),
         _numerics(doc.table("numerics", {})),
         doc.table("output", {}).build(Output, _file(OUTPUT_KEYS)),

@@ -100,6 +100,8 @@ DENOISE_KEYS = (
     Key("method", "string", choices=METHODS),
     Key("mode", "string", choices=MODES),
     Key("sigma_mode", "string", choices=SIGMA_MODES),
+    Key("sigma", "number", None, lo=0.0, lo_open=True, unit="signal unit"),
+    Key("threshold", "number", None, lo=0.0, unit="signal unit"),
 )
 ANGLE_KEYS = (_bounded("angle", "bin_deg"), _bounded("angle", "channel_bin_deg"))
 STFT_KEYS = (
@@ -161,42 +163,33 @@ class HighpassConfig(Checked, table="highpass", keys=HIGHPASS_KEYS):
 
 
 @dataclass(frozen=True)
-class DenoiseConfig:
-    """``[denoise]``: wavelet shrinkage (see :mod:`aetool.signal.denoise`).
+class DenoiseConfig(DenoiseSettings):
+    """``[denoise]``: the denoiser's own settings (:class:`DenoiseSettings`: wavelet, level,
+    rules, known σ or threshold) and whether the stage runs.
 
     Attributes
     ----------
     enabled : bool
-        Apply it.
-    wavelet : str
-        An orthogonal discrete PyWavelets wavelet (``"sym4"``).
-    level : int
-        Decomposition levels, 1–20.
-    method, mode, sigma_mode : str
-        Threshold rule, shrinkage and noise estimate (:class:`DenoiseSettings`).
+        Apply the wavelet shrinkage.
     """
 
     enabled: bool = True
-    wavelet: str = "sym4"
+    #: a fixed depth: the pipeline's block margins and gap masks are sized by it
     level: int = 5
-    method: str = "BayesShrink"
-    mode: str = "soft"
-    sigma_mode: str = "level"
 
     def __post_init__(self) -> None:
         check_keys(self, "denoise", DENOISE_KEYS)
-        self.settings()  # the wavelet and the method/mode combination are checked there
+        super().__post_init__()  # the wavelet and the method/mode combination
 
     def settings(self) -> DenoiseSettings:
-        """The denoiser's settings.
+        """The denoiser's settings without the on/off switch.
 
         Returns
         -------
         DenoiseSettings
-            The same wavelet, level and rules.
+            The same wavelet, level, rules, σ and threshold.
         """
-        return DenoiseSettings(wavelet=self.wavelet, level=self.level, method=self.method, mode=self.mode,
-                               sigma_mode=self.sigma_mode)
+        return DenoiseSettings(**{f.name: getattr(self, f.name) for f in fields(DenoiseSettings)})
 
 
 @dataclass(frozen=True)
