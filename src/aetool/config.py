@@ -468,7 +468,7 @@ class Table:
         Parameters
         ----------
         key : str
-            The key.
+            The key that is wrong.
         value : Any
             Its value as given.
         why : str
@@ -487,7 +487,7 @@ class Table:
         Parameters
         ----------
         key : str
-            The key.
+            The key looked for.
 
         Returns
         -------
@@ -502,7 +502,7 @@ class Table:
         Parameters
         ----------
         key : str
-            The key.
+            The key to read.
         default : Any
             Returned when the key is left out; :data:`REQUIRED`: the key must be given.
 

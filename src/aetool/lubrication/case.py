@@ -13,7 +13,7 @@ required.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -63,25 +63,6 @@ ENGINE_KEYS = (
 )
 #: informative keys of ``[engine]``, read and not used (see the case files' comment)
 ENGINE_INFO_KEYS = (Key("displacement_L", "number", OMIT, lo=0.0, lo_open=True),)
-PRESSURE_COMMON_KEYS = (
-    Key("source", "string", choices=("model", "trace")),
-    _pos("ambient_bar"),
-)
-PRESSURE_MODEL_KEYS = (
-    _in("peak_bar", 1.0, 400.0, lo_open=True),
-    _pos("intake_bar"),
-    _pos("exhaust_bar"),
-    _in("soi_deg_btdc", -20.0, 60.0, unit="deg"),
-    _in("ignition_delay_ms", 0.0, 10.0),
-    _in("duration_deg", 1.0, 180.0),
-    _pos("wiebe_a"),
-    _in("wiebe_m", -0.9, 10.0, lo_open=True, unit="-"),
-    _in("n_compression", 1.0, 1.67, lo_open=True),
-    _in("n_expansion", 1.0, 1.67, lo_open=True),
-    _in("ivc_deg", 180.0, 300.0),
-    _in("evo_deg", 400.0, 540.0),
-)
-PRESSURE_TRACE_KEYS = (Key("file", "string", expected="a path to a CSV trace"),)
 RING_KEYS = (
     Key("name", "string", "top"),
     _pos("axial_height_mm"),
@@ -176,29 +157,48 @@ class Pressure:
     Pressures are absolute, Pa; angles °CA; the ignition delay s.
     """
 
-    source: str
-    ambient: float
-    peak: float = float("nan")
-    intake: float = float("nan")
-    exhaust: float = float("nan")
-    soi_deg_btdc: float = float("nan")
-    ignition_delay: float = float("nan")
-    duration_deg: float = float("nan")
-    wiebe_a: float = float("nan")
-    wiebe_m: float = float("nan")
-    n_compression: float = float("nan")
-    n_expansion: float = float("nan")
-    ivc_deg: float = float("nan")
-    evo_deg: float = float("nan")
-    file: str = ""
+    source: str = field(metadata={"key": Key("source", "string", choices=("model", "trace")), "for": "all"})
+    ambient: float = field(metadata={"key": _pos("ambient_bar"), "for": "all"})
+    peak: float = field(default=math.nan, metadata={"key": _in("peak_bar", 1.0, 400.0, lo_open=True)})
+    intake: float = field(default=math.nan, metadata={"key": _pos("intake_bar")})
+    exhaust: float = field(default=math.nan, metadata={"key": _pos("exhaust_bar")})
+    soi_deg_btdc: float = field(default=math.nan, metadata={"key": _in("soi_deg_btdc", -20.0, 60.0, unit="deg")})
+    ignition_delay: float = field(default=math.nan, metadata={"key": _in("ignition_delay_ms", 0.0, 10.0)})
+    duration_deg: float = field(default=math.nan, metadata={"key": _in("duration_deg", 1.0, 180.0)})
+    wiebe_a: float = field(default=math.nan, metadata={"key": _pos("wiebe_a")})
+    wiebe_m: float = field(default=math.nan, metadata={"key": _in("wiebe_m", -0.9, 10.0, lo_open=True, unit="-")})
+    n_compression: float = field(default=math.nan, metadata={"key": _in("n_compression", 1.0, 1.67, lo_open=True)})
+    n_expansion: float = field(default=math.nan, metadata={"key": _in("n_expansion", 1.0, 1.67, lo_open=True)})
+    ivc_deg: float = field(default=math.nan, metadata={"key": _in("ivc_deg", 180.0, 300.0)})
+    evo_deg: float = field(default=math.nan, metadata={"key": _in("evo_deg", 400.0, 540.0)})
+    file: str = field(default="", metadata={"key": Key("file", "string", expected="a path to a CSV trace"),
+                                            "for": "trace"})
+
+    @classmethod
+    def keys_for(cls, source: str) -> tuple[Key, ...]:
+        """The keys of a pressure source.
+
+        Parameters
+        ----------
+        source : str
+            ``"all"`` (the keys every source has: ``source``, ``ambient_bar``), ``"model"`` or
+            ``"trace"``.
+
+        Returns
+        -------
+        tuple of Key
+            Their declarations, in field order.
+        """
+        return tuple(replace(f.metadata["key"], attr=f.name) for f in fields(cls)
+                     if f.metadata.get("for", "model") == source)
 
     def __post_init__(self) -> None:
-        check_keys(self, "pressure", PRESSURE_COMMON_KEYS)
+        check_keys(self, "pressure", self.keys_for("all"))
         if self.source == "trace":
             if not self.file:
                 raise InputError("[pressure] file is missing; expected a CSV trace path when source = 'trace'")
             return
-        check_keys(self, "pressure", PRESSURE_MODEL_KEYS)
+        check_keys(self, "pressure", self.keys_for("model"))
 
 
 @dataclass(frozen=True)
@@ -483,8 +483,6 @@ class Case:
         Case
             The copy (its numerics checked).
         """
-        from dataclasses import replace
-
         return replace(self, numerics=replace(self.numerics, **changes))
 
     def to_dict(self) -> dict[str, Any]:
@@ -509,15 +507,13 @@ TABLES = ("case", "engine", "pressure", "ring", "liner", "oil", "contact", "boun
 def _file(keys: tuple[Key, ...]) -> tuple[Key, ...]:
     """The keys as a file gives them: a key with a default may be left out, and the
     dataclass's own default then applies."""
-    from dataclasses import replace
-
     return tuple(k if k.default is REQUIRED else replace(k, default=OMIT) for k in keys)
 
 
 def _pressure(t: Table) -> Pressure:
-    source = t.get(PRESSURE_COMMON_KEYS[0])
-    return t.build(Pressure, PRESSURE_COMMON_KEYS[1:] + (PRESSURE_MODEL_KEYS if source == "model" else
-                                                         PRESSURE_TRACE_KEYS), source=source)
+    common = Pressure.keys_for("all")
+    source = t.get(common[0])
+    return t.build(Pressure, common[1:] + Pressure.keys_for(source), source=source)
 
 
 def _ring(t: Table) -> Ring:
@@ -537,8 +533,6 @@ def _numerics(t: Table) -> Numerics:
 
 
 def _default(key: Key, default: Any) -> Key:
-    from dataclasses import replace
-
     return replace(key, default=default)
 
 

@@ -187,7 +187,7 @@ class CrankAngle:
         Parameters
         ----------
         t_s : array_like
-            Times, s.
+            Times at which the angle is wanted, s.
 
         Returns
         -------
@@ -220,7 +220,7 @@ class CrankAngle:
         Parameters
         ----------
         t_s : array_like
-            Times, s.
+            Times at which the speed is wanted, s.
 
         Returns
         -------

@@ -77,7 +77,7 @@ class CrankMotion:
         Parameters
         ----------
         t_s : array_like
-            Times, s.
+            Times after the start of the motion, s.
 
         Returns
         -------
@@ -93,7 +93,7 @@ class CrankMotion:
         Parameters
         ----------
         t_s : array_like
-            Times, s.
+            Times at which dθ/dt is evaluated, s.
 
         Returns
         -------

@@ -89,9 +89,9 @@ def piston_speed(theta_deg: ArrayLike, rpm: float) -> NDArray:
     Parameters
     ----------
     theta_deg : array_like
-        Crank angles, deg.
+        Crank angles of the cycle (0–720), deg.
     rpm : float
-        Engine speed, rpm.
+        Mean engine speed, rpm.
 
     Returns
     -------
@@ -107,9 +107,9 @@ def side_thrust_N(theta_deg: ArrayLike, rpm: float, torque_Nm: float, mass_kg: f
     Parameters
     ----------
     theta_deg : array_like
-        Crank angles, deg.
+        Crank angles, combustion TDC at 360, deg.
     rpm : float
-        Engine speed, rpm.
+        Engine speed (sets the inertia forces), rpm.
     torque_Nm : float
         Brake torque (sets the cylinder pressure), N·m.
     mass_kg : float

@@ -190,7 +190,7 @@ def burst_waveform(tr: Transient, t_s: NDArray, fs_hz: float, base_seed: int) ->
     tr : Transient
         The burst.
     t_s : ndarray
-        Sample times within its span, s.
+        Times of the samples inside the burst's span, s.
     fs_hz : float
         Sample rate, Hz.
     base_seed : int
@@ -238,7 +238,7 @@ def ring_waveform(tr: Transient, t_s: NDArray, modes_hz: tuple[float, ...], damp
     tr : Transient
         The slap.
     t_s : ndarray
-        Sample times within its span, s.
+        Times of the samples from the impact on, s.
     modes_hz : tuple of float
         Liner mode frequencies, Hz.
     damping : float
