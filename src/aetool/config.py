@@ -195,18 +195,21 @@ class Key:
         Returns
         -------
         Any
-            The value in the key's own unit (rounded to 12 significant digits, so that a bound given in the file's unit is met exactly).
+            The value in the key's own unit, rounded to 12 significant digits (so that a
+            bound given in the file's unit is met exactly).
         """
         factor, offset = self._factor()
-        if (factor, offset) == (1.0, 0.0) or not _is_number(value):
-            if (
-                self.kind == "numbers"
-                and isinstance(value, tuple)
-                and (factor, offset) != (1.0, 0.0)
-            ):
-                return tuple((v - offset) / factor if _is_number(v) else v for v in value)
+        if (factor, offset) == (1.0, 0.0):
             return value
-        return (value - offset) / factor
+
+        def back(v: Any) -> Any:
+            if not _is_number(v) or not math.isfinite(v):
+                return v
+            return float(f"{(v - offset) / factor:.12g}")  # 0.01 m is 10 mm, not 10.000000000000002
+
+        if self.kind == "numbers" and isinstance(value, tuple):
+            return tuple(back(v) for v in value)
+        return back(value)
 
     def range_text(self) -> str:
         """The range as the messages word it (``> 0 mm``, ``a value in [0, 1]``).
