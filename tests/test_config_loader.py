@@ -60,7 +60,7 @@ GOOD = "bore_mm = 125\npeak_bar = 86.0\ntemperature_C = 140.0\n"
     [
         (
             "peak_bar = 86.0\ntemperature_C = 140.0\n",
-            "run.toml: [engine] bore_mm is missing; add it to the table",
+            "run.toml: [engine]: missing key 'bore_mm'; add it to the table",
         ),
         (
             GOOD + "bore_m = 1\n",

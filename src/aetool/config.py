@@ -523,7 +523,7 @@ class Table:
         if key in self.data:
             return self.data[key]
         if default is REQUIRED:
-            raise InputError(f"{self._head()}[{self.name}] {key} is missing; add it to the table")
+            raise InputError(f"{self._head()}[{self.name}]: missing key {key!r}; add it to the table")
         return default
 
     def get(self, key: Key) -> Any:

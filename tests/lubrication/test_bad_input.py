@@ -29,7 +29,7 @@ def _run(tmp_path: Path, text: str, capsys, *extra: str) -> tuple[int, str, Path
 
 
 BAD = [
-    ("missing key", "bore_mm", None, ["[engine] bore_mm is missing", "case.toml"]),
+    ("missing key", "bore_mm", None, ["[engine]: missing key 'bore_mm'", "case.toml"]),
     ("negative length", "bore_mm", "bore_mm = -125.0", ["[engine] bore_mm = -125.0: expected > 0 mm"]),
     ("zero length", "axial_height_mm", "axial_height_mm = 0.0", ["[ring] axial_height_mm = 0.0: expected > 0 mm"]),
     ("zero roughness", "roughness_um", "roughness_um = 0", ["[ring] roughness_um = 0: expected > 0 µm"]),
