@@ -43,9 +43,11 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import median_filter
 
+from aetool.config import Key, check_keys, setting_error
 from aetool.errors import InputError
 from aetool.recording import Channel, Recording
 from aetool.signal.edges import debounce, detect_edges, find_edges, pulse_edges_in, remove_glitches
+from aetool.wheel import Wheel
 
 #: default plausible speed range, rpm
 RPM_RANGE = (100.0, 10000.0)
@@ -53,122 +55,80 @@ RPM_RANGE = (100.0, 10000.0)
 _KNOTS_PER_S = 20000.0
 
 
-@dataclass(frozen=True)
-class CrankSettings:
-    """Settings of crank decoding: the ``[crank]`` table plus decoding limits.
+#: the decoder's own ``[crank]`` settings beyond the wheel (:data:`aetool.wheel.WHEEL_KEYS`)
+DECODE_KEYS: tuple[Key, ...] = (
+    Key("rpm_min", "number", RPM_RANGE[0], lo=0.0, lo_open=True),
+    Key("rpm_max", "number", RPM_RANGE[1], lo=0.0, lo_open=True),
+    Key("max_repairs", "integer", 10, lo=0),
+    Key("min_period_fraction", "number", 0.3, lo=0.0, hi=1.0, hi_open=True),
+    Key("pressure_window_deg", "number", 40.0, lo=0.0, hi=180.0, lo_open=True),
+    Key("min_cycles", "integer", 2, lo=1),
+    Key("chunk_samples", "integer", 1 << 22, lo=1024),
+    Key("source", "string", "auto", choices=("auto", "encoder", "angle", "speed")),
+)
 
-    Parameters
+
+@dataclass(frozen=True)
+class CrankSettings(Wheel):
+    """Settings of crank decoding: the wheel (:class:`aetool.wheel.Wheel`, the ``[crank]``
+    table, with its one rule for decodable wheels) plus decoding limits.
+
+    Attributes
     ----------
-    teeth, missing, gaps
-        Tooth positions per revolution (including the missing ones), missing teeth per gap,
-        gaps per revolution (1, or 2 for 36-2-2 style wheels). ``missing = 0``: plain encoder
-        with ``teeth`` pulses per revolution plus a ``tdc`` marker.
-    tdc_offset_deg
-        Crank degrees from the reference edge to TDC; ``None`` (not given): 0° with a warning
-        (estimate it from a motored cycle, :func:`aetool.engine.combustion.tdc_from_pressure`).
-    edge
-        ``"rising"`` or ``"falling"``: which edge marks a tooth.
-    phase
-        ``"pressure"``, ``"cam"`` or ``"none"``.
-    threshold
-        Mid (timing) level in the encoder's unit, or ``"auto"`` (follows the local envelope of
-        the tooth signal, see :mod:`aetool.signal.edges`).
-    hysteresis
-        Half-width of the Schmitt band as a fraction of the (local) swing, 0 < h < 0.5;
-        ``None``: 0.2 for ``"auto"``, 0.3 for a numeric threshold.
-    min_pulse_deg
-        Pulses (and dropouts) narrower than this many crank degrees are glitches and dropped;
-        ``None``: a fifth of the tooth pitch.
-    rpm_min, rpm_max
+    rpm_min, rpm_max : float
         Plausible speed range in rpm; a revolution outside it is an error.
-    max_repairs
+    max_repairs : int
         Missed/extra teeth that may be repaired before the recording is refused.
-    min_period_fraction
+    min_period_fraction : float
         Edges closer than this fraction of the shortest plausible tooth period (at ``rpm_max``)
         are bounce and dropped.
-    cam_angle_deg
-        Nominal crank angle (0–720°) of the cam marker's rising edge; within ±90° is enough
-        for one-gap wheels (default 180°: the edge lies in the revolution 0–360°).
-    pressure_window_deg
-        Half-width of the window around each candidate TDC searched for the pressure peak.
-    min_cycles
+    pressure_window_deg : float
+        Half-width of the window around each candidate TDC searched for the pressure peak, deg.
+    min_cycles : int
         Complete 720° cycles required.
-    chunk_samples
+    chunk_samples : int
         Samples per block when streaming a channel.
-    source
+    source : str
         ``"auto"`` (encoder, else angle, else speed), or one of those roles.
+
+    Notes
+    -----
+    ``hysteresis`` ``None`` means 0.2 for ``threshold = "auto"`` and 0.3 for a numeric one;
+    ``cam_angle_deg`` within ±90° of the true edge is enough for one-gap wheels.
     """
 
-    teeth: int = 60
-    missing: int = 2
-    gaps: int = 1
-    tdc_offset_deg: float | None = None
-    edge: str = "rising"
-    phase: str = "pressure"
-    threshold: float | str = "auto"
-    hysteresis: float | None = None
-    min_pulse_deg: float | None = None
     rpm_min: float = RPM_RANGE[0]
     rpm_max: float = RPM_RANGE[1]
     max_repairs: int = 10
     min_period_fraction: float = 0.3
-    cam_angle_deg: float = 180.0
     pressure_window_deg: float = 40.0
     min_cycles: int = 2
     chunk_samples: int = 1 << 22
     source: str = "auto"
 
     def __post_init__(self) -> None:
-        def bad(key: str, value: Any, why: str) -> InputError:
-            return InputError(f"crank {key} = {value!r}: {why}")
-
-        if int(self.teeth) < 2:
-            raise bad("teeth", self.teeth, "needs at least 2 tooth positions")
-        if self.gaps not in (1, 2):
-            raise bad("gaps", self.gaps, "expected 1 or 2 gaps per revolution")
-        if self.teeth % self.gaps:
-            raise bad("gaps", self.gaps, f"teeth = {self.teeth} is not divisible by the number of gaps")
-        if not 0 <= self.missing < self.teeth // self.gaps - 1:
-            raise bad("missing", self.missing, f"expected 0 ≤ missing < {self.teeth // self.gaps - 1}")
-        if self.edge not in ("rising", "falling"):
-            raise bad("edge", self.edge, "expected 'rising' or 'falling'")
-        if self.phase not in ("pressure", "cam", "none"):
-            raise bad("phase", self.phase, "expected 'pressure', 'cam' or 'none'")
-        if not (self.threshold == "auto" or (isinstance(self.threshold, int | float)
-                                             and not isinstance(self.threshold, bool)
-                                             and math.isfinite(self.threshold))):
-            raise bad("threshold", self.threshold, "expected a number (channel unit) or 'auto'")
-        if self.hysteresis is not None and not (
-                isinstance(self.hysteresis, int | float) and 0 < self.hysteresis < 0.5):
-            raise bad("hysteresis", self.hysteresis, "expected 0 < h < 0.5 (fraction of the swing)")
-        pitch = 360.0 / max(int(self.teeth), 1)
-        if self.min_pulse_deg is not None and not (
-                isinstance(self.min_pulse_deg, int | float) and 0 <= self.min_pulse_deg < 0.5 * pitch):
-            raise bad("min_pulse_deg", self.min_pulse_deg, f"expected 0 ≤ width < half a pitch ({0.5 * pitch:g}°)")
-        if self.tdc_offset_deg is not None and not (
-                isinstance(self.tdc_offset_deg, int | float) and math.isfinite(self.tdc_offset_deg)):
-            raise bad("tdc_offset_deg", self.tdc_offset_deg, "expected a finite angle in degrees")
-        if not 0 < self.rpm_min < self.rpm_max:
-            raise bad("rpm_min", self.rpm_min, f"expected 0 < rpm_min < rpm_max = {self.rpm_max} rpm")
-        if self.max_repairs < 0:
-            raise bad("max_repairs", self.max_repairs, "expected ≥ 0")
-        if not 0 <= self.min_period_fraction < 1:
-            raise bad("min_period_fraction", self.min_period_fraction, "expected 0 ≤ value < 1")
-        if self.min_cycles < 1:
-            raise bad("min_cycles", self.min_cycles, "expected ≥ 1")
-        if self.chunk_samples < 1024:
-            raise bad("chunk_samples", self.chunk_samples, "expected ≥ 1024 samples")
-        if self.source not in ("auto", "encoder", "angle", "speed"):
-            raise bad("source", self.source, "expected 'auto', 'encoder', 'angle' or 'speed'")
-
-    @property
-    def offset_deg(self) -> float:
-        """``tdc_offset_deg``, 0 when not given."""
-        return 0.0 if self.tdc_offset_deg is None else float(self.tdc_offset_deg)
+        super().__post_init__()
+        check_keys(self, "crank", DECODE_KEYS)
+        if not self.rpm_min < self.rpm_max:
+            raise setting_error("", "crank", "rpm_min", self.rpm_min,
+                                f"expected 0 < rpm_min < rpm_max = {self.rpm_max} rpm")
 
     @classmethod
     def from_recording(cls, recording: Recording, **overrides: Any) -> CrankSettings:
-        """The recording's ``[crank]`` table with ``overrides`` (``None`` values ignored)."""
+        """The recording's ``[crank]`` table with ``overrides`` (``None`` values ignored).
+
+        Parameters
+        ----------
+        recording : Recording
+            The recording; its ``crank`` mapping is the channel map's ``[crank]`` table.
+        **overrides
+            Settings that replace the recording's (``None``: keep it).
+
+        Returns
+        -------
+        CrankSettings
+            The checked settings.
+        """
         known = set(cls.__dataclass_fields__)
         table = {k: v for k, v in dict(recording.crank or {}).items() if k in known and v is not None}
         table.update({k: v for k, v in overrides.items() if v is not None})
@@ -206,6 +166,9 @@ class CrankAngle:
     phase_method: str
     settings: Mapping[str, Any] = field(default_factory=dict)
     diagnostics: Mapping[str, Any] = field(default_factory=dict)
+    #: θ(t) and t(θ) through the knots, built from them (not arguments)
+    _theta: PchipInterpolator = field(init=False, repr=False, compare=False)
+    _time: PchipInterpolator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.knot_times_s, dtype=np.float64)
@@ -219,7 +182,18 @@ class CrankAngle:
 
     # ------------------------------------------------------------------ evaluation
     def angle_at(self, t_s: Any) -> np.ndarray:
-        """Unwrapped crank angle (deg) at times ``t_s`` (s); NaN outside the knots."""
+        """Unwrapped crank angle (deg) at times ``t_s`` (s); NaN outside the knots.
+
+        Parameters
+        ----------
+        t_s : array_like
+            Times at which the angle is wanted, s.
+
+        Returns
+        -------
+        ndarray
+            Unwrapped crank angle, deg (NaN outside the knots).
+        """
         return self._theta(np.asarray(t_s, dtype=np.float64))
 
     def time_at(self, angle_deg: Any) -> np.ndarray:
@@ -227,24 +201,43 @@ class CrankAngle:
 
         PCHIP of t(θ) through the same knots: the inverse of :meth:`angle_at` to second order
         in the speed change across one tooth (far below 0.01° for an engine's firing ripple).
+
+        Parameters
+        ----------
+        angle_deg : array_like
+            Unwrapped crank angles, deg.
+
+        Returns
+        -------
+        ndarray
+            Times, s (NaN outside the knots).
         """
         return self._time(np.asarray(angle_deg, dtype=np.float64))
 
     def speed_rpm(self, t_s: Any) -> np.ndarray:
-        """Instantaneous speed (rpm) at ``t_s``: dθ/dt of the interpolant / 6."""
-        return self._theta.derivative()(np.asarray(t_s, dtype=np.float64)) / 6.0
+        """Instantaneous speed (rpm) at ``t_s``: dθ/dt of the interpolant / 6.
 
-    def cycle_angle(self, t_s: Any) -> np.ndarray:
-        """Angle within the cycle, 0–720°."""
-        return np.mod(self.angle_at(t_s), 720.0)
+        Parameters
+        ----------
+        t_s : array_like
+            Times at which the speed is wanted, s.
+
+        Returns
+        -------
+        ndarray
+            Speed, rpm (NaN outside the knots).
+        """
+        return self._theta.derivative()(np.asarray(t_s, dtype=np.float64)) / 6.0
 
     # ------------------------------------------------------------------ summary
     @property
     def t_start_s(self) -> float:
+        """Time of the first knot, s."""
         return float(self.knot_times_s[0])
 
     @property
     def t_stop_s(self) -> float:
+        """Time of the last knot, s."""
         return float(self.knot_times_s[-1])
 
     @property
@@ -266,6 +259,7 @@ class CrankAngle:
 
     @property
     def cycle_indices(self) -> np.ndarray:
+        """Indices ``c`` of the complete cycles (cycle c spans θ ∈ [720c, 720(c+1)) deg)."""
         return np.arange(self.first_cycle, self.first_cycle + self.n_cycles)
 
     @property
@@ -274,7 +268,13 @@ class CrankAngle:
         return self.time_at(720.0 * self.cycle_indices)
 
     def revolution_rpm(self) -> tuple[np.ndarray, np.ndarray]:
-        """Mean speed of each complete revolution: (mid times s, rpm)."""
+        """Mean speed of each complete revolution: (mid times s, rpm).
+
+        Returns
+        -------
+        tuple of ndarray
+            Mid times of the revolutions (s) and their mean speeds (rpm); the whole span's mean when there is no complete revolution.
+        """
         k0 = math.ceil(self.knot_angles_deg[0] / 360.0)
         k1 = math.floor(self.knot_angles_deg[-1] / 360.0)
         if k1 - k0 < 1:
@@ -284,7 +284,13 @@ class CrankAngle:
         return 0.5 * (times[1:] + times[:-1]), 60.0 / np.diff(times)
 
     def to_tree(self) -> dict[str, Any]:
-        """What the store keeps (knots and diagnostics)."""
+        """What the store keeps (knots and diagnostics).
+
+        Returns
+        -------
+        dict
+            Knot arrays (s, deg), source, accuracy, phase method, mean speed (rpm), cycle count, settings and diagnostics.
+        """
         return {
             "knot_times_s": self.knot_times_s,
             "knot_angles_deg": self.knot_angles_deg,
@@ -300,7 +306,13 @@ class CrankAngle:
 
     def to_dataframe(self) -> Any:
         """Knots with the interpolated speed: columns ``t_s``, ``theta_deg``, ``cycle``,
-        ``cycle_angle_deg``, ``rpm``."""
+        ``cycle_angle_deg``, ``rpm``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per knot.
+        """
         import pandas as pd
 
         t = self.knot_times_s
@@ -311,7 +323,18 @@ class CrankAngle:
         })
 
     def plot(self, ax: Any = None) -> Any:
-        """Instantaneous speed versus time with cycle starts marked; returns the Figure."""
+        """Instantaneous speed versus time with cycle starts marked; returns the Figure.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes or None
+            Axes to draw into; ``None``: a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
+        """
         from aetool._plotting import figure_for
 
         fig, ax = figure_for(ax, figsize=(8, 3.5))
@@ -500,7 +523,8 @@ def _tooth_edges(enc: Channel, cfg: CrankSettings, diag: dict[str, Any]) -> tupl
         mids = 0.5 * (times[1:] + times[:-1])
         limit = width_deg / pitch * _local_period(times, pol, mids)
         before = times.size
-        times, pol = remove_glitches(times, pol, limit)
+        # remove_glitches compares per edge, so an array of limits works (annotated float)
+        times, pol = remove_glitches(times, pol, limit)  # type: ignore[arg-type]
         times, pol = _drop_narrow_pulses(times, pol)
         diag["glitch_edges_removed"] = int(before - times.size)
     diag["min_pulse_deg"] = width_deg
@@ -779,8 +803,8 @@ def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, c
             missed.append(float(mid))
             missed_pos.append(i - ga)
             emit(q, np.insert(seg_edges, i - ga, mid))
-        elif count == seg + 1 and _extra_tooth(r, ga + 1, gb) is not None:
-            i = _extra_tooth(r, ga + 1, gb)  # period index before the spurious edge i + 1
+        elif count == seg + 1 and (spurious := _extra_tooth(r, ga + 1, gb)) is not None:
+            i = spurious  # period index before the spurious edge i + 1
             extra.append(float(edges[i + 1]))
             emit(q, np.delete(seg_edges, i + 1 - (ga + 1)))
         elif count == seg - 1 and ok.all() and gap_period is not None and max(r[ga], r[gb]) > gap_period + 0.5:
@@ -895,7 +919,8 @@ def _from_angle_channel(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]
     period = 720.0 if probe_max > 400.0 else 360.0
     knots_t: list[np.ndarray] = []
     knots_a: list[np.ndarray] = []
-    prev_raw = prev_unw = None
+    prev_raw: float | None = None
+    prev_unw = 0.0
     chunk = cfg.chunk_samples - cfg.chunk_samples % step
     for start, block in ch.iter_values(chunk):
         if prev_raw is None:
@@ -1027,7 +1052,7 @@ def _resolve_phase(rec: Recording, cfg: CrankSettings, t: np.ndarray, theta_p: n
     # pressure: per candidate, median over cycles of the max pressure near its firing TDC
     p = rec.channel("pressure")
     w = cfg.pressure_window_deg
-    peaks = [dict() for _ in candidates]
+    peaks: list[dict[int, float]] = [{} for _ in candidates]
     for start, block in p.iter_values(cfg.chunk_samples):
         tt = p.t0_s + (start + np.arange(block.size)) / p.fs_hz
         inside = (tt >= t[0]) & (tt <= t[-1])
@@ -1086,6 +1111,17 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
     (one gap per revolution assumed); which way the signal is polarised (the gap reads low
     on a normal pickup); the weakest tooth (its pulse height against the median tooth's).
 
+    Parameters
+    ----------
+    recording : Recording
+        A recording with an ``encoder`` channel.
+    threshold : float or str
+        Edge threshold in the encoder's unit, or ``"auto"``.
+    hysteresis : float or None
+        Half-width of the Schmitt band as a fraction of the swing; ``None``: the default.
+    chunk_samples : int
+        Samples per streamed block.
+
     Returns
     -------
     dict
@@ -1102,7 +1138,8 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
     times, pol, th = detect_edges(enc, threshold, chunk_samples, hysteresis, tracking=True)
     if times.size > 2:
         mids = 0.5 * (times[1:] + times[:-1])
-        times, pol = remove_glitches(times, pol, 0.2 * _local_period(times, pol, mids) / 1.0)
+        # a limit per edge (remove_glitches compares elementwise; it is annotated float)
+        times, pol = remove_glitches(times, pol, 0.2 * _local_period(times, pol, mids))  # type: ignore[arg-type]
     rising = times[pol == 1]
     if rising.size < 20:
         raise InputError(f"encoder channel {enc.name!r}: {rising.size} rising edges; too few to check the wheel "
@@ -1150,8 +1187,8 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
             heights.setdefault(k + shift, []).append(h)
     med = {k: float(np.median(v)) for k, v in heights.items()}
     typical = float(np.median(list(med.values()))) if med else math.nan
-    weakest = min(med, key=med.get) if med else None
-    weak = None if weakest is None else {"tooth": int(weakest), "height": med[weakest], "median_height": typical,
+    weakest = min(med, key=lambda k: med[k]) if med else None
+    weak: dict[str, Any] | None = None if weakest is None else {"tooth": int(weakest), "height": med[weakest], "median_height": typical,
                                           "relative": med[weakest] / typical if typical else math.nan,
                                           "unit": enc.unit}
     edge = "falling" if inverted else "rising"

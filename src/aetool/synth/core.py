@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +50,31 @@ _S_GLITCH = 13
 LSB_PRESSURE_V = 10.0 / 32768
 
 
+def sample_count(n_main: int, fs_main_hz: float, fs_hz: float) -> int:
+    """Samples of a channel at ``fs_hz`` spanning the same time as ``n_main`` samples at ``fs_main_hz``.
+
+    The count is taken in exact rational arithmetic on the two rates (each float converted
+    exactly), so that a channel at the main rate gets ``n_main`` samples by construction and a
+    slower one the samples at ``k / fs_hz ≤ (n_main − 1) / fs_main_hz``: rounding the duration
+    in floating point first loses a sample for some lengths and rates.
+
+    Parameters
+    ----------
+    n_main : int
+        Samples of the main (AE, encoder) channels, ≥ 1.
+    fs_main_hz : float
+        Their sample rate [Hz].
+    fs_hz : float
+        The channel's sample rate [Hz], ≤ ``fs_main_hz``.
+
+    Returns
+    -------
+    int
+        ``floor((n_main − 1) · fs_hz / fs_main_hz) + 1`` samples, exact.
+    """
+    return math.floor(Fraction(n_main - 1) * Fraction(fs_hz) / Fraction(fs_main_hz)) + 1
+
+
 @dataclass
 class SynthResult:
     """A simulated recording: its signals (raw int16 ADC codes with scaling), ground truth and
@@ -75,14 +101,53 @@ class SynthResult:
 
     def true_angle_deg(self, t_s: NDArray) -> NDArray:
         """Unwrapped true crank angle in degrees at times ``t_s`` (s after the first sample):
-        0 = gas-exchange TDC of cycle 0, 360 = its combustion TDC."""
+        0 = gas-exchange TDC of cycle 0, 360 = its combustion TDC.
+
+        Parameters
+        ----------
+        t_s : ndarray
+            Times after the first sample, s.
+
+        Returns
+        -------
+        ndarray
+            True unwrapped crank angle, deg.
+        """
         return self.motion.angle_deg(t_s)
 
     def true_time_s(self, theta_deg: NDArray) -> NDArray:
-        """Inverse of :meth:`true_angle_deg`: time in s at unwrapped angle ``theta_deg``."""
+        """Inverse of :meth:`true_angle_deg`: time in s at unwrapped angle ``theta_deg``.
+
+        Parameters
+        ----------
+        theta_deg : ndarray
+            Unwrapped crank angles, deg.
+
+        Returns
+        -------
+        ndarray
+            Times after the first sample, s.
+        """
         return self.motion.time_s(theta_deg)
 
     def signal(self, name: str) -> Signal:
+        """One simulated channel by name.
+
+        Parameters
+        ----------
+        name : str
+            ``"AE"``, ``"Encoder"``, ``"Cam"``, ``"TDC"``, ``"Pressure"`` or ``"Speed"``.
+
+        Returns
+        -------
+        Signal
+            Its raw codes, rate and scaling.
+
+        Raises
+        ------
+        InputError
+            No channel of that name.
+        """
         for sig in self.signals:
             if sig.name == name:
                 return sig
@@ -207,7 +272,7 @@ class _Synth:
         for ie, ev in enumerate(cfg.events):
             factor = self._event_amplitude_factor(ev.scaling, ev.angle_deg)
             nominal_amp = ev.amplitude_V * factor
-            rows = {"cycles": [], "per_cycle_deg": [], "per_cycle_t_s": [],
+            rows: dict[str, list[float]] = {"cycles": [], "per_cycle_deg": [], "per_cycle_t_s": [],
                     "per_cycle_amplitude_V": []}
             for k in self._cycle_range():
                 jitter = float(rng.normal(0.0, ev.jitter_deg)) if ev.jitter_deg > 0 else 0.0
@@ -401,7 +466,7 @@ class _Synth:
 
     def _pressure(self, fs: float, bar: Any) -> NDArray:
         cfg = self.cfg
-        n = math.floor(self.duration_s * fs) + 1
+        n = sample_count(self.n, self.cfg.fs_hz, fs)
         rng = np.random.default_rng([cfg.seed, _S_PRESSURE])
         out = self.alloc("Pressure", n)
         for n0, n1 in self._blocks(n, None):
@@ -421,7 +486,7 @@ class _Synth:
         from scipy import signal as sps
 
         cfg = self.cfg
-        n = math.floor(self.duration_s * fs) + 1
+        n = sample_count(self.n, self.cfg.fs_hz, fs)
         rng = np.random.default_rng([cfg.seed, _S_SPEED])
         out = self.alloc("Speed", n)
         a = math.exp(-1.0 / (fs * cfg.speed_tau_s))
@@ -487,7 +552,7 @@ class _Synth:
         s_fs = fs if self.single_rate else cfg.speed_fs_hz
         lsb_ae = cfg.adc_full_scale_V / 32768.0
         encoder, glitches = self._encoder(teeth, weak, first_edge, bar)
-        signals = [Signal("AE", ae, fs, "V", lsb_ae)] if cfg.ae else []
+        signals = [Signal("AE", ae, fs, "V", lsb_ae)] if ae is not None else []
         signals.append(Signal("Encoder", encoder, fs, "V", LSB_MARKER_V))
         if cfg.wheel_missing == 0:
             signals.append(Signal("TDC", self._marker("TDC", _S_TDC, tdc, bar), fs, "V",
@@ -610,9 +675,28 @@ def channel_map_toml(
     ``scaling`` maps a signal name to the map's ``(scale, offset)`` (default: the format keeps
     the signal's own scaling, so the map adds none); ``sources`` to the name or index the file
     knows it by; ``time_table`` is written as ``[time]``.
+
+    Parameters
+    ----------
+    cfg : SynthConfig
+        The simulation (wheel and operating point).
+    signals : list of Signal
+        The channels as written.
+    scaling : dict or None
+        Signal name → the map's ``(scale, offset)``.
+    sources : dict or None
+        Signal name → the name or index the file knows it by.
+    time_table : dict or None
+        The ``[time]`` table, for text and raw formats.
+
+    Returns
+    -------
+    str
+        The map's TOML (it loads as ``cfg.wheel`` and the operating point).
     """
     scaling = scaling or {}
     sources = sources or {}
+    wheel = cfg.wheel
     lines = [
         f"# aetool synth {__version__}: QCH1125 bench simulation, {cfg.rpm:g} rpm, "
         f"{cfg.torque_Nm:g} Nm, seed {cfg.seed}",
@@ -643,13 +727,13 @@ def channel_map_toml(
         lines.append("")
     lines += [
         "[crank]",
-        f"teeth = {cfg.wheel_teeth}",
-        f"missing = {cfg.wheel_missing}",
-        f"tdc_offset_deg = {cfg.tdc_offset_deg!r}",
-        'edge = "rising"',
-        'phase = "pressure"',
-        f"cam_angle_deg = {float(cfg.cam_edge_deg)!r}",
-        'threshold = "auto"',
+        f"teeth = {wheel.teeth}",
+        f"missing = {wheel.missing}",
+        f"tdc_offset_deg = {wheel.tdc_offset_deg!r}",
+        f'edge = "{wheel.edge}"',
+        f'phase = "{wheel.phase}"',
+        f"cam_angle_deg = {float(wheel.cam_angle_deg)!r}",
+        f'threshold = "{wheel.threshold}"',
         "",
         "[engine]",
         f"rpm = {cfg.rpm!r}",
