@@ -31,6 +31,7 @@ from aetool.progress import progress
 from aetool.provenance import history_entry
 from aetool.recording import Channel, Recording
 from aetool.store import (
+    DEFAULT_COMPRESSION,
     DEFAULT_WAIT_S,
     GENERATION_ATTR,
     check_store,
@@ -49,7 +50,18 @@ _HASH_BLOCK = 8 << 20
 
 
 def sha256_of(paths: Sequence[Path]) -> str:
-    """sha256 over the bytes of ``paths`` in order (one file: the file's own sha256)."""
+    """sha256 over the bytes of files read one after the other.
+
+    Parameters
+    ----------
+    paths : sequence of pathlib.Path
+        The files, in order (one file: the file's own sha256).
+
+    Returns
+    -------
+    str
+        The hex digest.
+    """
     digest = hashlib.sha256()
     buffer = bytearray(_HASH_BLOCK)  # reused: a fresh 8 MiB object per read costs page faults
     for path in paths:
@@ -121,7 +133,18 @@ def _as_channel_map(channel_map: str | Path | ChannelMap | None) -> ChannelMap |
 
 
 def source_files(header: SourceHeader) -> list[Path]:
-    """Every file that makes up the source (a Vallen pridb and its tradb)."""
+    """Every file that makes up a source (a Vallen pridb and its tradb).
+
+    Parameters
+    ----------
+    header : SourceHeader
+        The reader's header of the source.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files, in the order their bytes are hashed.
+    """
     files = header.attrs.get("files")
     return [Path(p) for p in files] if files else [Path(header.path)]
 
@@ -251,8 +274,19 @@ def _sha_text(text: str) -> str:
 
 
 def map_sha256(cmap: ChannelMap | None) -> str:
-    """sha256 of a channel map's text (stripped; "" without a map): stored with the
-    recording, so that a re-ingest with another map is noticed."""
+    """sha256 of a channel map's text, stored with the recording so that a re-ingest with
+    another map is noticed.
+
+    Parameters
+    ----------
+    cmap : ChannelMap or None
+        The map the recording is ingested with.
+
+    Returns
+    -------
+    str
+        Hex digest of the stripped TOML text; ``""`` without a map.
+    """
     return _sha_text(cmap.text) if cmap is not None else ""
 
 
@@ -397,7 +431,7 @@ def ingest(
     channel_map: str | Path | ChannelMap | Sequence[str | Path | ChannelMap | None] | None = None,
     rec_id: str | None = None,
     force: bool = False,
-    compression: str = "none",
+    compression: str = DEFAULT_COMPRESSION,
     chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
     wait_s: float = DEFAULT_WAIT_S,
 ) -> dict[str, Any]:
@@ -405,24 +439,25 @@ def ingest(
 
     Parameters
     ----------
-    inputs
+    inputs : iterable of str or pathlib.Path
         Acquisition files (any registered format).
-    store_path
+    store_path : str or pathlib.Path
         The store (created if absent; must be an aetool store if present).
-    fmt
+    fmt : str or None
         Format name; detected from extension and content when ``None``.
-    channel_map
+    channel_map : str, pathlib.Path, ChannelMap, sequence of those, or None
         Channel-map TOML path or parsed map for every input, or a list with one per input
         (None entries: no map); without one every channel is kept under its own name.
-    rec_id
+    rec_id : str or None
         Recording id (one input only); defaults to the file's stem.
-    force
+    force : bool
         Replace a recording of the same id from another source, and re-ingest identical sources.
-    compression
-        ``none`` (default, readable by any HDF5 tool), ``gzip``, ``lzf`` or ``blosc``.
-    chunk_samples
-        Samples per channel read and written at a time (bounds memory).
-    wait_s
+    compression : str
+        ``none`` (:data:`aetool.store.DEFAULT_COMPRESSION`, readable by any HDF5 tool),
+        ``gzip``, ``lzf`` or ``blosc``.
+    chunk_samples : int
+        Samples per channel read and written at a time (bounds memory), samples.
+    wait_s : float
         How long to wait for another writer's lock on the store, s.
 
     Returns
@@ -440,8 +475,10 @@ def ingest(
                 f"{len(channel_map)} channel maps for {len(paths)} inputs; expected one per input"
             )
         cmaps = [_as_channel_map(m) for m in channel_map]
-    else:
+    elif isinstance(channel_map, str | Path | ChannelMap) or channel_map is None:
         cmaps = [_as_channel_map(channel_map)] * len(paths)
+    else:
+        raise InputError(f"channel map {channel_map!r}: expected a TOML path, a parsed map or one per input")
     plans = _plan(paths, fmt, cmaps, rec_id)
     try:
         # read, decide and write under one lock: ids read before it could be gone or taken by
@@ -529,7 +566,7 @@ class LazySourceArray:
     def __init__(self, reader: FormatReader, header: SourceHeader, name: str):
         self._reader, self._header, self._name = reader, header, name
         src = header.channel(name)
-        self.shape = (src.n_samples,)
+        self.shape: tuple[int, ...] = (src.n_samples,)
         self.dtype = np.dtype(src.dtype)
 
     def __len__(self) -> int:
@@ -559,22 +596,28 @@ def read(
 
     Parameters
     ----------
-    path
+    path : str or pathlib.Path
         The acquisition file.
-    channels
+    channels : str, pathlib.Path, ChannelMap or None
         Channel map (TOML path or parsed map); without one every channel keeps its own name.
-    fmt
+    fmt : str or None
         Format name; detected when ``None``.
-    rec_id
+    rec_id : str or None
         Recording id (default: the file's stem).
+
+    Returns
+    -------
+    Recording
+        Channels whose samples are read from the file on indexing (raw, with scale, offset,
+        unit and ``fs_hz`` in Hz).
     """
     path = Path(path)
     cmap = _as_channel_map(channels)
     reader = detect(path, fmt)
     header = reader.read_header(path, cmap.reader_options if cmap is not None else {})
-    channels = {}
+    by_name: dict[str, Channel] = {}
     for rc in resolve(header, cmap):
-        channels[rc.name] = Channel(
+        by_name[rc.name] = Channel(
             name=rc.name,
             role=rc.role,
             data=LazySourceArray(reader, header, rc.source.name),
@@ -588,7 +631,7 @@ def read(
         )
     return Recording(
         id=rec_id or path.stem,
-        channels=channels,
+        channels=by_name,
         start_time=header.start_time,
         rpm=cmap.rpm if cmap else None,
         torque_Nm=cmap.torque_Nm if cmap else None,

@@ -57,7 +57,20 @@ CHUNK_BYTES = 1 << 20
 
 
 def compression_options(name: str, dtype: np.dtype) -> dict[str, Any]:
-    """h5py ``create_dataset`` keywords for a compression choice."""
+    """h5py ``create_dataset`` keywords for a compression choice.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`COMPRESSIONS` (``none``, ``gzip``, ``lzf``, ``blosc``).
+    dtype : numpy.dtype
+        Sample type of the dataset (byte shuffle is used for types wider than one byte).
+
+    Returns
+    -------
+    dict
+        Keyword arguments for ``h5py.Group.create_dataset`` (empty for ``none``).
+    """
     if name == "none":
         return {}
     if name == "gzip":
@@ -74,7 +87,20 @@ def compression_options(name: str, dtype: np.dtype) -> dict[str, Any]:
 
 
 def chunk_length(dtype: np.dtype, n_samples: int) -> int:
-    """Samples per HDF5 chunk for a 1-D channel."""
+    """Samples per HDF5 chunk for a 1-D channel.
+
+    Parameters
+    ----------
+    dtype : numpy.dtype
+        Sample type of the channel.
+    n_samples : int
+        Length of the channel, samples.
+
+    Returns
+    -------
+    int
+        Samples per chunk: :data:`CHUNK_BYTES` worth, at most the channel's length, at least 1.
+    """
     return max(1, min(int(n_samples), CHUNK_BYTES // np.dtype(dtype).itemsize))
 
 
@@ -82,7 +108,13 @@ def chunk_length(dtype: np.dtype, n_samples: int) -> int:
 
 
 def check_store(path: Path) -> None:
-    """Raise :class:`StoreError` unless ``path`` is an aetool store this version can read."""
+    """Raise :class:`StoreError` unless ``path`` is an aetool store this version can read.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The store file (in the linked layout: its index file).
+    """
     if path.exists() and not path.is_file():
         raise StoreError(f"{path}: not a regular file, so not an aetool store (refusing to touch it)")
     try:
@@ -118,14 +150,36 @@ _LAST_GENERATION_ATTR = "last_generation"
 
 
 def next_generation(f: h5py.File) -> int:
-    """A new generation number for a recording written in this transaction."""
+    """A new generation number for a recording written in this transaction.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The store file open for writing; its root ``last_generation`` is advanced.
+
+    Returns
+    -------
+    int
+        The new generation (1 for the first recording ever written to the store).
+    """
     value = int(f.attrs.get(_LAST_GENERATION_ATTR, 0)) + 1
     f.attrs[_LAST_GENERATION_ATTR] = value
     return value
 
 
 def generation_of(group: h5py.Group) -> int:
-    """The recording's generation (0 for recordings written before generations existed)."""
+    """The recording's generation (0 for recordings written before generations existed).
+
+    Parameters
+    ----------
+    group : h5py.Group
+        The recording's group ``/recordings/<id>``.
+
+    Returns
+    -------
+    int
+        Its ``generation`` attribute; 0 when absent, -1 when it is not an integer.
+    """
     value = group.attrs.get(GENERATION_ATTR, 0)
     return int(value) if isinstance(value, int | np.integer) else -1
 
@@ -187,8 +241,18 @@ _TMP_HEX = 12
 
 
 def store_target(path: str | Path) -> Path:
-    """The file a write to ``path`` changes: a symlinked store is written through to its
-    target (the link stays a link), a plain path is itself."""
+    """The file a write to ``path`` changes.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The store as the user named it.
+
+    Returns
+    -------
+    pathlib.Path
+        The symlink's target for a symlinked store (the link stays a link), else ``path``.
+    """
     path = Path(path)
     return path.resolve() if path.is_symlink() else path
 
@@ -216,6 +280,18 @@ def locked(path: str | Path, wait_s: float = DEFAULT_WAIT_S) -> Iterator[None]:
     lock taken says who holds it (pid, host, command, written into the lock file by the holder)
     on stderr and waits up to ``wait_s`` seconds, then gives up with a one-line
     :class:`StoreError`. Re-entrant within one process.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The store (a symlink is resolved: the lock belongs to the target).
+    wait_s : float
+        Longest wait for another writer's lock, s.
+
+    Yields
+    ------
+    None
+        Control, with the lock held.
     """
     target = store_target(path)
     key = target.absolute()
@@ -291,7 +367,18 @@ def _remove_stale_temporaries(path: Path) -> None:
 
 
 def links_in(f: h5py.File) -> list[tuple[str, str]]:
-    """``(path, kind)`` of every soft or external link in the file (a store holds neither)."""
+    """Every soft or external link in an HDF5 file (links are not followed).
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open file.
+
+    Returns
+    -------
+    list of tuple of str
+        ``(path, kind)`` per link, ``kind`` saying where it points.
+    """
     found: list[tuple[str, str]] = []
 
     def visit(name: str, link: Any) -> None:
@@ -363,6 +450,20 @@ def transaction(
     kept. ``need_bytes`` (the size of what will be added, where known) is checked against the
     free space before the store is copied; ``wait_s`` bounds the wait for the writer lock. A store with HDF5 soft or external links, or with more than one hard link, is
     refused (see ``acquisition_formats/HDF5_LAYOUT.md``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The store (created when absent).
+    wait_s : float
+        Longest wait for another writer's lock, s.
+    need_bytes : int
+        Bytes the write will add (0 when unknown), reserved before anything is written.
+
+    Yields
+    ------
+    h5py.File
+        The temporary copy, open for writing, with ``/recordings`` present.
     """
     path = Path(path)
     target = store_target(path)
@@ -441,7 +542,18 @@ def _reserve(tmp: Path, need_bytes: int) -> None:
 
 
 def tree_nbytes(tree: Mapping[str, Any]) -> int:
-    """Bytes of the arrays in a :func:`write_tree` mapping (what a write of it adds, at most)."""
+    """Bytes of the arrays in a :func:`write_tree` mapping (what a write of it adds, at most).
+
+    Parameters
+    ----------
+    tree : Mapping
+        Nested mapping of arrays, sub-mappings and attribute values.
+
+    Returns
+    -------
+    int
+        Sum of ``nbytes`` of every array in it, bytes.
+    """
     total = 0
     for value in tree.values():
         if isinstance(value, np.ndarray):
@@ -495,6 +607,11 @@ def flush_dataset(ds: h5py.Dataset) -> None:
     A dataset that is only closed when its Python object goes away flushes in ``__dealloc__``,
     where h5py can only print a failure (a full disk) and HDF5 is left with a half-closed
     dataset it later crashes on. Every writer flushes its datasets before letting them go.
+
+    Parameters
+    ----------
+    ds : h5py.Dataset
+        The dataset just written.
     """
     ds.flush()
 
@@ -503,7 +620,20 @@ def flush_dataset(ds: h5py.Dataset) -> None:
 
 
 def find_runs(mask: np.ndarray, offset: int = 0) -> list[tuple[int, int]]:
-    """``(start, stop)`` ranges where ``mask`` is true, shifted by ``offset``."""
+    """Runs of true values in a boolean mask.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        1-D boolean mask (one value per sample).
+    offset : int
+        Sample index of ``mask[0]`` in the channel, samples.
+
+    Returns
+    -------
+    list of tuple of int
+        ``(start, stop)`` half-open sample ranges where ``mask`` is true, shifted by ``offset``.
+    """
     if not mask.any():
         return []
     padded = np.concatenate(([False], mask, [False]))
@@ -512,7 +642,18 @@ def find_runs(mask: np.ndarray, offset: int = 0) -> list[tuple[int, int]]:
 
 
 def merge_runs(runs: list[tuple[int, int]]) -> list[tuple[int, int]]:
-    """Merge touching or overlapping ranges (a run may straddle two chunks)."""
+    """Merge touching or overlapping ranges (a run may straddle two chunks).
+
+    Parameters
+    ----------
+    runs : list of tuple of int
+        ``(start, stop)`` half-open sample ranges, in any order.
+
+    Returns
+    -------
+    list of tuple of int
+        Sorted, disjoint, non-touching ranges covering the same samples.
+    """
     merged: list[list[int]] = []
     for a, b in sorted(runs):
         if merged and a <= merged[-1][1]:
@@ -531,6 +672,13 @@ def write_attrs(obj: h5py.HLObject, attrs: Mapping[str, Any]) -> None:
 
     HDF5 strings cannot hold NUL: one inside a string a file gave (a damaged property, say) is
     stored as U+FFFD, so the text survives and the write does not fail.
+
+    Parameters
+    ----------
+    obj : h5py.Group or h5py.Dataset
+        Where the attributes go.
+    attrs : Mapping
+        Attribute name to value.
     """
     for key, value in attrs.items():
         if value is None:
@@ -553,8 +701,25 @@ def _homogeneous(values: Any) -> bool:
 
 
 def write_tree(parent: h5py.Group, name: str, tree: Mapping[str, Any]) -> h5py.Group:
-    """Write a nested mapping as a group: arrays become datasets, mappings sub-groups,
-    everything else attributes. An existing group of that name is replaced."""
+    """Write a nested mapping as a group.
+
+    Arrays become datasets (gzip above 4096 elements), mappings sub-groups, everything else
+    attributes. An existing group of that name is replaced.
+
+    Parameters
+    ----------
+    parent : h5py.Group
+        Group to write under.
+    name : str
+        Name of the new group.
+    tree : Mapping
+        Nested mapping of arrays, sub-mappings and attribute values.
+
+    Returns
+    -------
+    h5py.Group
+        The group written.
+    """
     if name in parent:
         del parent[name]
     group = parent.create_group(name)
@@ -573,7 +738,18 @@ def write_tree(parent: h5py.Group, name: str, tree: Mapping[str, Any]) -> h5py.G
 
 
 def read_tree(group: h5py.Group) -> dict[str, Any]:
-    """The inverse of :func:`write_tree` (JSON attributes are decoded)."""
+    """The inverse of :func:`write_tree` (JSON attributes are decoded).
+
+    Parameters
+    ----------
+    group : h5py.Group
+        Group written by :func:`write_tree`.
+
+    Returns
+    -------
+    dict
+        Nested mapping of arrays (datasets read whole), sub-mappings and attribute values.
+    """
     out: dict[str, Any] = {}
     for key, value in group.attrs.items():
         out[key] = _decode_attr(value)
@@ -674,6 +850,7 @@ class Store:
         self.close()
 
     def close(self) -> None:
+        """Close the store's file; recordings read from it can no longer read samples."""
         self._file.close()
 
     @property
@@ -693,11 +870,34 @@ class Store:
         return self._file["recordings"][rec_id]
 
     def generation(self, rec_id: str) -> int:
-        """The recording's generation (changes whenever it is ingested again)."""
+        """The recording's generation (changes whenever it is ingested again).
+
+        Parameters
+        ----------
+        rec_id : str
+            Recording id.
+
+        Returns
+        -------
+        int
+            Its generation (0 for recordings written before generations existed).
+        """
         return generation_of(self._group(rec_id))
 
     def recording(self, rec_id: str | None = None) -> Recording:
-        """The recording ``rec_id`` (the only one if ``None`` and the store holds one)."""
+        """One recording, lazily (channel samples stay on disk until read).
+
+        Parameters
+        ----------
+        rec_id : str or None
+            Recording id; ``None`` for the only one of a store that holds one.
+
+        Returns
+        -------
+        Recording
+            Its channels (raw samples as stored, with scale, offset, unit and ``fs_hz`` in Hz)
+            and metadata.
+        """
         if rec_id is None:
             if len(self.ids) != 1:
                 raise StoreError(f"{self.path}: holds {len(self.ids)} recordings; name one with --id")
@@ -788,12 +988,29 @@ class Store:
         return "".join(parts)
 
     def processed(self, rec_id: str) -> dict[str, Any]:
-        """What ``aetool process`` wrote for ``rec_id`` (empty if nothing)."""
+        """What ``aetool process`` wrote for a recording.
+
+        Parameters
+        ----------
+        rec_id : str
+            Recording id.
+
+        Returns
+        -------
+        dict
+            The ``processed`` tree as :func:`read_tree` gives it (empty if nothing was written).
+        """
         g = self._group(rec_id)
         return read_tree(g["processed"]) if isinstance(g.get("processed"), h5py.Group) else {}
 
     def summary(self) -> dict[str, Any]:
-        """The ``recordings`` list of the ``info``/``ingest`` JSON contract."""
+        """The ``recordings`` list of the ``info``/``ingest`` JSON contract.
+
+        Returns
+        -------
+        dict
+            ``{"store": path, "recordings": [describe(...) per recording]}``.
+        """
         try:
             return {"store": str(self.path), "recordings": [describe(self, r) for r in self.ids]}
         except (KeyError, ValueError, TypeError, OSError, RuntimeError) as exc:
@@ -815,6 +1032,22 @@ def _mapping(value: Any) -> dict[str, Any]:
 
 
 def describe(store: Store, rec_id: str) -> dict[str, Any]:
+    """One recording as the ``info`` JSON describes it.
+
+    Parameters
+    ----------
+    store : Store
+        The open store.
+    rec_id : str
+        Recording id.
+
+    Returns
+    -------
+    dict
+        ``id``, ``source``, ``format``, ``sha256``, ``rpm`` [1/min], ``torque_Nm`` [N m],
+        ``start_time``, ``channels`` (name, role, unit, ``fs_hz`` [Hz], samples, dtype) and
+        ``processed`` (names of the product groups).
+    """
     g = store._group(rec_id)
     a = g.attrs
 
@@ -852,5 +1085,16 @@ def describe(store: Store, rec_id: str) -> dict[str, Any]:
 
 
 def open_store(path: str | Path) -> Store:
-    """Open an aetool store for reading."""
+    """Open an aetool store for reading.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The store file.
+
+    Returns
+    -------
+    Store
+        The open store (use as a context manager).
+    """
     return Store(path)

@@ -8,7 +8,7 @@ import sys
 import warnings
 
 from aetool.cli._common import add_json_flag, print_json
-from aetool.store import COMPRESSIONS, DEFAULT_WAIT_S
+from aetool.store import COMPRESSIONS, DEFAULT_COMPRESSION, DEFAULT_WAIT_S
 
 
 def add_wait_flag(parser: argparse.ArgumentParser, default_s: float) -> None:
@@ -36,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--channels", metavar="MAP.toml", help="channel map (roles, scales, crank wheel)")
     p.add_argument("--id", dest="rec_id", help="recording id (one input only; default: file stem)")
     p.add_argument("--force", action="store_true", help="replace a recording of the same id from another source")
-    p.add_argument("--compression", choices=COMPRESSIONS, default="none",
+    p.add_argument("--compression", choices=COMPRESSIONS, default=DEFAULT_COMPRESSION,
                    help="dataset compression (default none: opens in any HDF5 tool without plugins)")
     add_wait_flag(p, DEFAULT_WAIT_S)
     add_json_flag(p)
