@@ -33,7 +33,7 @@ from aetool.recording import Channel, Recording
 from aetool.store import (
     DEFAULT_COMPRESSION,
     DEFAULT_WAIT_S,
-    GENERATION_ATTR,
+    StoreWriter,
     check_store,
     chunk_length,
     compression_options,
@@ -41,7 +41,6 @@ from aetool.store import (
     flush_dataset,
     locked,
     merge_runs,
-    next_generation,
     transaction,
     write_attrs,
 )
@@ -295,21 +294,18 @@ def _text(value: Any) -> str:
 
 
 def _write_recording(
-    f: h5py.File,
+    w: StoreWriter,
     plan: _Plan,
     sha: str | None,
     cmap: ChannelMap | None,
     compression: str,
     chunk_samples: int,
     bar: Any,
-) -> dict[str, Any]:
+) -> tuple[dict[str, Any], h5py.Group]:
     header, reader = plan.header, plan.reader
-    recs = f["recordings"]
     check_name(plan.rec_id, "recording id")  # a link name, never a path: "/recordings" is not an id
-    if plan.rec_id in recs:
-        del recs[plan.rec_id]  # --force: replaced inside the transaction, so still atomic
-    g = recs.create_group(plan.rec_id)
-    g.attrs[GENERATION_ATTR] = next_generation(f)
+    # replaces a recording of that id (--force) when the transaction ends, so still atomic
+    g = w.new_recording(plan.rec_id, _plan_nbytes(plan))
     cg = g.create_group("channels", track_order=True)  # keep the source order
     by_source: dict[str, tuple[ResolvedChannel, h5py.Dataset]] = {}
     for rc in plan.resolved:
@@ -421,7 +417,14 @@ def _write_recording(
             for rc, _ in by_source.values()
         ],
         "warnings": warnings,
-    }
+    }, g
+
+
+def _plan_nbytes(plan: _Plan) -> int:
+    """Raw bytes of a planned recording: what an uncompressed write adds, and a bound for a
+    compressed one (deflate grows incompressible data by well under 1 %)."""
+    raw = sum(rc.source.n_samples * np.dtype(rc.source.dtype).itemsize for rc in plan.resolved)
+    return raw + raw // 100
 
 
 def ingest(
@@ -434,6 +437,7 @@ def ingest(
     compression: str = DEFAULT_COMPRESSION,
     chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
     wait_s: float = DEFAULT_WAIT_S,
+    layout: str | None = None,
 ) -> dict[str, Any]:
     """Ingest acquisition files into an HDF5 store, all or nothing.
 
@@ -459,6 +463,10 @@ def ingest(
         Samples per channel read and written at a time (bounds memory), samples.
     wait_s : float
         How long to wait for another writer's lock on the store, s.
+    layout : str or None
+        Layout of a store this ingest creates: ``linked`` (an index plus part files: a write
+        costs the same however much the store holds) or ``single-file``; ``None``:
+        :data:`aetool.store.NEW_STORE_LAYOUT`. An existing store keeps its own.
 
     Returns
     -------
@@ -514,9 +522,10 @@ def ingest(
                 try:
                     with (
                         progress(total=total, desc="ingest", unit="B", unit_scale=True) as bar,
-                        transaction(store_path, wait_s, need_bytes=total + total // 100) as f,
+                        transaction(store_path, wait_s, need_bytes=sum(_plan_nbytes(p) for p in todo),
+                                    layout=layout) as w,
                     ):
-                        results, more_unchanged = _write_all(f, todo, compression, chunk_samples, bar, by_sha,
+                        results, more_unchanged = _write_all(w, todo, compression, chunk_samples, bar, by_sha,
                                                              force)
                         if not results:
                             raise _NothingToDo(more_unchanged)
@@ -535,7 +544,7 @@ class _NothingToDo(Exception):
 
 
 def _write_all(
-    f: h5py.File,
+    w: StoreWriter,
     todo: Sequence[_Plan],
     compression: str,
     chunk_samples: int,
@@ -548,13 +557,13 @@ def _write_all(
     results: list[dict[str, Any]] = []
     unchanged: list[dict[str, str]] = []
     for plan in todo:
-        result = _write_recording(f, plan, None, plan.cmap, compression, chunk_samples, bar)
+        result, group = _write_recording(w, plan, None, plan.cmap, compression, chunk_samples, bar)
         sha = plan.hasher.value()
         if known_sha.get(sha, plan.rec_id) != plan.rec_id and not force:
-            del f["recordings"][plan.rec_id]
+            w.drop_recording(plan.rec_id)
             unchanged.append({"id": known_sha[sha], "source": str(plan.path), "sha256": sha})
             continue
-        f["recordings"][plan.rec_id].attrs["source_sha256"] = sha
+        group.attrs["source_sha256"] = sha
         result["sha256"] = sha
         results.append(result)
     return results, unchanged

@@ -1,18 +1,21 @@
-"""The HDF5 recording store: many recordings per file, written atomically.
+"""The HDF5 recording store: many recordings under one tree, written atomically.
 
-Layout (schema 1, documented in ``acquisition_formats/HDF5_LAYOUT.md``)::
+Layout (documented in ``acquisition_formats/HDF5_LAYOUT.md``), as every HDF5 tool sees it::
 
     /                               attrs: aetool_store_schema, aetool_version, created
     /recordings/<id>                attrs: provenance (source path, sha256, reader...), operating point
     /recordings/<id>/channels/<ch>  raw samples as stored; attrs: role, unit, scale, offset, fs_hz...
     /recordings/<id>/processed/...  products of ``aetool process``
 
-Every write is a transaction (:func:`transaction`): the store is copied to a temporary file in
-the same folder, the change is written there, flushed and fsync'ed, and the copy replaces the
-store with :func:`os.replace` (atomic on POSIX). A failure, a full disk or a killed process
-leaves the store byte for byte as it was. Copy-on-write costs one sequential copy of the store
-per write (disk speed); it is the price of a single-file store that no crash can corrupt, which
-HDF5 itself does not promise for in-place writes.
+Two layouts hold that tree. A *single-file* store (schema 1) is one file; every write
+(:func:`transaction`) copies it to a temporary file, changes the copy, fsyncs it and renames
+it over the store, so a write costs one copy of the whole store. A *linked* store (schema 2)
+is a small index file holding the groups, their attributes and HDF5 external links into one
+part file per recording and per recording's products, in ``<store>.d/`` beside it; a write
+adds new part files (temporary name, fsync, rename into the folder) and then replaces the
+small index the same way, so its cost does not depend on how much the store holds. Either
+way a failure, a full disk or a killed process leaves the store as it was: HDF5 itself does
+not promise that for in-place writes, so no existing file is ever written in place.
 """
 
 from __future__ import annotations
@@ -41,10 +44,13 @@ import numpy as np
 
 from aetool._version import __version__
 from aetool.errors import StoreError
-from aetool.names import name_problem
+from aetool.names import check_name, name_problem
 from aetool.recording import Channel, Recording
 
-SCHEMA_VERSION = 1
+#: the newest store schema this version reads (1: single file, 2: linked index)
+SCHEMA_VERSION = 2
+#: the schema a single-file store is written with
+SINGLE_FILE_SCHEMA = 1
 SCHEMA_ATTR = "aetool_store_schema"
 
 #: compression choices: name -> (h5py create_dataset keyword arguments) builder
@@ -438,18 +444,508 @@ def _check_free_space(path: Path, target: Path, st: os.stat_result | None, need_
 _SPACE_MARGIN_BYTES = 1 << 20
 
 
+# --------------------------------------------------------------------------- the linked layout
+
+#: root attribute of a linked store's index: the layout's name (absent in a single-file store)
+LAYOUT_ATTR = "aetool_layout"
+LINKED = "linked"
+#: schema of the linked layout's index (a schema-1 reader refuses it as newer, not as damaged)
+LINKED_SCHEMA = 2
+#: store layouts: one file, or an index plus one part file per recording and product
+LAYOUTS = ("single-file", LINKED)
+#: the layout a new store is created in. Single file for now: a linked store is two things (the
+#: index and its folder), and code that copies a store as one file (tests among it) must copy
+#: both first; ``--layout linked`` (or ``aetool store upgrade``) gives the linked layout
+NEW_STORE_LAYOUT = "single-file"
+#: the folder of a linked store's part files: ``<store name>.d`` beside the index
+PARTS_SUFFIX = ".d"
+#: part file names: ``<id slug>.<kind>.g<generation>.<16 hex>.h5``; unique, never reused, so a
+#: part is written once and never changed (a name always stands for the same bytes)
+_PART_RE = re.compile(r"[A-Za-z0-9_-]{0,40}\.(rec|proc)\.g[0-9]+\.[0-9a-f]{16}\.h5")
+#: root attribute of the index: JSON ``{part name: [size, mtime_ns, inode]}`` as each part was
+#: when written, so that a write opens (to check it holds no link) only a part that changed since
+#: (parts are never written again, so one that did was changed by something else)
+PART_STATS_ATTR = "aetool_part_stats"
+#: where each link of a recording group points inside its part file
+_LINK_TARGETS = {"channels": "/recording/channels", "processed": "/processed"}
+_PART_KIND = {"channels": "rec", "processed": "proc"}
+
+
+def parts_folder(target: Path) -> Path:
+    """The folder holding a linked store's part files.
+
+    Parameters
+    ----------
+    target : pathlib.Path
+        The store's index file (a symlink already resolved, see :func:`store_target`).
+
+    Returns
+    -------
+    pathlib.Path
+        ``<index name>.d`` beside the index.
+    """
+    return target.with_name(target.name + PARTS_SUFFIX)
+
+
+def is_linked(path: str | Path) -> bool:
+    """Whether an existing store is in the linked layout (an index plus part files).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The store file.
+
+    Returns
+    -------
+    bool
+        True for a linked store, False for a single-file one.
+    """
+    with h5py.File(store_target(path), "r") as f:
+        return _is_linked_file(f)
+
+
+def _is_linked_file(f: h5py.File) -> bool:
+    return _decode_attr(f.attrs.get(LAYOUT_ATTR, "")) == LINKED
+
+
+def _part_name(rec_id: str, kind: str, generation: int) -> str:
+    slug = re.sub(r"[^A-Za-z0-9_-]", "_", rec_id)[:40]
+    return f"{slug}.{kind}.g{generation}.{uuid.uuid4().hex[:16]}.h5"
+
+
+def index_links(f: h5py.File, folder_name: str) -> dict[str, dict[str, str]]:
+    """The part files a linked store's index refers to, checked.
+
+    The index may hold only external links ``/recordings/<id>/channels`` and
+    ``/recordings/<id>/processed`` into its own parts folder (a relative path
+    ``<folder>/<part name>``), pointing at ``/recording/channels`` and ``/processed``; any other
+    link is refused, since it would make the store depend on a file it does not manage.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open index (links are read, never followed).
+    folder_name : str
+        Name of the store's parts folder (``<index name>.d``).
+
+    Returns
+    -------
+    dict
+        Recording id to ``{"channels": part name, "processed": part name}`` (``processed``
+        only where products exist).
+    """
+    found: dict[str, dict[str, str]] = {}
+    for where, kind in links_in(f):
+        parts = where.strip("/").split("/")
+        link = f.get(where, getlink=True)
+        ok = (
+            isinstance(link, h5py.ExternalLink)
+            and len(parts) == 3
+            and parts[0] == "recordings"
+            and parts[2] in _LINK_TARGETS
+            and link.path == _LINK_TARGETS[parts[2]]
+        )
+        if ok:
+            assert isinstance(link, h5py.ExternalLink)
+            folder, _, name = link.filename.partition("/")
+            ok = folder == folder_name and _PART_RE.fullmatch(name) is not None
+        if not ok:
+            raise StoreError(
+                f"{f.filename}: {where} is a {kind}; a store links only to its own part files "
+                f"({folder_name}/...), so it is not a store this version can read or write"
+            )
+        found.setdefault(parts[1], {})[parts[2]] = name
+    return found
+
+
+def _part_links(part: h5py.File, rec_id: str) -> list[tuple[str, str]]:
+    """Links inside a part file, named by where they appear in the store's tree."""
+    out = []
+    for where, kind in links_in(part):
+        rel = where.strip("/").split("/", 1)
+        inner = rel[1] if rel[0] == "recording" and len(rel) > 1 else where.strip("/")
+        out.append((f"/recordings/{rec_id}/{inner}", kind))
+    return out
+
+
+class StoreWriter:
+    """One write to a store, as :func:`transaction` yields it.
+
+    Writers (ingest, process) say what changes, and the layout decides how it is written:
+    into a copy of a single-file store, or into new part files of a linked store whose index
+    is then replaced. Nothing is visible to readers before the transaction ends without an
+    exception.
+    """
+
+    def ids(self) -> list[str]:
+        """Recording ids the store holds in this transaction.
+
+        Returns
+        -------
+        list of str
+            The ids, in the index's order.
+        """
+        raise NotImplementedError
+
+    def generation(self, rec_id: str) -> int | None:
+        """A recording's generation as it stands in this transaction.
+
+        Parameters
+        ----------
+        rec_id : str
+            Recording id.
+
+        Returns
+        -------
+        int or None
+            Its generation, ``None`` when the store holds no such recording.
+        """
+        raise NotImplementedError
+
+    def new_recording(self, rec_id: str, need_bytes: int = 0) -> h5py.Group:
+        """Start a recording (replacing one of the same id when the transaction ends).
+
+        Parameters
+        ----------
+        rec_id : str
+            Recording id (a checked name).
+        need_bytes : int
+            Bytes of samples it will hold, reserved before anything is written.
+
+        Returns
+        -------
+        h5py.Group
+            The recording's group, with its ``generation`` set; the writer adds the
+            ``channels`` group and the attributes.
+        """
+        raise NotImplementedError
+
+    def drop_recording(self, rec_id: str) -> None:
+        """Take a recording out of the store in this transaction.
+
+        Parameters
+        ----------
+        rec_id : str
+            Recording id.
+        """
+        raise NotImplementedError
+
+    def write_processed(self, rec_id: str, tree: Mapping[str, Any]) -> None:
+        """Write (replace) a recording's ``processed`` products.
+
+        Parameters
+        ----------
+        rec_id : str
+            Recording id; the store must hold it.
+        tree : Mapping
+            What :func:`write_tree` writes as ``/recordings/<id>/processed``.
+        """
+        raise NotImplementedError
+
+
+class _SingleFileWriter(StoreWriter):
+    """Writes into the temporary copy of a single-file store.
+
+    Indexing gives the copy's items (``writer["recordings"]``), as the ``h5py.File`` that
+    single-file transactions used to yield did: code that writes groups directly keeps working
+    on single-file stores.
+    """
+
+    def __init__(self, f: h5py.File):
+        self.file = f
+
+    def __getitem__(self, name: str) -> Any:
+        return self.file[name]
+
+    def ids(self) -> list[str]:
+        return list(self.file["recordings"])
+
+    def generation(self, rec_id: str) -> int | None:
+        recs = self.file["recordings"]
+        return generation_of(recs[rec_id]) if rec_id in recs else None
+
+    def new_recording(self, rec_id: str, need_bytes: int = 0) -> h5py.Group:
+        recs = self.file["recordings"]
+        check_name(rec_id, "recording id")
+        if rec_id in recs:
+            del recs[rec_id]  # --force: replaced inside the transaction, so still atomic
+        g = recs.create_group(rec_id)
+        g.attrs[GENERATION_ATTR] = next_generation(self.file)
+        return g
+
+    def drop_recording(self, rec_id: str) -> None:
+        del self.file["recordings"][rec_id]
+
+    def write_processed(self, rec_id: str, tree: Mapping[str, Any]) -> None:
+        write_tree(self.file["recordings"][rec_id], "processed", tree)
+
+
+class _LinkedWriter(StoreWriter):
+    """Writes new part files and a new index for a linked store.
+
+    The new index is built in a temporary file from the old one (group by group, links copied
+    as links: the old index is only read, and the new one stays compact however often it is
+    rewritten). Parts are written under temporary names beside the store, renamed into the
+    parts folder when complete, and linked from the new index, which then replaces the old.
+    """
+
+    def __init__(self, path: Path, target: Path, st: os.stat_result | None):
+        self.path, self.target, self.st = path, target, st
+        self.folder = parts_folder(target)
+        self.index_tmp = _temporary(target)
+        #: parts written in this transaction: final name -> (temporary, open file, flusher)
+        self.pending: dict[str, tuple[Path, h5py.File, _WriteBehind]] = {}
+        self.renamed: list[Path] = []
+        self.replaced = False
+        self.index: h5py.File | None = None
+        if st is None:
+            self.old_parts: set[str] = set()
+            self._refuse_foreign_parts()
+        else:
+            with h5py.File(target, "r") as old:
+                self.old_parts = self._check_old(old)
+        _reserve_new(self.index_tmp, st.st_size if st is not None else 0)
+        self.index = h5py.File(self.index_tmp, "a")
+        if st is not None:
+            with h5py.File(target, "r") as old:
+                for key in old.attrs:
+                    _copy_attr(old, self.index, key)
+                new_recs = self.index.create_group("recordings")
+                for rec_id in old["recordings"]:
+                    # H5Ocopy copies the external links as links (expand_external is off)
+                    old.copy(old["recordings"][rec_id], new_recs, name=rec_id)
+        else:
+            self.index.attrs["created"] = datetime.now(UTC).isoformat(timespec="seconds")
+            self.index.create_group("recordings")
+        self.index.attrs[SCHEMA_ATTR] = LINKED_SCHEMA
+        self.index.attrs[LAYOUT_ATTR] = LINKED
+        self.index.attrs["aetool_version"] = __version__
+
+    def _refuse_foreign_parts(self) -> None:
+        if self.folder.exists() and (not self.folder.is_dir() or _part_files(self.folder)):
+            raise StoreError(
+                f"{self.path}: {self.folder} already exists and holds part files of a store whose index is "
+                "gone; restore the index or move the folder away (nothing written)"
+            )
+
+    def _check_old(self, old: h5py.File) -> set[str]:
+        """The parts the current index refers to; its links and its parts' links checked."""
+        recs = old.get("recordings")
+        if recs is None or not isinstance(recs, h5py.Group):
+            raise StoreError(f"{self.path}: /recordings is not a group; not a store this version can write")
+        links = index_links(old, self.folder.name)
+        known = _part_stats(old)
+        names: set[str] = set()
+        for rec_id, parts in links.items():
+            for part in parts.values():
+                names.add(part)
+                with contextlib.suppress(OSError):
+                    if known.get(part) == _part_stat(self.folder / part):
+                        continue  # as written: opening it again would only cost time
+                try:
+                    with h5py.File(self.folder / part, "r") as pf:
+                        found = _part_links(pf, rec_id)
+                except (OSError, RuntimeError, ValueError) as exc:
+                    raise StoreError(
+                        f"{self.path}: part file {self.folder.name}/{part} of recording {rec_id!r} cannot be "
+                        f"opened ({_one_line(exc)}); the store is not written"
+                    ) from None
+                if found:
+                    where, kind = found[0]
+                    raise StoreError(
+                        f"{self.path}: holds {where}, a {kind}; a store keeps its data in its own files, so it "
+                        "is not written (remove the link with h5py or h5copy first)"
+                    )
+        return names
+
+    def _recs(self) -> h5py.Group:
+        assert self.index is not None
+        return self.index["recordings"]
+
+    def ids(self) -> list[str]:
+        return list(self._recs())
+
+    def generation(self, rec_id: str) -> int | None:
+        recs = self._recs()
+        return generation_of(recs[rec_id]) if rec_id in recs else None
+
+    def _new_part(self, rec_id: str, kind: str, generation: int, need_bytes: int) -> tuple[str, h5py.File]:
+        name = _part_name(rec_id, kind, generation)
+        tmp = _temporary(self.target)
+        _reserve_new(tmp, need_bytes)
+        part = h5py.File(tmp, "a")
+        self.pending[name] = (tmp, part, _WriteBehind(tmp))
+        if self.st is not None:
+            _keep_ownership(tmp, self.st)
+        part.attrs["aetool_part"] = "recording" if kind == "rec" else "processed"
+        part.attrs["recording_id"] = rec_id
+        part.attrs[GENERATION_ATTR] = generation
+        part.attrs["aetool_version"] = __version__
+        return name, part
+
+    def _link(self, group: h5py.Group, what: str, name: str) -> None:
+        if what in group:
+            del group[what]
+        group[what] = h5py.ExternalLink(f"{self.folder.name}/{name}", _LINK_TARGETS[what])
+
+    def new_recording(self, rec_id: str, need_bytes: int = 0) -> h5py.Group:
+        check_name(rec_id, "recording id")
+        assert self.index is not None
+        recs = self._recs()
+        if rec_id in recs:
+            del recs[rec_id]  # its parts are removed once the new index is durable
+        generation = next_generation(self.index)
+        entry = recs.create_group(rec_id)
+        entry.attrs[GENERATION_ATTR] = generation
+        name, part = self._new_part(rec_id, "rec", generation, need_bytes)
+        self._link(entry, "channels", name)  # dangles until the part is renamed into place
+        g = part.create_group("recording")
+        g.attrs[GENERATION_ATTR] = generation
+        return g
+
+    def drop_recording(self, rec_id: str) -> None:
+        recs = self._recs()
+        link = recs[rec_id].get("channels", getlink=True)
+        del recs[rec_id]
+        name = link.filename.rpartition("/")[2] if isinstance(link, h5py.ExternalLink) else ""
+        if name in self.pending:
+            tmp, part, flusher = self.pending.pop(name)
+            flusher.stop()
+            part.close()
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+
+    def write_processed(self, rec_id: str, tree: Mapping[str, Any]) -> None:
+        entry = self._recs()[rec_id]
+        name, part = self._new_part(rec_id, "proc", generation_of(entry), tree_nbytes(tree))
+        write_tree(part, "processed", tree)
+        self._link(entry, "processed", name)
+
+    def commit(self, verify: Any = None) -> None:
+        """Make the parts durable, then the index that refers to them, then drop old parts.
+
+        ``verify(index_tmp)``, when given, checks the complete new store (parts in place, the
+        index durable under its temporary name) before it replaces the old one.
+        """
+        assert self.index is not None
+        recs = self._recs()
+        for tmp, part, flusher in list(self.pending.values()):
+            if "recording" in part:  # the recording's attributes are listed in the index too
+                entry = recs[str(_decode_attr(part.attrs["recording_id"]))]
+                for key in part["recording"].attrs:
+                    _copy_attr(part["recording"], entry, key)
+            part.close()  # the last metadata flush: may still find the disk full
+            flusher.stop()
+            _fsync_path(tmp)
+        self.folder.mkdir(exist_ok=True)
+        for name, (tmp, _, _) in list(self.pending.items()):
+            final = self.folder / name
+            os.rename(tmp, final)
+            self.renamed.append(final)
+            del self.pending[name]
+        if self.renamed:
+            _fsync_path(self.folder)
+        referenced = {part for parts in index_links(self.index, self.folder.name).values() for part in parts.values()}
+        stats = {k: v for k, v in _part_stats(self.index).items() if k in referenced}
+        for final in self.renamed:
+            stats[final.name] = _part_stat(final)
+        self.index.attrs[PART_STATS_ATTR] = json.dumps(stats, sort_keys=True)
+        self.index.close()
+        _fsync_path(self.index_tmp)
+        if self.st is not None:
+            _keep_ownership(self.index_tmp, self.st)
+        if verify is not None:
+            verify(self.index_tmp)
+        os.replace(self.index_tmp, self.target)
+        self.replaced = True
+        _fsync_path(self.target.parent)
+        _remove_orphans(self.folder, referenced)
+
+    def abandon(self, exc: BaseException) -> None:
+        """Throw away everything this transaction wrote; the store stays as it was."""
+        for tmp, part, flusher in self.pending.values():
+            flusher.stop()
+            _abandon(part, tmp, exc)
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        self.pending.clear()
+        if not self.replaced:
+            for final in self.renamed:  # complete parts no durable index refers to
+                with contextlib.suppress(OSError):
+                    final.unlink()
+            if self.index is not None:
+                _abandon(self.index, self.index_tmp, exc)
+            with contextlib.suppress(OSError):
+                self.index_tmp.unlink()
+
+
+def _part_stats(index: h5py.File) -> dict[str, Any]:
+    """The index's record of its parts as written (empty when absent or damaged)."""
+    value = _decode_attr(index.attrs.get(PART_STATS_ATTR, "{}"))  # JSON text comes back decoded
+    return value if isinstance(value, dict) else {}
+
+
+def _part_stat(path: Path) -> list[int]:
+    st = path.stat()
+    return [st.st_size, st.st_mtime_ns, st.st_ino]
+
+
+def _copy_attr(src: h5py.HLObject, dst: h5py.HLObject, key: str) -> None:
+    """Copy one attribute with its exact HDF5 type (a plain assignment may change it)."""
+    if key in dst.attrs:
+        del dst.attrs[key]
+    dst.attrs.create(key, src.attrs[key], dtype=src.attrs.get_id(key).dtype)
+
+
+def _part_files(folder: Path) -> list[Path]:
+    with contextlib.suppress(OSError):
+        return [p for p in folder.iterdir() if _PART_RE.fullmatch(p.name)]
+    return []
+
+
+def _remove_orphans(folder: Path, referenced: set[str]) -> None:
+    """Remove part files the durable index does not refer to (dropped by this write, or
+    left by a killed one). Runs under the lock, so no other writer's part is in flight."""
+    removed = False
+    for part in _part_files(folder):
+        if part.name not in referenced:
+            with contextlib.suppress(OSError):
+                part.unlink()
+                removed = True
+    if removed:
+        with contextlib.suppress(OSError):
+            _fsync_path(folder)
+
+
+def _temporary(target: Path) -> Path:
+    return target.with_name(f".{target.name}.{uuid.uuid4().hex[:_TMP_HEX]}.tmp")
+
+
+def _reserve_new(tmp: Path, need_bytes: int) -> None:
+    """Create an empty HDF5 file with ``need_bytes`` of disk reserved behind it."""
+    h5py.File(tmp, "w").close()
+    try:
+        _reserve(tmp, need_bytes)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
 @contextlib.contextmanager
 def transaction(
-    path: str | Path, wait_s: float = DEFAULT_WAIT_S, need_bytes: int = 0
-) -> Iterator[h5py.File]:
+    path: str | Path, wait_s: float = DEFAULT_WAIT_S, need_bytes: int = 0, layout: str | None = None
+) -> Iterator[StoreWriter]:
     """Open the store for writing as one atomic change.
 
-    Yields an ``h5py.File`` on a temporary copy; when the block ends without an exception the
-    copy replaces the store, otherwise the copy is deleted and the store is untouched.
-    A symlinked store is written through to its target; the store's mode, owner and group are
-    kept. ``need_bytes`` (the size of what will be added, where known) is checked against the
-    free space before the store is copied; ``wait_s`` bounds the wait for the writer lock. A store with HDF5 soft or external links, or with more than one hard link, is
-    refused (see ``acquisition_formats/HDF5_LAYOUT.md``).
+    A new store is created in ``layout``; an existing store is written in its own
+    layout (``acquisition_formats/HDF5_LAYOUT.md``): a linked store gets new part files and a
+    new index (the cost of a write does not depend on what the store holds); a single-file
+    store is copied, changed and renamed over itself. When the block ends without an exception
+    the change replaces the store atomically, otherwise everything written is deleted and the
+    store is untouched. A symlinked store is written through to its target; the store's mode,
+    owner and group are kept. A store with HDF5 links other than a linked store's own, or with
+    more than one hard link, is refused.
 
     Parameters
     ----------
@@ -458,65 +954,102 @@ def transaction(
     wait_s : float
         Longest wait for another writer's lock, s.
     need_bytes : int
-        Bytes the write will add (0 when unknown), reserved before anything is written.
+        Bytes the write will add (0 when unknown), checked against the free space first.
+    layout : str or None
+        Layout of a store this write creates: ``linked`` or ``single-file`` (``None``:
+        :data:`NEW_STORE_LAYOUT`); an existing store keeps its own.
 
     Yields
     ------
-    h5py.File
-        The temporary copy, open for writing, with ``/recordings`` present.
+    StoreWriter
+        What the writer changes the store through.
     """
     path = Path(path)
+    layout = NEW_STORE_LAYOUT if layout is None else layout
+    if layout not in LAYOUTS:
+        raise StoreError(f"{path}: layout {layout!r}: expected one of {', '.join(LAYOUTS)}")
     target = store_target(path)
     _check_writable_target(path, target)
     with locked(path, wait_s):
         st = _check_writable_target(path, target)  # again: another writer may have created it
         _remove_stale_temporaries(target)
-        _check_free_space(path, target, st, need_bytes)
-        tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex[:_TMP_HEX]}.tmp")
-        flusher: _WriteBehind | None = None
-        f: h5py.File | None = None
-        try:
-            if st is not None:
-                shutil.copyfile(target, tmp)
-                _keep_ownership(tmp, st)
-            elif need_bytes > 0:
-                h5py.File(tmp, "w").close()  # an empty HDF5 file, to reserve space behind
-            if need_bytes > 0:
-                _reserve(tmp, need_bytes)
-            f = h5py.File(tmp, "a")
-            links = links_in(f)
-            if links:
-                where, kind = links[0]
-                raise StoreError(
-                    f"{path}: holds {where}, a {kind}; a store keeps its data in itself, so it is "
-                    "not written (remove the link with h5py or h5copy first)"
-                )
-            if SCHEMA_ATTR not in f.attrs:
-                f.attrs[SCHEMA_ATTR] = SCHEMA_VERSION
-                f.attrs["created"] = datetime.now(UTC).isoformat(timespec="seconds")
-            f.attrs["aetool_version"] = __version__
-            if "recordings" in f and not isinstance(f["recordings"], h5py.Group):
-                raise StoreError(f"{path}: /recordings is not a group; not a store this version can write")
-            f.require_group("recordings")
-            flusher = _WriteBehind(tmp)
-            yield f
-            f.close()  # the last metadata flush: may still find the disk full
+        if (st is None and layout == LINKED) or (st is not None and is_linked(target)):
+            yield from _linked_transaction(path, target, st, need_bytes)
+        else:
+            yield from _single_file_transaction(path, target, st, need_bytes)
+
+
+def _linked_transaction(
+    path: Path, target: Path, st: os.stat_result | None, need_bytes: int
+) -> Iterator[StoreWriter]:
+    writer: _LinkedWriter | None = None
+    try:
+        _check_free_space(path, target, st, need_bytes)  # st: the index only, not the data
+        writer = _LinkedWriter(path, target, st)
+        _remove_orphans(writer.folder, writer.old_parts)  # left by a killed writer
+        yield writer
+        writer.commit()
+    except BaseException as exc:
+        if writer is not None:
+            writer.abandon(exc)
+        _raise_write_failure(path, exc)
+        raise
+
+
+def _raise_write_failure(path: Path, exc: BaseException) -> None:
+    if isinstance(exc, OSError | RuntimeError) and not isinstance(exc, FileNotFoundError):
+        # disk full, quota, I/O error (h5py raises RuntimeError where a flush fails):
+        # say so in one line; the store is as it was
+        raise StoreError(f"{path}: write failed ({_write_failure(exc)}); the store is unchanged") from None
+
+
+def _single_file_transaction(
+    path: Path, target: Path, st: os.stat_result | None, need_bytes: int
+) -> Iterator[StoreWriter]:
+    """Copy-on-write of a whole single-file store (its write cost grows with its size)."""
+    _check_free_space(path, target, st, need_bytes)
+    tmp = _temporary(target)
+    flusher: _WriteBehind | None = None
+    f: h5py.File | None = None
+    try:
+        if st is not None:
+            shutil.copyfile(target, tmp)
+            _keep_ownership(tmp, st)
+        elif need_bytes > 0:
+            h5py.File(tmp, "w").close()  # an empty HDF5 file, to reserve space behind
+        if need_bytes > 0:
+            _reserve(tmp, need_bytes)
+        f = h5py.File(tmp, "a")
+        links = links_in(f)
+        if links:
+            where, kind = links[0]
+            raise StoreError(
+                f"{path}: holds {where}, a {kind}; a store keeps its data in itself, so it is "
+                "not written (remove the link with h5py or h5copy first)"
+            )
+        if SCHEMA_ATTR not in f.attrs:
+            f.attrs[SCHEMA_ATTR] = SINGLE_FILE_SCHEMA
+            f.attrs["created"] = datetime.now(UTC).isoformat(timespec="seconds")
+        f.attrs["aetool_version"] = __version__
+        if "recordings" in f and not isinstance(f["recordings"], h5py.Group):
+            raise StoreError(f"{path}: /recordings is not a group; not a store this version can write")
+        f.require_group("recordings")
+        flusher = _WriteBehind(tmp)
+        yield _SingleFileWriter(f)
+        f.close()  # the last metadata flush: may still find the disk full
+        flusher.stop()
+        _fsync_path(tmp)
+        os.replace(tmp, target)
+        _fsync_path(target.parent)
+    except BaseException as exc:
+        if flusher is not None:
             flusher.stop()
-            _fsync_path(tmp)
-            os.replace(tmp, target)
-            _fsync_path(target.parent)
-        except BaseException as exc:
-            if flusher is not None:
-                flusher.stop()
-            if f is not None:
-                _abandon(f, tmp, exc)
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-            if isinstance(exc, OSError | RuntimeError) and not isinstance(exc, FileNotFoundError):
-                # disk full, quota, I/O error (h5py raises RuntimeError where a flush fails):
-                # say so in one line; the store is as it was
-                raise StoreError(f"{path}: write failed ({_write_failure(exc)}); the store is unchanged") from None
-            raise
+        if f is not None:
+            _abandon(f, tmp, exc)
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        _raise_write_failure(path, exc)
+        raise
 
 
 def _reserve(tmp: Path, need_bytes: int) -> None:
@@ -779,8 +1312,11 @@ class Store:
 
     The layout is checked when the store is opened (``/recordings`` a group, every recording
     a group with a ``channels`` group of 1-D real numeric datasets with a finite positive
-    ``fs_hz``, no soft or external links, valid names): a store damaged or written by another
-    tool is a one-line :class:`StoreError` naming what is wrong, never a traceback later.
+    ``fs_hz``, no soft or external links but a linked store's own, valid names): a store
+    damaged or written by another tool is a one-line :class:`StoreError` naming what is wrong,
+    never a traceback later. Both layouts read the same way. A linked store's part files are
+    all opened here and held open until :meth:`close`, so the store reads as it was when
+    opened even while a writer replaces recordings and removes their old parts.
     Use as a context manager, or call :meth:`close`.
     """
 
@@ -789,14 +1325,19 @@ class Store:
         if not self.path.exists():
             raise StoreError(f"{self.path}: no such store")
         check_store(self.path)
+        #: each recording's channels and processed groups (in a linked store: in its part files)
+        self._channels: dict[str, h5py.Group] = {}
+        self._processed: dict[str, h5py.Group] = {}
         try:
-            self._file = h5py.File(self.path, "r")
+            # the resolved path: HDF5 looks for a link's file beside the file as it was opened
+            self._file = h5py.File(store_target(self.path), "r")
         except (OSError, RuntimeError, ValueError) as exc:
             raise StoreError(f"{self.path}: HDF5 file cannot be opened ({_one_line(exc)})") from exc
         try:
+            self.linked = _is_linked_file(self._file)
             self._ids = self._check_layout()
         except BaseException:
-            self._file.close()
+            self.close()
             raise
 
     def _bad(self, where: str, what: str) -> StoreError:
@@ -808,7 +1349,12 @@ class Store:
             links = links_in(f)
         except (RuntimeError, OSError, ValueError, KeyError) as exc:
             raise self._bad("its object tree", f"cannot be walked ({_one_line(exc)})") from None
-        if links:
+        if self.linked:
+            try:
+                index_links(f, parts_folder(store_target(self.path)).name)
+            except StoreError as exc:
+                raise self._bad("its index", str(exc).partition(": ")[2].split(";")[0]) from None
+        elif links:
             where, kind = links[0]
             raise self._bad(where, f"is a {kind}")
         if "recordings" not in f:
@@ -825,9 +1371,14 @@ class Store:
             g = recs[rid]
             if not isinstance(g, h5py.Group):
                 raise self._bad(where, "is not a group")
-            if not isinstance(g.get("channels"), h5py.Group):
+            channels = self._follow(g, rid, "channels")
+            if not isinstance(channels, h5py.Group):
                 raise self._bad(where, "has no 'channels' group")
-            for name, ds in g["channels"].items():
+            self._channels[rid] = channels
+            processed = self._follow(g, rid, "processed")
+            if isinstance(processed, h5py.Group):
+                self._processed[rid] = processed
+            for name, ds in channels.items():
                 here = f"{where}/channels/{name}"
                 problem = name_problem(name)
                 if problem:
@@ -843,6 +1394,22 @@ class Store:
                     raise self._bad(here, f"has fs_hz = {fs!r}, not a finite sample rate > 0 Hz")
         return ids
 
+    def _follow(self, g: h5py.Group, rid: str, what: str) -> Any:
+        """``g[what]``; in a linked store its part file is opened and checked for links."""
+        link = g.get(what, getlink=True)
+        if not isinstance(link, h5py.ExternalLink):
+            return g.get(what)
+        try:
+            item = g[what]
+        except (KeyError, OSError, RuntimeError, ValueError) as exc:
+            raise self._bad(f"/recordings/{rid}/{what}: its part file {link.filename}",
+                            f"cannot be opened ({_one_line(exc)[:120]})") from None
+        inner = _part_links(item.file, rid)
+        if inner:
+            where, kind = inner[0]
+            raise self._bad(where, f"is a {kind}")
+        return item
+
     def __enter__(self) -> Store:
         return self
 
@@ -850,8 +1417,14 @@ class Store:
         self.close()
 
     def close(self) -> None:
-        """Close the store's file; recordings read from it can no longer read samples."""
-        self._file.close()
+        """Close the store's files; recordings read from it can no longer read samples."""
+        for group in (*self._channels.values(), *self._processed.values()):
+            if group.id.valid and group.file.filename != self._file.filename:
+                group.file.close()  # a part file, held open since the store was opened
+        self._channels.clear()
+        self._processed.clear()
+        if self._file.id.valid:
+            self._file.close()
 
     @property
     def ids(self) -> list[str]:
@@ -910,7 +1483,7 @@ class Store:
 
     def _recording(self, rec_id: str, g: h5py.Group) -> Recording:
         channels = {}
-        for name, ds in g["channels"].items():
+        for name, ds in self._channels[rec_id].items():
             a = ds.attrs
             channels[name] = Channel(
                 name=name,
@@ -1000,8 +1573,8 @@ class Store:
         dict
             The ``processed`` tree as :func:`read_tree` gives it (empty if nothing was written).
         """
-        g = self._group(rec_id)
-        return read_tree(g["processed"]) if isinstance(g.get("processed"), h5py.Group) else {}
+        self._group(rec_id)  # a known id
+        return read_tree(self._processed[rec_id]) if rec_id in self._processed else {}
 
     def summary(self) -> dict[str, Any]:
         """The ``recordings`` list of the ``info``/``ingest`` JSON contract.
@@ -1077,9 +1650,9 @@ def describe(store: Store, rec_id: str) -> dict[str, Any]:
                 "samples": int(ds.shape[0]),
                 "dtype": str(ds.dtype),
             }
-            for name, ds in g["channels"].items()
+            for name, ds in store._channels[rec_id].items()
         ],
-        "processed": sorted(g["processed"]) if isinstance(g.get("processed"), h5py.Group) else [],
+        "processed": sorted(store._processed[rec_id]) if rec_id in store._processed else [],
     }
     return rec
 
@@ -1098,3 +1671,236 @@ def open_store(path: str | Path) -> Store:
         The open store (use as a context manager).
     """
     return Store(path)
+
+
+# --------------------------------------------------------------------------- converting
+
+
+def _storage_nbytes(group: h5py.Group) -> int:
+    """Bytes the datasets under a group take on disk."""
+    total = 0
+
+    def visit(_: str, obj: Any) -> None:
+        nonlocal total
+        if isinstance(obj, h5py.Dataset):
+            total += int(obj.id.get_storage_size())
+
+    group.visititems(visit)
+    return total
+
+
+def _attrs_equal(a: h5py.AttributeManager, b: h5py.AttributeManager, skip: tuple[str, ...] = ()) -> str | None:
+    keys_a = sorted(k for k in a if k not in skip)
+    keys_b = sorted(k for k in b if k not in skip)
+    if keys_a != keys_b:
+        return f"attributes {keys_a} != {keys_b}"
+    for key in keys_a:
+        va, vb = a[key], b[key]
+        if a.get_id(key).dtype != b.get_id(key).dtype or not np.array_equal(np.asarray(va), np.asarray(vb)):
+            return f"attribute {key!r} differs"
+    return None
+
+
+def _same_bytes(a: h5py.Dataset, b: h5py.Dataset) -> bool:
+    step = max(1, (8 << 20) // max(1, a.dtype.itemsize))
+    for start in range(0, a.shape[0], step):
+        block_a, block_b = a[start : start + step], b[start : start + step]
+        if block_a.tobytes() != block_b.tobytes():  # bytes: NaN payloads count too
+            return False
+    return True
+
+
+def compare_stores(a: h5py.Group, b: h5py.Group, where: str = "") -> str | None:
+    """The first difference between two store trees, following links (``None``: identical).
+
+    Groups must hold the same members in the same order, datasets the same dtype, shape,
+    chunks, compression and bytes, every object the same attributes with the same HDF5 types.
+    The roots' layout and schema attributes are not compared (they name the layout).
+
+    Parameters
+    ----------
+    a : h5py.Group
+        The first root (or any group).
+    b : h5py.Group
+        The second, compared with ``a``.
+    where : str
+        Path of ``a`` and ``b`` in their files, for the message.
+
+    Returns
+    -------
+    str or None
+        Where and how they first differ, or ``None``.
+    """
+    skip = (LAYOUT_ATTR, SCHEMA_ATTR, PART_STATS_ATTR, "aetool_version") if not where else ()
+    problem = _attrs_equal(a.attrs, b.attrs, skip)
+    if problem:
+        return f"{where or '/'}: {problem}"
+    if list(a) != list(b):
+        return f"{where or '/'}: members {list(a)} != {list(b)}"
+    for name in a:
+        x, y, here = a[name], b[name], f"{where}/{name}"
+        if isinstance(x, h5py.Group) and isinstance(y, h5py.Group):
+            problem = compare_stores(x, y, here)
+            if problem:
+                return problem
+        elif isinstance(x, h5py.Dataset) and isinstance(y, h5py.Dataset):
+            same_layout = (x.dtype, x.shape, x.chunks, x.compression) == (y.dtype, y.shape, y.chunks, y.compression)
+            if not same_layout:
+                return f"{here}: dtype, shape, chunks or compression differ"
+            same = _same_bytes(x, y) if x.ndim == 1 else np.asarray(x[()]).tobytes() == np.asarray(y[()]).tobytes()
+            if not same:
+                return f"{here}: data differ"
+            problem = _attrs_equal(x.attrs, y.attrs)
+            if problem:
+                return f"{here}: {problem}"
+        else:
+            return f"{here}: a {type(x).__name__} against a {type(y).__name__}"
+    return None
+
+
+def upgrade(path: str | Path, wait_s: float = DEFAULT_WAIT_S) -> dict[str, Any]:
+    """Convert a single-file store to the linked layout, atomically and verified.
+
+    Every recording's channels and products are copied (H5Ocopy: same dtype, chunks,
+    compression and attributes) into new part files, a new index linking them is written
+    beside the store, and the whole new store is compared with the old one, byte for byte,
+    before the index replaces the old file. Until then the old file is the store; any failure
+    (a full disk, a killed process, a difference) leaves it as it was.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The store.
+    wait_s : float
+        Longest wait for another writer's lock, s.
+
+    Returns
+    -------
+    dict
+        ``{"store", "layout": "linked", "converted": bool, "recordings": n, "bytes": b}``;
+        ``converted`` is False for a store already linked.
+    """
+    path = Path(path)
+    target = store_target(path)
+    if not target.exists():
+        raise StoreError(f"{path}: no such store")
+    with locked(path, wait_s):
+        st = _check_writable_target(path, target)
+        assert st is not None
+        _remove_stale_temporaries(target)
+        if is_linked(target):
+            with Store(path) as s:
+                return {"store": str(path), "layout": LINKED, "converted": False, "recordings": len(s), "bytes": 0}
+        with Store(path) as s:  # the reader's checks: links, names, channels
+            n = len(s)
+        writer: _LinkedWriter | None = None
+        try:
+            with h5py.File(target, "r") as old:
+                recs = old.get("recordings", {})
+                extra = [k for k in old if k != "recordings"]
+                for rec_id in recs:
+                    extra += [f"recordings/{rec_id}/{k}" for k in recs[rec_id] if k not in _LINK_TARGETS]
+                if extra:
+                    raise StoreError(
+                        f"{path}: holds /{extra[0]}, which the store layout does not define; not converted "
+                        "(nothing would be dropped silently)"
+                    )
+                nbytes = _storage_nbytes(old)
+                _check_free_space(path, target, None, nbytes)
+                writer = _LinkedWriter(path, target, None)
+                writer.st = st  # parts and index keep the store's mode, owner and group
+                index = writer.index
+                assert index is not None
+                if "created" not in old.attrs:
+                    del index.attrs["created"]  # the root keeps exactly the attributes it had
+                for key in old.attrs:
+                    if key not in (SCHEMA_ATTR, LAYOUT_ATTR, "aetool_version"):
+                        _copy_attr(old, index, key)
+                new_recs = index["recordings"]
+                for rec_id in recs:
+                    g = recs[rec_id]
+                    entry = new_recs.create_group(rec_id)
+                    for key in g.attrs:
+                        _copy_attr(g, entry, key)
+                    generation = generation_of(g)
+                    name, part = writer._new_part(rec_id, "rec", generation, _storage_nbytes(g["channels"]))
+                    held = part.create_group("recording")
+                    for key in g.attrs:
+                        _copy_attr(g, held, key)
+                    old.copy(g["channels"], held, name="channels")
+                    writer._link(entry, "channels", name)
+                    if "processed" in g:
+                        name, part = writer._new_part(rec_id, "proc", generation, _storage_nbytes(g["processed"]))
+                        old.copy(g["processed"], part, name="processed")
+                        writer._link(entry, "processed", name)
+
+                def verify(index_tmp: Path) -> None:
+                    with h5py.File(index_tmp, "r") as new:
+                        difference = compare_stores(old, new)
+                    if difference:
+                        raise StoreError(f"{path}: the converted store differs at {difference}; not converted")
+
+                writer.commit(verify=verify)
+        except BaseException as exc:
+            if writer is not None:
+                writer.abandon(exc)
+            _raise_write_failure(path, exc)
+            raise
+        return {"store": str(path), "layout": LINKED, "converted": True, "recordings": n, "bytes": nbytes}
+
+
+def pack(path: str | Path, out: str | Path) -> dict[str, Any]:
+    """Write a store's content as one single-file store (links resolved into it).
+
+    For handing a store on as one file; the copy is verified against the store before it
+    appears under ``out``, and an existing ``out`` is never replaced.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The store (either layout).
+    out : str or pathlib.Path
+        The single-file store to create; must not exist.
+
+    Returns
+    -------
+    dict
+        ``{"store", "output", "layout": "single-file", "recordings": n, "bytes": size of out}``.
+    """
+    path, out = Path(path), Path(out)
+    if out.exists() or out.is_symlink():
+        raise StoreError(f"{out}: exists; pack never replaces a file (remove it or name another)")
+    if not out.parent.is_dir():
+        raise StoreError(f"{out}: folder {out.parent} does not exist")
+    tmp = _temporary(out)
+    with Store(path) as s:
+        try:
+            with h5py.File(tmp, "w") as dst:
+                for key in s._file.attrs:
+                    if key not in (LAYOUT_ATTR, SCHEMA_ATTR, PART_STATS_ATTR):
+                        _copy_attr(s._file, dst, key)
+                dst.attrs[SCHEMA_ATTR] = SINGLE_FILE_SCHEMA
+                recs = dst.create_group("recordings")
+                for rec_id in s.ids:
+                    g = s._group(rec_id)
+                    entry = recs.create_group(rec_id)
+                    for key in g.attrs:
+                        _copy_attr(g, entry, key)
+                    entry.copy(s._channels[rec_id], entry, name="channels")
+                    if rec_id in s._processed:
+                        entry.copy(s._processed[rec_id], entry, name="processed")
+            with h5py.File(tmp, "r") as dst:
+                difference = compare_stores(s._file, dst)
+            if difference:
+                raise StoreError(f"{path}: the packed copy differs at {difference}; nothing written")
+            _fsync_path(tmp)
+            os.link(tmp, out)  # fails rather than replace a file created meanwhile
+            _fsync_path(out.parent)
+        except BaseException as exc:
+            _raise_write_failure(out, exc)
+            raise
+        finally:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        return {"store": str(path), "output": str(out), "layout": "single-file", "recordings": len(s),
+                "bytes": out.stat().st_size}

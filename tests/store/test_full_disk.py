@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +17,9 @@ import pytest
 from aetool.formats.base import Signal
 from aetool.formats.registry import get_reader
 from support import SAMPLES, file_digest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from storetree import copy_store, parts_of, store_digest
 
 CLI = "import sys; from aetool.cli import main; sys.exit(main(sys.argv[1:]))"
 SIZES_MB = (1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 15, 20, 25, 30)
@@ -87,25 +89,27 @@ def sources(tmp_path_factory) -> dict[str, Path]:
     return {"small": small, "big": big}
 
 
+@pytest.mark.parametrize("layout", ["single-file", "linked"])
 @pytest.mark.parametrize("compression", ["none", "gzip"])
-def test_ingest_on_a_full_disk(tmpfs, sources, tmp_path, compression):
+def test_ingest_on_a_full_disk(tmpfs, sources, tmp_path, compression, layout):
     outcomes = {0: 0, 2: 0}
     for size in SIZES_MB:
         mnt = tmpfs(size)
         store = mnt / "s.h5"
-        first = aetool("ingest", sources["small"], "-o", store)
+        first = aetool("ingest", sources["small"], "-o", store, "--layout", layout)
         assert_clean(first, f"{size} MB first ingest")
         if first.returncode:
             assert not store.exists()
             outcomes[2] += 1
             continue
-        before = file_digest(store)
+        before, before_tree = file_digest(store), store_digest(store)
         proc = aetool("ingest", sources["big"], "-o", store, "--compression", compression)
         assert_clean(proc, f"{size} MB {compression}")
         outcomes[proc.returncode] += 1
         if proc.returncode == 2:
             assert "the store is unchanged" in proc.stderr
             assert file_digest(store) == before
+            assert store_digest(store) == before_tree
         else:
             info = json.loads(aetool("info", store, "--json").stdout)
             assert sorted(r["id"] for r in info["recordings"]) == ["big", "small"]
@@ -113,7 +117,8 @@ def test_ingest_on_a_full_disk(tmpfs, sources, tmp_path, compression):
     assert outcomes[0] and outcomes[2]  # the sweep crosses from refusals to writes
 
 
-def test_process_on_a_full_disk(tmpfs, tmp_path):
+@pytest.mark.parametrize("layout", ["single-file", "linked"])
+def test_process_on_a_full_disk(tmpfs, tmp_path, layout):
     sample = SAMPLES / "qch1125_1800rpm_40Nm.wav"
     if not sample.exists():
         pytest.skip("bundled samples not generated yet")
@@ -125,20 +130,25 @@ def test_process_on_a_full_disk(tmpfs, tmp_path):
         stored,
         "--channels",
         sample.with_name(sample.stem + ".channels.toml"),
+        "--layout",
+        layout,
     )
     assert proc.returncode == 0, proc.stderr
-    size_mb = stored.stat().st_size / 1e6
+    # the whole store: its index and its part files (a linked store is both)
+    size_mb = sum(p.stat().st_size for p in [stored, *parts_of(stored)]) / 1e6
     outcomes = {0: 0, 2: 0}
-    for extra in (0.3, 1.0, 2.5, 6.0):
-        mnt = tmpfs(int(np.ceil(size_mb * 2 + extra)))
-        store = mnt / "s.h5"
-        shutil.copyfile(stored, store)
-        before = file_digest(store)
+    for extra in (0.0, 0.3, 1.0, 2.5, 6.0):
+        mnt = tmpfs(int(np.ceil(size_mb + extra)))
+        store = copy_store(stored, mnt)
+        before = store_digest(store)
         proc = aetool("process", store, "--json")
         assert_clean(proc, f"process with {extra} MB spare")
         outcomes[proc.returncode] += 1
         if proc.returncode == 2:
-            assert file_digest(store) == before
+            assert "unchanged" in proc.stderr
+            assert store_digest(store) == before
         else:
             assert json.loads(proc.stdout)["recordings"][0]["cycles"] > 0
-    assert outcomes[0] + outcomes[2] == 4
+            assert json.loads(aetool("info", store, "--json").stdout)["recordings"][0]["processed"]
+        assert [p.name for p in mnt.iterdir() if p.name.endswith(".tmp")] == []
+    assert outcomes[0] and outcomes[2]  # the sweep crosses from refusals to writes

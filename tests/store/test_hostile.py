@@ -74,7 +74,7 @@ KINDS = [
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_hostile_store_is_one_line_in_info_and_process(tmp_path, run_cli, kind):
+def test_hostile_store_is_one_line_in_info_and_process(tmp_path, run_cli, kind, layout):
     src = tmp_path / "a.bin"
     get_reader("binary").write(src, [Signal("AE", np.zeros(1000, np.float32), 1e5)])
     store = tmp_path / "s.h5"

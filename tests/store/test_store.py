@@ -22,6 +22,7 @@ from support import file_digest
 
 sys.path.insert(0, str(Path(__file__).parent))
 import memreader
+from storetree import store_digest
 
 
 @pytest.fixture(autouse=True)
@@ -44,7 +45,7 @@ def make_npz(path: Path, n: int = 50_000, seed: int = 0) -> dict[str, np.ndarray
     return arrays
 
 
-def test_ingest_keeps_raw_dtype_and_scaling(tmp_path):
+def test_ingest_keeps_raw_dtype_and_scaling(tmp_path, layout):
     arrays = make_npz(tmp_path / "rec.npz")
     store = tmp_path / "s.h5"
     result = ingest([tmp_path / "rec.npz"], store, chunk_samples=7001)
@@ -76,31 +77,31 @@ def test_optional_compression_round_trips(tmp_path, compression):
         np.testing.assert_array_equal(s.recording()["AE"].raw(), arrays["AE"])
 
 
-def test_reingest_same_source_is_a_noop(tmp_path, run_cli):
+def test_reingest_same_source_is_a_noop(tmp_path, run_cli, layout):
     make_npz(tmp_path / "rec.npz")
     store = tmp_path / "s.h5"
     assert run_cli("ingest", tmp_path / "rec.npz", "-o", store)[0] == 0
-    before = file_digest(store)
+    before = store_digest(store)
     code, out, err = run_cli("ingest", tmp_path / "rec.npz", "-o", store, "--json")
     assert code == 0 and "nothing to do" in err
     assert json.loads(out)["unchanged"][0]["id"] == "rec"
-    assert file_digest(store) == before
+    assert store_digest(store) == before
     # the same bytes under another name are recognised too
     (tmp_path / "copy.npz").write_bytes((tmp_path / "rec.npz").read_bytes())
     code, _, err = run_cli("ingest", tmp_path / "copy.npz", "-o", store)
     assert code == 0 and "already in" in err
-    assert file_digest(store) == before
+    assert store_digest(store) == before
 
 
-def test_other_source_under_existing_id_needs_force(tmp_path, run_cli):
+def test_other_source_under_existing_id_needs_force(tmp_path, run_cli, layout):
     make_npz(tmp_path / "a.npz", seed=1)
     make_npz(tmp_path / "b.npz", seed=2)
     store = tmp_path / "s.h5"
     run_cli("ingest", tmp_path / "a.npz", "-o", store, "--id", "run1")
-    before = file_digest(store)
+    before = store_digest(store)
     code, _, err = run_cli("ingest", tmp_path / "b.npz", "-o", store, "--id", "run1")
     assert code == 2 and "run1" in err and "--force" in err and err.count("\n") == 1
-    assert file_digest(store) == before
+    assert store_digest(store) == before
     assert run_cli("ingest", tmp_path / "b.npz", "-o", store, "--id", "run1", "--force")[0] == 0
     with open_store(store) as s:
         assert s.recording("run1").source_sha256 == file_digest(tmp_path / "b.npz")
@@ -115,31 +116,31 @@ def test_refuses_a_file_that_is_not_an_aetool_store(tmp_path, run_cli, content):
             f["x"] = np.arange(3)
     else:
         store.write_bytes(content)
-    before = file_digest(store)
+    before = store_digest(store)
     code, _, err = run_cli("ingest", tmp_path / "rec.npz", "-o", store)
     assert code == 2 and "not an aetool store" in err
-    assert file_digest(store) == before
+    assert store_digest(store) == before
 
 
-def test_failure_mid_ingest_leaves_store_unchanged(tmp_path, monkeypatch, run_cli):
+def test_failure_mid_ingest_leaves_store_unchanged(tmp_path, monkeypatch, run_cli, layout):
     make_npz(tmp_path / "a.npz", seed=1)
     make_npz(tmp_path / "b.npz", seed=2)
     store = tmp_path / "s.h5"
     run_cli("ingest", tmp_path / "a.npz", "-o", store)
-    before = file_digest(store)
+    before = store_digest(store)
     monkeypatch.setenv("NPZ_FAIL_AFTER", "20000")
     code, _, err = run_cli("ingest", tmp_path / "b.npz", "-o", store)
     assert code == 2 and "simulated corruption" in err
-    assert file_digest(store) == before
+    assert store_digest(store) == before
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")) == []
 
 
-def test_disk_full_leaves_store_unchanged(tmp_path, monkeypatch, run_cli):
+def test_disk_full_leaves_store_unchanged(tmp_path, monkeypatch, run_cli, layout):
     make_npz(tmp_path / "a.npz", seed=1)
     make_npz(tmp_path / "b.npz", seed=2)
     store = tmp_path / "s.h5"
     run_cli("ingest", tmp_path / "a.npz", "-o", store)
-    before = file_digest(store)
+    before = store_digest(store)
     calls = {"n": 0}
     original = h5py.Dataset.__setitem__
 
@@ -153,7 +154,7 @@ def test_disk_full_leaves_store_unchanged(tmp_path, monkeypatch, run_cli):
     code, _, err = run_cli("ingest", tmp_path / "b.npz", "-o", store)
     monkeypatch.undo()
     assert code == 2 and "No space left on device" in err and "unchanged" in err
-    assert file_digest(store) == before
+    assert store_digest(store) == before
     assert not list(tmp_path.glob(".s.h5.*.tmp"))
 
 
@@ -174,13 +175,13 @@ ingest([{src!r}], {store!r}, chunk_samples=1000)
 """
 
 
-def test_killed_process_leaves_store_unchanged(tmp_path):
+def test_killed_process_leaves_store_unchanged(tmp_path, layout):
     make_npz(tmp_path / "a.npz", seed=1)
     make_npz(tmp_path / "b.npz", seed=2, n=200_000)
     store = tmp_path / "s.h5"
     memreader.install()
     ingest([tmp_path / "a.npz"], store)
-    before = file_digest(store)
+    before = store_digest(store)
     script = KILL_SCRIPT.format(here=str(Path(__file__).parent), src=str(tmp_path / "b.npz"), store=str(store))
     env = {**os.environ, "NPZ_SLOW_S": "0.01"}
     proc = subprocess.Popen([sys.executable, "-c", script], env=env)
@@ -192,7 +193,7 @@ def test_killed_process_leaves_store_unchanged(tmp_path):
     time.sleep(0.3)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert file_digest(store) == before
+    assert store_digest(store) == before
     with open_store(store) as s:
         assert s.ids == ["a"]
     # the next write clears what the killed process left behind

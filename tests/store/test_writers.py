@@ -105,7 +105,7 @@ def test_wait_flag_rejects_nonsense(tmp_path, run_cli):
     assert code == 2 and "--wait" in err
 
 
-def test_process_refuses_products_of_a_recording_ingested_again(tmp_path, monkeypatch):
+def test_process_refuses_products_of_a_recording_ingested_again(tmp_path, monkeypatch, layout):
     from aetool.signal import pipeline
 
     write_source(tmp_path / "a.bin", seed=1)
@@ -159,7 +159,7 @@ def test_generation_changes_on_every_ingest(tmp_path):
 # --------------------------------------------------------------------------- where writes go
 
 
-def test_symlinked_store_is_written_through_to_its_target(tmp_path):
+def test_symlinked_store_is_written_through_to_its_target(tmp_path, layout):
     write_source(tmp_path / "a.bin", seed=1)
     write_source(tmp_path / "b.bin", seed=2)
     (tmp_path / "data").mkdir()
@@ -175,7 +175,7 @@ def test_symlinked_store_is_written_through_to_its_target(tmp_path):
     assert not list((tmp_path / "data").glob("*.tmp"))
 
 
-def test_mode_owner_and_group_are_kept(tmp_path):
+def test_mode_owner_and_group_are_kept(tmp_path, layout):
     write_source(tmp_path / "a.bin", seed=1)
     write_source(tmp_path / "b.bin", seed=2)
     store = tmp_path / "s.h5"
@@ -194,7 +194,7 @@ def test_mode_owner_and_group_are_kept(tmp_path):
     )
 
 
-def test_hard_linked_store_is_refused(tmp_path, run_cli):
+def test_hard_linked_store_is_refused(tmp_path, run_cli, layout):
     write_source(tmp_path / "a.bin", seed=1)
     write_source(tmp_path / "b.bin", seed=2)
     store = tmp_path / "s.h5"
@@ -207,7 +207,7 @@ def test_hard_linked_store_is_refused(tmp_path, run_cli):
 
 
 @pytest.mark.parametrize("kind", ["external", "soft", "dangling"])
-def test_store_with_hdf5_links_is_refused_for_writing(tmp_path, run_cli, kind):
+def test_store_with_hdf5_links_is_refused_for_writing(tmp_path, run_cli, kind, layout):
     write_source(tmp_path / "a.bin", seed=1)
     write_source(tmp_path / "b.bin", seed=2)
     store = tmp_path / "s.h5"
@@ -231,7 +231,7 @@ def test_store_with_hdf5_links_is_refused_for_writing(tmp_path, run_cli, kind):
         assert code == 2 and "/recordings/a/channels/extra" in err and err.count("\n") == 1, err
 
 
-def test_cleanup_never_takes_another_stores_live_temporary(tmp_path):
+def test_cleanup_never_takes_another_stores_live_temporary(tmp_path, layout):
     write_source(tmp_path / "a.bin", seed=1)
     write_source(tmp_path / "b.bin", seed=2)
     ingest([tmp_path / "a.bin"], tmp_path / "bench.h5")

@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "report": "report",
     "wear": "wear",
     "demo": "demo",
+    "store": "store",
 }
 
 

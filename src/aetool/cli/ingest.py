@@ -8,7 +8,13 @@ import sys
 import warnings
 
 from aetool.cli._common import add_json_flag, print_json
-from aetool.store import COMPRESSIONS, DEFAULT_COMPRESSION, DEFAULT_WAIT_S
+from aetool.store import (
+    COMPRESSIONS,
+    DEFAULT_COMPRESSION,
+    DEFAULT_WAIT_S,
+    LAYOUTS,
+    NEW_STORE_LAYOUT,
+)
 
 
 def add_wait_flag(parser: argparse.ArgumentParser, default_s: float) -> None:
@@ -38,6 +44,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="replace a recording of the same id from another source")
     p.add_argument("--compression", choices=COMPRESSIONS, default=DEFAULT_COMPRESSION,
                    help="dataset compression (default none: opens in any HDF5 tool without plugins)")
+    p.add_argument("--layout", choices=LAYOUTS, default=None,
+                   help=f"layout of a new store (default {NEW_STORE_LAYOUT}; linked: an index plus one file per "
+                   "recording, so a write costs the same however much the store holds; an existing store keeps its own)")
     add_wait_flag(p, DEFAULT_WAIT_S)
     add_json_flag(p)
     p.set_defaults(run=run)
@@ -53,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         warnings.simplefilter("always", UserWarning)
         result = ingest(args.inputs, args.output, fmt=args.format, channel_map=channel_map,
                         rec_id=args.rec_id, force=args.force, compression=args.compression,
-                        wait_s=args.wait)
+                        wait_s=args.wait, layout=args.layout)
     for w in caught:
         print(f"aetool: warning: {' '.join(str(w.message).split())}", file=sys.stderr)
     for rec in result["recordings"]:

@@ -717,11 +717,9 @@ def process_store(
     from aetool.names import check_name
     from aetool.store import (
         DEFAULT_WAIT_S,
-        generation_of,
         open_store,
         transaction,
         tree_nbytes,
-        write_tree,
     )
 
     cfg = (config or PipelineConfig()).with_windows(windows)
@@ -739,16 +737,15 @@ def process_store(
             results.append(result)
     trees = [result.to_tree() for result in results]
     need = sum(tree_nbytes(tree) for tree in trees)  # space reserved before anything is written
-    with transaction(store_path, DEFAULT_WAIT_S if wait_s is None else wait_s, need_bytes=need) as f:
-        recs = f["recordings"]
+    with transaction(store_path, DEFAULT_WAIT_S if wait_s is None else wait_s, need_bytes=need) as writer:
         for result in results:
             rec_id = result.recording_id
-            group = recs.get(rec_id) if rec_id in recs else None
-            if group is None or generation_of(group) != read_generation[rec_id]:
+            generation = writer.generation(rec_id)
+            if generation != read_generation[rec_id]:
                 raise StoreError(
-                    f"{store_path}: recording {rec_id!r} was {'removed' if group is None else 'ingested again'} "
+                    f"{store_path}: recording {rec_id!r} was {'removed' if generation is None else 'ingested again'} "
                     "while it was processed; nothing written (run process again)"
                 )
         for result, tree in zip(results, trees):
-            write_tree(recs[result.recording_id], "processed", tree)
+            writer.write_processed(result.recording_id, tree)
     return results
