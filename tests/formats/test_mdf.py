@@ -35,7 +35,8 @@ def _check_against_asammdf(reader: MdfReader, path: Path) -> None:
     ref = asammdf.MDF(path)
     try:
         for ch in header.channels:
-            mode, gi, ci, _, _ = header.private[ch.name]
+            src = header.private[ch.name]
+            mode, gi, ci = src.mode, src.group, src.index
             assert ch.timebase == f"group{gi}"
             raw = reader.read_range(header, ch.name, 0, ch.n_samples)
             assert raw.dtype == np.dtype(ch.dtype)

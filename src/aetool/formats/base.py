@@ -10,20 +10,25 @@ linear scaling that turns them into physical values.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
 
-from aetool.errors import FormatError
+from aetool.errors import FormatError, InputError
 
 #: default block length in samples per channel (8 Mi samples of int16 = 16 MiB)
 DEFAULT_CHUNK_SAMPLES = 1 << 22
 #: most channels one recording may have: a bench records tens; a damaged header declaring
 #: 65535 or 10**6 would cost an HDF5 dataset (and a header entry) each
 MAX_CHANNELS = 1024
+
+_T = TypeVar("_T")
+#: end of a block iterator (``next``'s default: a block may be any value)
+_END: Any = object()
 
 
 @dataclass(frozen=True)
@@ -73,7 +78,26 @@ class SourceChannel:
 
 @dataclass(frozen=True)
 class SourceHeader:
-    """Everything known about a source file before reading its samples."""
+    """Everything known about a source file before reading its samples.
+
+    Parameters
+    ----------
+    path
+        The file given to :meth:`FormatReader.read_header`.
+    format
+        Name of the reader that parsed it (``"tdms"``, ``"wav"``, ...).
+    channels
+        Every channel the file holds, in file order.
+    start_time
+        Absolute time of the recording's start, where the file says.
+    reader_version
+        Name and version of the library that read it (provenance).
+    attrs
+        File-level metadata kept in the store.
+    private
+        The reader's own parsed layout (a frozen dataclass of that reader: offsets, group and
+        channel indices, ...) that its sample hooks need; no one else reads it.
+    """
 
     path: Path
     format: str
@@ -81,10 +105,22 @@ class SourceHeader:
     start_time: datetime | None = None
     reader_version: str = ""
     attrs: Mapping[str, Any] = field(default_factory=dict)
-    #: reader-private state needed by iter_chunks (parsed descriptor, offsets, ...)
-    private: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    private: Any = field(default=None, compare=False, repr=False)
 
     def channel(self, name: str) -> SourceChannel:
+        """The channel called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Channel name as the file knows it (:attr:`SourceChannel.name`).
+
+        Returns
+        -------
+        SourceChannel
+            Its description; :class:`FormatError` naming the file and listing the channels
+            when there is none of that name.
+        """
         for ch in self.channels:
             if ch.name == name:
                 return ch
@@ -123,12 +159,34 @@ class Signal:
 
 
 class FormatReader:
-    """Base class of a format reader; subclasses set ``name`` and ``extensions``.
+    """Base class of a format reader: the sample loop, written once for every format.
 
-    Subclasses implement :meth:`can_read` (a cheap content probe), :meth:`read_header` and
-    either :meth:`read_range` (random access; :meth:`iter_chunks` then comes for free) or
-    :meth:`iter_chunks` directly (formats whose channels are interleaved, like CSV, yield all
-    channels of one block together).
+    A subclass sets ``name``, ``extensions`` (and ``description``, ``requires``) and fills in
+    what differs between formats, as protected hooks:
+
+    ``_probe(path)``
+        Cheap content check (:meth:`can_read` turns an ``OSError`` into ``False``).
+    ``_header(path, options)``
+        Parse the metadata into a :class:`SourceHeader`; its ``private`` field holds the
+        reader's own (frozen dataclass) layout.
+    ``_open(header)``
+        A context manager yielding the reader's open state (an open file, library handle,
+        database connection, or just the layout) and closing it on exit; third-party errors
+        while opening become one-line :class:`FormatError` (see :func:`library_errors`).
+    ``_read(state, channel, start, stop)``
+        Raw samples ``[start, stop)`` of one channel.
+    ``_blocks(state, channel, chunk_samples)`` (optional)
+        Sequential ``(start, samples)`` blocks of one channel, for formats that stream their
+        own stored blocks (TDMS); by default ``_read`` in steps of ``chunk_samples``.
+    ``_frames(state, columns, chunk_samples)`` (optional, with :meth:`_interleaved`)
+        Sequential ``(start, {column: samples})`` blocks of every wanted column at once, for
+        formats whose channels are interleaved sample by sample (CSV, WAV, binary).
+
+    The base class does the rest, once: channel look-up and range checks before any read,
+    the chunk iteration (blocks at most ``chunk_samples`` long, every sample exactly once,
+    continuity and length checks), the conversion to each channel's declared dtype (and to
+    native byte order), copies out of reused read buffers, zero-filled gap ranges, and
+    turning whatever a library raises while reading into one line naming file and channel.
     """
 
     name: ClassVar[str] = ""
@@ -136,20 +194,72 @@ class FormatReader:
     description: ClassVar[str] = ""
     #: python packages this reader needs beyond aetool's core dependencies
     requires: ClassVar[tuple[str, ...]] = ()
+    #: whether :meth:`write` is implemented
+    writable: ClassVar[bool] = False
+    #: whether every channel must share one sample rate and length (CSV, binary, WAV)
+    single_rate: ClassVar[bool] = False
+    #: whether the blocks of ``_frames`` live in one reused read buffer (chunks then copy)
+    reuses_buffer: ClassVar[bool] = False
+
+    # -- the public contract ----------------------------------------------------------------
 
     def can_read(self, path: Path) -> bool:
-        """Whether ``path`` looks like this format by its content (never raises)."""
-        raise NotImplementedError
+        """Whether ``path`` looks like this format by its content (never raises on I/O).
+
+        Parameters
+        ----------
+        path : Path
+            The file to probe; only its first bytes (or a sibling descriptor) are read.
+
+        Returns
+        -------
+        bool
+            ``True`` when the content matches this format.
+        """
+        try:
+            return self._probe(Path(path))
+        except OSError:
+            return False
 
     def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        """Parse the file's metadata. ``options`` carries the channel map's ``[time]``
-        (text/raw formats) and ``[binary]`` tables. Raises :class:`FormatError` naming the file
-        and what is wrong."""
-        raise NotImplementedError
+        """Parse the file's metadata (no samples beyond what timing checks need).
+
+        Parameters
+        ----------
+        path : Path
+            The source file.
+        options : mapping or None
+            The channel map's reader tables: ``"time"`` (``fs_hz``, ``source``) for formats
+            without their own time base, ``"binary"`` for a raw-binary descriptor.
+
+        Returns
+        -------
+        SourceHeader
+            Channels, timing, scaling and provenance; :class:`FormatError` naming the file and
+            what is wrong when it cannot be read.
+        """
+        return self._header(Path(path), options or {})
 
     def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        """Raw samples ``start:stop`` of channel ``name``."""
-        raise NotImplementedError
+        """Raw samples ``start:stop`` of one channel, as stored (integer codes stay integers).
+
+        Parameters
+        ----------
+        header : SourceHeader
+            What :meth:`read_header` returned for the file.
+        name : str
+            Channel name.
+        start, stop : int
+            Sample range, stop exclusive; must lie inside ``0:n_samples``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``stop - start`` samples of the channel's ``dtype``, a fresh array.
+        """
+        ch = self.check_range(header, name, start, stop)
+        with self._open(header) as state:
+            return self._range(header, state, ch, start, stop)
 
     def iter_chunks(
         self,
@@ -157,28 +267,65 @@ class FormatReader:
         names: Sequence[str] | None = None,
         chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
     ) -> Iterator[Chunk]:
-        """Yield raw blocks of the named channels (all if ``None``), each at most
-        ``chunk_samples`` long, in any order; every sample of every channel exactly once."""
-        for name in self.wanted(header, names):
-            ch = header.channel(name)
-            for start in range(0, ch.n_samples, chunk_samples):
-                stop = min(start + chunk_samples, ch.n_samples)
-                yield Chunk(name, start, self.read_range(header, name, start, stop))
+        """Stream the named channels in bounded raw blocks (the file is opened once).
 
-    #: whether :meth:`write` is implemented
-    writable: ClassVar[bool] = False
-    #: whether every channel must share one sample rate and length (CSV, binary, WAV)
-    single_rate: ClassVar[bool] = False
+        Parameters
+        ----------
+        header : SourceHeader
+            What :meth:`read_header` returned for the file.
+        names : sequence of str or None
+            Channels to read (all if ``None``); each is checked to exist before any read.
+        chunk_samples : int
+            Most samples per block and channel.
+
+        Yields
+        ------
+        Chunk
+            Blocks of at most ``chunk_samples`` samples, in any order, every sample of every
+            named channel exactly once; ``gaps`` marks zero-filled ranges.
+        """
+        if chunk_samples < 1:
+            raise ValueError(f"chunk_samples = {chunk_samples} must be at least 1")
+        wanted = [header.channel(n) for n in self.wanted(header, names)]
+        if not wanted:
+            return
+        with self._open(header) as state:
+            if self._interleaved(header):
+                yield from self._frame_chunks(header, state, wanted, chunk_samples)
+                return
+            # file order: a reader holding one variable or group at a time reads each once
+            for ch in sorted(wanted, key=lambda c: -1 if c.index is None else c.index):
+                yield from self._channel_chunks(header, state, ch, chunk_samples)
 
     def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None) -> list[Path]:
-        """Write ``signals`` to ``path`` in this format; returns every file written (a binary
-        file's descriptor, a Vallen sibling). Single-rate formats raise ``ValueError`` when the
-        signals do not share one rate and length."""
+        """Write ``signals`` to ``path`` in this format (readers with ``writable``).
+
+        Parameters
+        ----------
+        path : Path
+            File to write.
+        signals : sequence of Signal
+            Channels with their raw samples, rate [Hz] and scaling.
+        start_time : datetime or None
+            Absolute start of the recording, where the format can carry it.
+
+        Returns
+        -------
+        list of Path
+            Every file written (a binary file's descriptor, a Vallen sibling). Single-rate
+            formats raise ``ValueError`` when the signals do not share one rate and length.
+        """
         raise NotImplementedError(f"format {self.name!r} cannot be written")
 
     def version(self) -> str:
-        """Name and version of the library doing the reading, stored as provenance: the first
-        of ``requires`` (``"npTDMS 1.13.0"``), or aetool itself for its own parsers."""
+        """Name and version of the library doing the reading, stored as provenance.
+
+        Returns
+        -------
+        str
+            The first of ``requires`` (``"npTDMS 1.13.0"``), or aetool itself for its own
+            parsers.
+        """
         from importlib.metadata import metadata
 
         if self.requires:
@@ -190,20 +337,193 @@ class FormatReader:
 
     @staticmethod
     def wanted(header: SourceHeader, names: Sequence[str] | None) -> list[str]:
-        """The channel names asked for (all if ``None``), each checked to exist before any
-        sample is read."""
+        """The channel names asked for, each checked to exist before any sample is read.
+
+        Parameters
+        ----------
+        header : SourceHeader
+            The file's header.
+        names : sequence of str or None
+            Names asked for; ``None`` means every channel.
+
+        Returns
+        -------
+        list of str
+            The names, in the order asked.
+        """
         wanted = list(names) if names is not None else [c.name for c in header.channels]
         for name in wanted:
             header.channel(name)
         return wanted
 
     def check_range(self, header: SourceHeader, name: str, start: int, stop: int) -> SourceChannel:
-        """The channel ``name``, after checking ``start:stop`` lies inside it."""
+        """The channel ``name``, after checking that ``start:stop`` lies inside it.
+
+        Parameters
+        ----------
+        header : SourceHeader
+            The file's header.
+        name : str
+            Channel name.
+        start, stop : int
+            Sample range, stop exclusive.
+
+        Returns
+        -------
+        SourceChannel
+            The channel; :class:`FormatError` naming file, channel and range when the range
+            is outside ``0:n_samples``.
+        """
         ch = header.channel(name)
         if not 0 <= start <= stop <= ch.n_samples:
             raise FormatError(f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}")
         return ch
 
+    # -- hooks a format fills in --------------------------------------------------------------
+
+    def _probe(self, path: Path) -> bool:
+        raise NotImplementedError
+
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
+        raise NotImplementedError
+
+    def _open(self, header: SourceHeader) -> AbstractContextManager[Any]:
+        return nullcontext(header.private)
+
+    def _read(self, state: Any, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def _blocks(self, state: Any, channel: SourceChannel, chunk_samples: int) -> Iterator[tuple[int, np.ndarray]]:
+        for start in range(0, channel.n_samples, chunk_samples):
+            yield start, self._read(state, channel, start, min(start + chunk_samples, channel.n_samples))
+
+    def _interleaved(self, header: SourceHeader) -> bool:
+        return False
+
+    def _frames(
+        self, state: Any, columns: Sequence[int], chunk_samples: int
+    ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
+        raise NotImplementedError
+
+    def _gaps(self, header: SourceHeader, channel: SourceChannel) -> tuple[tuple[int, int], ...]:
+        return ()
+
+    # -- the loop, once -----------------------------------------------------------------------
+
+    def _range(self, header: SourceHeader, state: Any, ch: SourceChannel, start: int, stop: int) -> np.ndarray:
+        if stop == start:
+            return np.empty(0, dtype=ch.dtype)
+        with library_errors(header.path, f"cannot read channel {ch.name!r}"):
+            data = self._read(state, ch, start, stop)
+        data = np.asarray(data)
+        if data.shape != (stop - start,):
+            got = data.shape[0] if data.ndim else 0
+            raise FormatError(f"{header.path}: channel {ch.name!r}: got {got} samples for {start}:{stop} (file truncated?)")
+        return np.ascontiguousarray(data, dtype=ch.dtype)
+
+    def _channel_chunks(self, header: SourceHeader, state: Any, ch: SourceChannel, chunk_samples: int) -> Iterator[Chunk]:
+        gaps = self._gaps(header, ch)
+        position = 0
+        for start, data in _guarded(header.path, f"cannot read channel {ch.name!r}", self._blocks(state, ch, chunk_samples)):
+            data = np.asarray(data)
+            if start != position or data.ndim != 1 or position + data.shape[0] > ch.n_samples:
+                raise FormatError(
+                    f"{header.path}: channel {ch.name!r}: a block of {data.size} samples at {start}, "
+                    f"expected one at {position} of {ch.n_samples} (file damaged or changed?)"
+                )
+            for lo in range(0, data.shape[0], chunk_samples):
+                a, b = start + lo, min(start + lo + chunk_samples, start + data.shape[0])
+                inside = tuple((max(g0, a), min(g1, b)) for g0, g1 in gaps if g0 < b and g1 > a)
+                yield Chunk(ch.name, a, np.ascontiguousarray(data[lo : lo + chunk_samples], dtype=ch.dtype), inside)
+            position += data.shape[0]
+        _check_length(header, ch, position)
+
+    def _frame_chunks(
+        self, header: SourceHeader, state: Any, wanted: Sequence[SourceChannel], chunk_samples: int
+    ) -> Iterator[Chunk]:
+        columns = sorted({_column(header, ch) for ch in wanted})
+        position = 0
+        for start, block in _guarded(header.path, "cannot read samples", self._frames(state, columns, chunk_samples)):
+            rows = len(block[columns[0]])
+            if start != position:
+                raise FormatError(f"{header.path}: a block of rows at {start}, expected one at {position} (file changed?)")
+            for lo in range(0, rows, chunk_samples):
+                for ch in wanted:
+                    part = block[_column(header, ch)][lo : lo + chunk_samples]
+                    if self.reuses_buffer:  # never a view into the buffer the next read overwrites
+                        part = np.array(part, dtype=ch.dtype, order="C", copy=True)
+                    yield Chunk(ch.name, start + lo, np.ascontiguousarray(part, dtype=ch.dtype))
+            position = start + rows
+        for ch in wanted:
+            _check_length(header, ch, position)
+
+
+def _column(header: SourceHeader, ch: SourceChannel) -> int:
+    if ch.index is None:  # interleaved formats number every column
+        raise FormatError(f"{header.path}: channel {ch.name!r} has no column index")
+    return ch.index
+
+
+def _check_length(header: SourceHeader, ch: SourceChannel, got: int) -> None:
+    if got != ch.n_samples:
+        raise FormatError(
+            f"{header.path}: channel {ch.name!r}: {got} of {ch.n_samples} samples in the file "
+            "(truncated, or changed since its header was read?)"
+        )
+
+
+def _guarded(path: Path, what: str, blocks: Iterator[_T]) -> Iterator[_T]:
+    """``blocks``, with what the library raises while producing one turned into one line."""
+    while True:
+        with library_errors(path, what):
+            item = next(blocks, _END)
+        if item is _END:
+            return
+        yield item
+
+
+def one_line(exc: BaseException) -> str:
+    """A library exception as one short line (their messages can span lines).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception.
+
+    Returns
+    -------
+    str
+        ``"<ExceptionType>: <message, white space folded, at most 200 characters>"``.
+    """
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text[:200]}" if text else type(exc).__name__
+
+
+@contextmanager
+def library_errors(path: Path, what: str) -> Iterator[None]:
+    """Turn whatever a third-party library raises inside the block into one line.
+
+    aetool's own :class:`InputError` passes unchanged; anything else becomes
+    :class:`FormatError` ``"<path>: <what> (<ExceptionType>: <message>)"``.
+
+    Parameters
+    ----------
+    path : Path
+        The file being read, named first in the message.
+    what : str
+        What was being done, e.g. ``"corrupt MDF file"`` or ``"cannot read channel 'x'"``.
+
+    Yields
+    ------
+    None
+        The block runs inside.
+    """
+    try:
+        yield
+    except InputError:
+        raise
+    except Exception as exc:
+        raise FormatError(f"{path}: {what} ({one_line(exc)})") from exc
 
 
 def rate_from_step(step_s: float) -> float:

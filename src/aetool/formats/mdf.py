@@ -30,6 +30,8 @@ import json
 import logging
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, ClassVar
@@ -37,29 +39,14 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    check_file,
-    rate_from_step,
-    require,
-)
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
+from aetool.formats.base import check_file, library_errors, rate_from_step, require
 
 _MAGICS = (b"MDF     ", b"UnFinMF ")
 #: records per block when scanning a time master (8 MiB of float64)
 _SCAN_RECORDS = 1 << 20
 #: a group is "uniform" when every step is within this fraction of the median step
 _JITTER_TOLERANCE = 0.01
-
-
-def _oneline(exc: BaseException) -> str:
-    """A library exception as one short line (asammdf messages can span lines)."""
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text[:200]}"
 
 
 def _text(value: Any) -> str:
@@ -258,6 +245,26 @@ def _grid_deviation(mdf: Any, gi: int, n: int, t0: float, step: float) -> float:
     return worst
 
 
+@dataclass(frozen=True)
+class _Source:
+    """Where one source channel lives: its conversion ``mode`` (``"master"`` for an exposed
+    time master), channel group and index, and the element of an array channel."""
+
+    mode: str
+    group: int
+    index: int
+    element: tuple[int, ...] | None
+
+
+@dataclass(frozen=True)
+class _Open:
+    """An open MDF file and the channel locations of its header."""
+
+    path: Path
+    mdf: Any
+    sources: Mapping[str, _Source]
+
+
 class MdfReader(FormatReader):
     """Reader and writer of ASAM MDF files (``.mf4``, ``.mdf``)."""
 
@@ -267,45 +274,43 @@ class MdfReader(FormatReader):
     requires: ClassVar[tuple[str, ...]] = ("asammdf",)
     writable: ClassVar[bool] = True
 
-    def can_read(self, path: Path) -> bool:
-        try:
-            with open(path, "rb") as fh:
-                return fh.read(8) in _MAGICS
-        except OSError:
-            return False
+    def _probe(self, path: Path) -> bool:
+        with open(path, "rb") as fh:
+            return fh.read(8) in _MAGICS
 
-    def _open(self, path: Path) -> Any:
+    @contextmanager
+    def _library(self, path: Path) -> Iterator[Any]:
+        """The file opened by asammdf (which logs, and swallows, some parse errors: silenced,
+        as aetool says what is wrong in its own line), closed on exit."""
         from asammdf import MDF
 
-        path = Path(path)
         check_file(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)", 64)
         logger = logging.getLogger("asammdf")
         level = logger.level
-        logger.setLevel(logging.CRITICAL)  # asammdf logs (and swallows) some parse errors
+        logger.setLevel(logging.CRITICAL)
         try:
-            with warnings.catch_warnings():
+            with library_errors(path, "corrupt MDF file"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                return MDF(str(path))
-        except Exception as exc:  # asammdf raises struct.error, KeyError, MdfException, ...
-            raise FormatError(f"{path}: corrupt MDF file ({_oneline(exc)})") from exc
+                mdf = MDF(str(path))
         finally:
             logger.setLevel(level)
-
-    # -- header -----------------------------------------------------------------------------
-
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
-        mdf = self._open(path)
         try:
-            return self._header(path, mdf)
-        except FormatError:
-            raise
-        except Exception as exc:
-            raise FormatError(f"{path}: corrupt MDF file ({_oneline(exc)})") from exc
+            yield mdf
         finally:
             mdf.close()
 
-    def _header(self, path: Path, mdf: Any) -> SourceHeader:
+    @contextmanager
+    def _open(self, header: SourceHeader) -> Iterator[_Open]:
+        with self._library(header.path) as mdf:
+            yield _Open(header.path, mdf, header.private)
+
+    # -- header -----------------------------------------------------------------------------
+
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
+        with self._library(path) as mdf, library_errors(path, "corrupt MDF file"):
+            return self._parse(path, mdf)
+
+    def _parse(self, path: Path, mdf: Any) -> SourceHeader:
         version = str(mdf.version)
         hd = mdf.header
         start = hd.start_time
@@ -326,7 +331,7 @@ class MdfReader(FormatReader):
                 counts[ch.name] = counts.get(ch.name, 0) + 1
 
         channels: list[SourceChannel] = []
-        private: dict[str, Any] = {}
+        private: dict[str, _Source] = {}
         skipped: list[str] = []
         for gi, group in enumerate(mdf.groups):
             n = int(group.channel_group.cycles_nr)
@@ -382,7 +387,7 @@ class MdfReader(FormatReader):
                         channels.append(SourceChannel(
                             name=name, dtype="float64", unit="s", index=len(channels),
                             attrs={**g_attrs, "mdf_conversion": "time master"}, **common))
-                        private[name] = ("master", gi, ci, None, "float64")
+                        private[name] = _Source("master", gi, ci, None)
                     continue
                 dtype = np.dtype(ch.dtype_fmt)
                 base, shape = (dtype.base, dtype.shape) if dtype.subdtype else (dtype, ())
@@ -409,7 +414,7 @@ class MdfReader(FormatReader):
                     channels.append(SourceChannel(
                         name=ename, dtype=store.name, unit=str(unit), scale=scale, offset=offset,
                         index=len(channels), attrs=c_attrs, **common))
-                    private[ename] = (mode, gi, ci, element, store.name)
+                    private[ename] = _Source(mode, gi, ci, element)
         require(path, bool(channels), "no numeric channels with a time base in the MDF file")
         if skipped:
             attrs["skipped_channels"] = "; ".join(skipped)
@@ -420,64 +425,25 @@ class MdfReader(FormatReader):
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _read(self, mdf: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        self.check_range(header, name, start, stop)
-        mode, gi, ci, element, dtype = header.private[name]
-        if stop == start:
-            return np.empty(0, dtype=dtype)
-        try:
-            if mode == "master":
-                data = mdf.get_master(gi, record_offset=start, record_count=stop - start)
-            else:
-                data, _ = mdf.get(
-                    group=gi, index=ci, raw=mode != "physical", samples_only=True,
-                    record_offset=start, record_count=stop - start,
-                )
-        except Exception as exc:
-            raise FormatError(
-                f"{header.path}: cannot read channel {name!r} ({_oneline(exc)})"
-            ) from exc
+    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        src = state.sources[channel.name]
+        if src.mode == "master":
+            return np.asarray(state.mdf.get_master(src.group, record_offset=start, record_count=stop - start))
+        data, _ = state.mdf.get(
+            group=src.group, index=src.index, raw=src.mode != "physical", samples_only=True,
+            record_offset=start, record_count=stop - start,
+        )
         data = np.asarray(data)
         if data.dtype.names:  # array channel: asammdf returns records of one sub-array field
             data = data[data.dtype.names[0]]
-        if element is not None:
-            if data.ndim != 1 + len(element):
-                raise FormatError(
-                    f"{header.path}: array channel {name!r}: records have shape "
-                    f"{data.shape[1:]}, expected {len(element)} dimensions (corrupt file?)"
-                )
-            data = data[(slice(None), *element)]
-        if data.shape != (stop - start,):
+        if src.element is None:
+            return data
+        if data.ndim != 1 + len(src.element):
             raise FormatError(
-                f"{header.path}: channel {name!r}: got {data.shape[0] if data.ndim else 0} "
-                f"samples for {start}:{stop} (file truncated?)"
+                f"{state.path}: array channel {channel.name!r}: records have shape "
+                f"{data.shape[1:]}, expected {len(src.element)} dimensions (corrupt file?)"
             )
-        return data.astype(dtype, copy=False)
-
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        header.channel(name)
-        mdf = self._open(header.path)
-        try:
-            return self._read(mdf, header, name, start, stop)
-        finally:
-            mdf.close()
-
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        wanted = self.wanted(header, names)
-        mdf = self._open(header.path)
-        try:
-            for name in wanted:
-                n = header.channel(name).n_samples
-                for start in range(0, n, chunk_samples):
-                    stop = min(start + chunk_samples, n)
-                    yield Chunk(name, start, self._read(mdf, header, name, start, stop))
-        finally:
-            mdf.close()
+        return data[(slice(None), *src.element)]
 
     # -- writer -----------------------------------------------------------------------------
 
