@@ -24,6 +24,8 @@ from __future__ import annotations
 import logging
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, ClassVar
@@ -31,28 +33,14 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    check_file,
-    rate_from_step,
-    require,
-)
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
+from aetool.formats.base import check_file, library_errors, rate_from_step, require
 
 _MAGIC = b"TDSm"
 #: LabVIEW's time-stamp epoch: a wf_start_time equal to it means "relative time"
 _LABVIEW_EPOCH = np.datetime64("1904-01-01T00:00:00", "ns")
 #: npTDMS's marker for "this scale reads the raw data"
 _RAW_SOURCE = 0xFFFFFFFF
-#: exceptions npTDMS lets through on damaged files
-_LIB_ERRORS = (OSError, ValueError, KeyError, IndexError, TypeError, EOFError, OverflowError,
-               MemoryError, UnicodeDecodeError, AttributeError, RuntimeError)
-
-
 class _Collect(logging.Handler):
     """Collects npTDMS's log warnings: it logs (and carries on) where a file is cut off."""
 
@@ -115,6 +103,25 @@ def _linear_chain(scaling: Any, index: int) -> tuple[float, float, int | None] |
 SEGMENT_SAMPLES = 1 << 20
 
 
+@dataclass(frozen=True)
+class _Source:
+    """Where one source channel lives: group and channel name, NI scaling ``mode``
+    (``"none"``, ``"linear"``, ``"evaluated"``) and the DAQmx raw scaler it reads, if any."""
+
+    group: str
+    channel: str
+    mode: str
+    scaler: int | None
+
+
+@dataclass(frozen=True)
+class _Open:
+    """An open TDMS file (metadata parsed) and the channel locations of its header."""
+
+    tdms: Any
+    sources: Mapping[str, _Source]
+
+
 class TdmsReader(FormatReader):
     """Reader and writer of NI TDMS files (``.tdms``)."""
 
@@ -124,22 +131,19 @@ class TdmsReader(FormatReader):
     requires: ClassVar[tuple[str, ...]] = ("nptdms",)
     writable: ClassVar[bool] = True
 
-    def can_read(self, path: Path) -> bool:
-        try:
-            with open(path, "rb") as fh:
-                return fh.read(4) == _MAGIC
-        except OSError:
-            return False
+    def _probe(self, path: Path) -> bool:
+        with open(path, "rb") as fh:
+            return fh.read(4) == _MAGIC
 
     # -- header -----------------------------------------------------------------------------
 
-    def _open(self, path: Path) -> Any:
+    @contextmanager
+    def _library(self, path: Path) -> Iterator[Any]:
+        """The file opened by npTDMS (metadata only), closed on exit."""
         from nptdms import TdmsFile
-
-        path = Path(path)
-        check_file(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)", 28)
         from nptdms.log import log_manager
 
+        check_file(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)", 28)
         # npTDMS prints its warnings on stderr through a handler of its own: aetool collects
         # them (below) and says what matters in its one line, so that handler stays silent
         log_manager.console_handler.setLevel(logging.CRITICAL + 1)
@@ -148,39 +152,32 @@ class TdmsReader(FormatReader):
         logger.addHandler(collect)
         propagate, logger.propagate = logger.propagate, False
         try:
-            with warnings.catch_warnings():
+            with library_errors(path, "corrupt TDMS file"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 tdms = TdmsFile.open(str(path), raw_timestamps=True)
-        except _LIB_ERRORS as exc:
-            raise FormatError(f"{path}: corrupt TDMS file ({type(exc).__name__}: {exc})") from exc
-        except Exception as exc:  # npTDMS raises bare Exception for bad segments
-            raise FormatError(f"{path}: corrupt TDMS file ({exc})") from exc
         finally:
             logger.removeHandler(collect)
             logger.propagate = propagate
-        # npTDMS reads what it can of a cut-off last segment and only logs it: a recording
-        # that silently lost its tail is an error here
-        bad = [m for m in collect.messages if any(h in m for h in _TRUNCATION_HINTS)]
-        if bad:
-            tdms.close()
-            raise FormatError(f"{path}: truncated or corrupt TDMS file ({bad[0]})")
-        return tdms
-
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
-        time_opts = dict((options or {}).get("time", {}))
-        fs_default = time_opts.get("fs_hz")
-        tdms = self._open(path)
         try:
-            return self._header(path, tdms, fs_default)
-        except FormatError:
-            raise
-        except Exception as exc:
-            raise FormatError(f"{path}: corrupt TDMS file ({type(exc).__name__}: {exc})") from exc
+            # npTDMS reads what it can of a cut-off last segment and only logs it: a recording
+            # that silently lost its tail is an error here
+            bad = [m for m in collect.messages if any(h in m for h in _TRUNCATION_HINTS)]
+            require(path, not bad, f"truncated or corrupt TDMS file ({bad[0] if bad else ''})")
+            yield tdms
         finally:
             tdms.close()
 
-    def _header(self, path: Path, tdms: Any, fs_default: float | None) -> SourceHeader:
+    @contextmanager
+    def _open(self, header: SourceHeader) -> Iterator[_Open]:
+        with self._library(header.path) as tdms:
+            yield _Open(tdms, header.private)
+
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
+        fs_default = dict(options.get("time") or {}).get("fs_hz")
+        with self._library(path) as tdms, library_errors(path, "corrupt TDMS file"):
+            return self._parse(path, tdms, fs_default)
+
+    def _parse(self, path: Path, tdms: Any, fs_default: float | None) -> SourceHeader:
         from nptdms import types
         from nptdms.scaling import get_scaling
 
@@ -252,7 +249,7 @@ class TdmsReader(FormatReader):
             ref_ns = min(starts).astype("datetime64[us]").astype("datetime64[ns]")
             start_time = ref_ns.astype("datetime64[us]").item().replace(tzinfo=UTC)
         channels = []
-        private: dict[str, Any] = {}
+        private: dict[str, _Source] = {}
         for i, f in enumerate(found):
             t0 = f["offset_s"]
             if f["start_ns"] is not None and ref_ns is not None:
@@ -264,7 +261,7 @@ class TdmsReader(FormatReader):
                     attrs=f["attrs"],
                 )
             )
-            private[f["name"]] = (f["group"], f["channel"], f["mode"], f["scaler"], f["dtype"])
+            private[f["name"]] = _Source(f["group"], f["channel"], f["mode"], f["scaler"])
         attrs: dict[str, Any] = {}
         for key, value in tdms.properties.items():
             if isinstance(value, str | int | float | bool) and not isinstance(value, np.generic):
@@ -278,89 +275,26 @@ class TdmsReader(FormatReader):
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _read(self, tdms: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        self.check_range(header, name, start, stop)
-        group, channel, mode, scaler, dtype = header.private[name]
-        try:
-            obj = tdms[group][channel]
-            if mode == "evaluated":
-                data = obj.read_data(start, stop - start, scaled=True)
-            else:
-                data = obj.read_data(start, stop - start, scaled=False)
-                if isinstance(data, dict):
-                    data = data[scaler]
-        except FormatError:
-            raise
-        except Exception as exc:
-            raise FormatError(
-                f"{header.path}: cannot read channel {name!r} ({type(exc).__name__}: {exc})"
-            ) from exc
-        data = np.asarray(data)
-        if data.shape != (stop - start,):
-            raise FormatError(
-                f"{header.path}: channel {name!r}: got {data.size} samples for {start}:{stop} "
-                "(file truncated?)"
-            )
-        return data.astype(dtype, copy=False)
+    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        src = state.sources[channel.name]
+        obj = state.tdms[src.group][src.channel]
+        data = obj.read_data(start, stop - start, scaled=src.mode == "evaluated")
+        return data[src.scaler] if isinstance(data, dict) else data
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        tdms = self._open(header.path)
-        try:
-            return self._read(tdms, header, name, start, stop)
-        finally:
-            tdms.close()
-
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        """Stream each channel in the file's own data chunks (npTDMS ``data_chunks``).
+    def _blocks(self, state: _Open, channel: SourceChannel, chunk_samples: int) -> Iterator[tuple[int, np.ndarray]]:
+        """The file's own stored chunks (npTDMS ``data_chunks``), whatever ``chunk_samples``.
 
         npTDMS reads a whole stored chunk to serve any range inside it, so reading by offset
         block by block would read a large segment many times over; walking the stored chunks
         reads every byte once, and memory stays bounded by the file's own chunk size.
         """
-        wanted = self.wanted(header, names)
-        tdms = self._open(header.path)  # one open (metadata parse) for every block
-        try:
-            for name in wanted:
-                yield from self._stream_channel(tdms, header, name, chunk_samples)
-        finally:
-            tdms.close()
-
-    def _stream_channel(self, tdms: Any, header: SourceHeader, name: str, chunk_samples: int) -> Iterator[Chunk]:
-        ch = header.channel(name)
-        group, channel, mode, scaler, dtype = header.private[name]
-        position = 0
-        try:
-            for stored in tdms[group][channel].data_chunks():
-                if mode == "evaluated":
-                    data = np.asarray(stored[:])
-                else:
-                    raw = stored._raw_data  # the unscaled samples; no public accessor exists
-                    data = raw.scaler_data[scaler] if raw.data is None else raw.data
-                if stored.offset != position:
-                    raise FormatError(
-                        f"{header.path}: channel {name!r}: stored chunk at {stored.offset}, expected {position}"
-                    )
-                data = np.asarray(data).astype(dtype, copy=False)
-                for start in range(0, len(data), chunk_samples):
-                    block = data[start : start + chunk_samples]
-                    yield Chunk(name, position + start, block)
-                position += len(data)
-        except FormatError:
-            raise
-        except Exception as exc:
-            raise FormatError(
-                f"{header.path}: cannot read channel {name!r} ({type(exc).__name__}: {exc})"
-            ) from exc
-        if position != ch.n_samples:
-            raise FormatError(
-                f"{header.path}: channel {name!r}: {position} of {ch.n_samples} samples in the file "
-                "(truncated?)"
-            )
+        src = state.sources[channel.name]
+        for stored in state.tdms[src.group][src.channel].data_chunks():
+            if src.mode == "evaluated":
+                yield stored.offset, np.asarray(stored[:])
+                continue
+            raw = stored._raw_data  # the unscaled samples; no public accessor exists
+            yield stored.offset, raw.scaler_data[src.scaler] if raw.data is None else raw.data
 
     # -- writer -----------------------------------------------------------------------------
 
