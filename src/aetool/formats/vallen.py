@@ -27,6 +27,8 @@ import re
 import sqlite3
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any, ClassVar
@@ -34,17 +36,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    check_file,
-    rate_from_step,
-    require,
-)
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
+from aetool.formats.base import check_file, library_errors, rate_from_step, require
 
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _SIBLING = {".pridb": ".tradb", ".tradb": ".pridb"}
@@ -57,11 +50,6 @@ _BATCH = 256
 MAX_GAP_S = 10.0
 #: samples per transient record the writer uses (Vallen's continuous mode writes short records)
 WRITE_RECORD_SAMPLES = 65536
-
-
-def _oneline(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text[:200]}"
 
 
 def _is_sqlite(path: Path) -> bool:
@@ -117,6 +105,45 @@ def _connect(path: Path) -> sqlite3.Connection:
     return con
 
 
+@dataclass(frozen=True, eq=False)
+class _Transient:
+    """A tradb channel: Vallen channel number and, per record in TRAI order, its TRAI, first
+    sample (from the channel's start), sample count and head samples dropped as overlap;
+    ``gaps`` are the zero-filled ``(start, stop)`` sample ranges between records."""
+
+    chan: int
+    trai: np.ndarray
+    start: np.ndarray
+    count: np.ndarray
+    skip: np.ndarray
+    gaps: tuple[tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
+class _Parametric:
+    """A pridb parametric input: its ``ae_data`` column (``"PA0"``, ...)."""
+
+    column: str
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The two databases and where each channel of the header comes from."""
+
+    tradb: Path
+    pridb: Path | None
+    channels: Mapping[str, _Transient | _Parametric]
+
+
+@dataclass(frozen=True)
+class _Open:
+    """The tradb opened by vallenae and a read-only connection to the pridb (if any)."""
+
+    layout: _Layout
+    tra: Any
+    pri: sqlite3.Connection | None
+
+
 class VallenReader(FormatReader):
     """Reader and writer of Vallen ``.pridb``/``.tradb`` pairs."""
 
@@ -126,8 +153,7 @@ class VallenReader(FormatReader):
     requires: ClassVar[tuple[str, ...]] = ("vallenae",)
     writable: ClassVar[bool] = True
 
-    def can_read(self, path: Path) -> bool:
-        path = Path(path)
+    def _probe(self, path: Path) -> bool:
         if path.suffix.lower() not in _SIBLING or not _is_sqlite(path):
             return False
         try:
@@ -139,16 +165,14 @@ class VallenReader(FormatReader):
 
     # -- header -----------------------------------------------------------------------------
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         tradb, pridb = _pair(path)
-        current = tradb
-        try:
+        with library_errors(tradb, "corrupt Vallen database"):  # sqlite3.DatabaseError, KeyError, ...
             channels, private, attrs = self._tradb_channels(tradb)
-            files = [str(tradb)]
-            start_time = None
-            if pridb is not None:
-                current = pridb
+        files = [str(tradb)]
+        start_time = None
+        if pridb is not None:
+            with library_errors(pridb, "corrupt Vallen database"):
                 files.insert(0, str(pridb))
                 start_time, zone_note = self._start_time(pridb)
                 if zone_note:
@@ -156,22 +180,16 @@ class VallenReader(FormatReader):
                 par, par_private = self._parametric(pridb, len(channels))
                 channels.extend(par)
                 private.update(par_private)
-            else:
-                attrs["warning"] = f"no sibling {tradb.with_suffix('.pridb').name}: no start time, no parametric inputs"
-        except FormatError:
-            raise
-        except Exception as exc:  # sqlite3.DatabaseError, KeyError, ValueError, ...
-            raise FormatError(f"{current}: corrupt Vallen database ({_oneline(exc)})") from exc
+        else:
+            attrs["warning"] = f"no sibling {tradb.with_suffix('.pridb').name}: no start time, no parametric inputs"
         require(path, bool(channels), "no AE records or parametric data in the Vallen databases")
         attrs["files"] = files
-        private["tradb"] = tradb
-        private["pridb"] = pridb
         return SourceHeader(
             path=path, format=self.name, channels=tuple(channels), start_time=start_time,
-            reader_version=self.version(), attrs=attrs, private=private,
+            reader_version=self.version(), attrs=attrs, private=_Layout(tradb, pridb, private),
         )
 
-    def _tradb_channels(self, tradb: Path) -> tuple[list[SourceChannel], dict[str, Any], dict[str, Any]]:
+    def _tradb_channels(self, tradb: Path) -> tuple[list[SourceChannel], dict[str, _Transient | _Parametric], dict[str, Any]]:
         from vallenae.io import TraDatabase
 
         with warnings.catch_warnings():
@@ -195,7 +213,7 @@ class VallenReader(FormatReader):
         for row in rows:
             per.setdefault(int(row[5]), []).append(row)
         channels: list[SourceChannel] = []
-        private: dict[str, Any] = {}
+        private: dict[str, _Transient | _Parametric] = {}
         for chan in sorted(per):
             recs = per[chan]
             name = f"ch{chan}"
@@ -250,10 +268,7 @@ class VallenReader(FormatReader):
                 unit="V", scale=tr_mv * 1e-3, offset=0.0, index=len(channels),
                 attrs={**ch_attrs, "role_hint": "ae"},  # an AE system's transient channels are AE
             ))
-            private[name] = {
-                "kind": "tra", "chan": chan, "trai": trai, "start": start - first,
-                "count": count, "skip": skip, "gaps": tuple(gaps),
-            }
+            private[name] = _Transient(chan, trai, start - first, count, skip, tuple(gaps))
         return channels, private, attrs
 
     def _start_time(self, pridb: Path) -> tuple[datetime | None, str]:
@@ -285,7 +300,7 @@ class VallenReader(FormatReader):
                 return wall.replace(tzinfo=tz).astimezone(UTC), ""
         return None, "no date-time marker"
 
-    def _parametric(self, pridb: Path, first_index: int) -> tuple[list[SourceChannel], dict[str, Any]]:
+    def _parametric(self, pridb: Path, first_index: int) -> tuple[list[SourceChannel], dict[str, _Parametric]]:
         with _connect(pridb) as con:
             columns = [r[1] for r in con.execute("PRAGMA table_info(ae_data)")]
             pa = [c for c in columns if re.fullmatch(r"PA\d+", c)]
@@ -316,7 +331,8 @@ class VallenReader(FormatReader):
         if jitter > 0.01 * step:
             attrs["warning"] = (f"parametric time stamps not uniform (steps deviate up to "
                                 f"{jitter:.3g} s from the median {step:.6g} s); not resampled")
-        channels, private = [], {}
+        channels: list[SourceChannel] = []
+        private: dict[str, _Parametric] = {}
         for col in pa:
             fac = factors[col]
             require(pridb, len(fac) == 1, f"parametric {col}: several {col}_mV factors {sorted(map(str, fac))}")
@@ -327,32 +343,55 @@ class VallenReader(FormatReader):
                 t0_s=float(t[0]), unit=unit, scale=scale, index=first_index + len(channels),
                 timebase="parametric", attrs={**attrs, "source": "pridb parametric"},
             ))
-            private[col] = {"kind": "par", "column": col}
+            private[col] = _Parametric(col)
         return channels, private
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _check(self, header: SourceHeader, name: str, start: int, stop: int) -> dict[str, Any]:
-        self.check_range(header, name, start, stop)
-        return header.private[name]
+    @contextmanager
+    def _open(self, header: SourceHeader) -> Iterator[_Open]:
+        from vallenae.io import TraDatabase
 
-    def _read_tra(self, db: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        p = self._check(header, name, start, stop)
+        layout: _Layout = header.private
+        with library_errors(layout.tradb, "cannot open"):
+            tra = TraDatabase(str(layout.tradb), mode="ro")
+        try:
+            with library_errors(layout.pridb or layout.tradb, "cannot open"):
+                pri = _connect(layout.pridb) if layout.pridb is not None else None
+            try:
+                yield _Open(layout, tra, pri)
+            finally:
+                if pri is not None:
+                    pri.close()
+        finally:
+            tra.close()
+
+    def _gaps(self, header: SourceHeader, channel: SourceChannel) -> tuple[tuple[int, int], ...]:
+        src = header.private.channels[channel.name]
+        return src.gaps if isinstance(src, _Transient) else ()
+
+    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        src = state.layout.channels[channel.name]
+        if isinstance(src, _Parametric):
+            return self._read_par(state, src, channel.name, start, stop)
+        return self._read_tra(state, src, channel.name, start, stop)
+
+    def _read_tra(self, state: _Open, p: _Transient, name: str, start: int, stop: int) -> np.ndarray:
+        """Samples ``start:stop``: zeros, overwritten by the records that cover them, which are
+        decoded in batches of :data:`_BATCH`, one record at a time."""
         out = np.zeros(stop - start, dtype=np.int16)
-        if stop == start:
-            return out
-        rs, cnt, skip = p["start"], p["count"], p["skip"]
+        rs, cnt, skip = p.start, p.count, p.skip
         lo = int(np.searchsorted(rs + cnt, start, side="right"))
         hi = int(np.searchsorted(rs, stop, side="left"))
-        tra_path = header.private["tradb"]
+        tra_path = state.layout.tradb
         for b in range(lo, hi, _BATCH):
-            wanted = p["trai"][b:min(hi, b + _BATCH)].tolist()
+            wanted = p.trai[b:min(hi, b + _BATCH)].tolist()
             index = {t: i for i, t in zip(range(b, b + len(wanted)), wanted)}
             got = 0
-            try:
-                for rec in db.iread(trai=wanted, raw=True):
+            with library_errors(tra_path, f"cannot decode channel {name!r}"):
+                for rec in state.tra.iread(trai=wanted, raw=True):
                     i = index.get(int(rec.trai))
-                    if i is None or int(rec.channel) != p["chan"]:
+                    if i is None or int(rec.channel) != p.chan:
                         continue
                     data = np.asarray(rec.data)
                     if data.size != cnt[i]:
@@ -365,69 +404,22 @@ class VallenReader(FormatReader):
                     a, e = max(r0, start), min(int(rs[i] + cnt[i]), stop)
                     if e > a:
                         out[a - start:e - start] = data[a - int(rs[i]):e - int(rs[i])]
-            except FormatError:
-                raise
-            except Exception as exc:
-                raise FormatError(f"{tra_path}: cannot decode channel {name!r} ({_oneline(exc)})") from exc
             if got != len(wanted):
                 raise FormatError(f"{tra_path}: channel {name!r}: records missing from the file")
         return out
 
-    def _read_par(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        p = self._check(header, name, start, stop)
-        pridb = header.private["pridb"]
-        try:
-            with _connect(pridb) as con:
-                rows = con.execute(
-                    f'SELECT "{p["column"]}" FROM ae_data WHERE SetType == 1 ORDER BY SetID '
-                    "LIMIT ? OFFSET ?", (stop - start, start)).fetchall()
-        except sqlite3.Error as exc:
-            raise FormatError(f"{pridb}: cannot read {name!r} ({_oneline(exc)})") from exc
+    def _read_par(self, state: _Open, p: _Parametric, name: str, start: int, stop: int) -> np.ndarray:
+        pridb = state.layout.pridb
+        if state.pri is None or pridb is None:
+            raise FormatError(f"{state.layout.tradb}: {name!r}: no pridb to read it from")
+        with library_errors(pridb, f"cannot read {name!r}"):
+            rows = state.pri.execute(
+                f'SELECT "{p.column}" FROM ae_data WHERE SetType == 1 ORDER BY SetID '
+                "LIMIT ? OFFSET ?", (stop - start, start)).fetchall()
         data = np.array([np.nan if r[0] is None else r[0] for r in rows], dtype=np.float64)
         if data.size != stop - start:
             raise FormatError(f"{pridb}: {name!r}: {data.size} rows for {start}:{stop}")
         return data
-
-    def _open_tradb(self, header: SourceHeader) -> Any:
-        from vallenae.io import TraDatabase
-
-        path = header.private["tradb"]
-        try:
-            return TraDatabase(str(path), mode="ro")
-        except Exception as exc:
-            raise FormatError(f"{path}: cannot open ({_oneline(exc)})") from exc
-
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        header.channel(name)
-        if header.private[name]["kind"] == "par":
-            return self._read_par(header, name, start, stop)
-        db = self._open_tradb(header)
-        try:
-            return self._read_tra(db, header, name, start, stop)
-        finally:
-            db.close()
-
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        wanted = self.wanted(header, names)
-        db = self._open_tradb(header)
-        try:
-            for name in wanted:
-                p = header.private[name]
-                n = header.channel(name).n_samples
-                for a in range(0, n, chunk_samples):
-                    b = min(a + chunk_samples, n)
-                    if p["kind"] == "par":
-                        yield Chunk(name, a, self._read_par(header, name, a, b))
-                        continue
-                    gaps = tuple((max(g0, a), min(g1, b)) for g0, g1 in p["gaps"] if g0 < b and g1 > a)
-                    yield Chunk(name, a, self._read_tra(db, header, name, a, b), gaps)
-        finally:
-            db.close()
 
     # -- writer -----------------------------------------------------------------------------
 
