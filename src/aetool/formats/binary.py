@@ -28,24 +28,17 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, BinaryIO, ClassVar
 
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    MAX_CHANNELS,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    read_block,
-    single_rate_shape,
-)
+from aetool.formats.base import MAX_CHANNELS, FormatReader, Signal, SourceChannel, SourceHeader
+from aetool.formats.base import library_errors, read_block, single_rate_shape
 
 DTYPES = ("int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "float32", "float64")
 BYTE_ORDERS = {"little": "<", "big": ">"}
@@ -214,6 +207,27 @@ def parse_descriptor(path: Path, table: Mapping[str, Any], source: str) -> dict[
     }
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """Where the samples are: stored dtype (with byte order), ``"interleaved"`` or
+    ``"blocked"``, channel count, bytes before the first sample, samples per channel."""
+
+    dtype: np.dtype
+    layout: str
+    channels: int
+    header_bytes: int
+    n_samples: int
+
+
+@dataclass(frozen=True)
+class _Open:
+    """The open data file and its layout."""
+
+    path: Path
+    layout: _Layout
+    fh: BinaryIO
+
+
 class BinaryReader(FormatReader):
     """Raw binary samples (``.bin``, ``.raw``, ``.dat``) laid out as a TOML descriptor says."""
 
@@ -222,11 +236,12 @@ class BinaryReader(FormatReader):
     description: ClassVar[str] = "raw binary samples with a TOML descriptor"
     writable: ClassVar[bool] = True
     single_rate: ClassVar[bool] = True
+    reuses_buffer: ClassVar[bool] = True
 
-    def can_read(self, path: Path) -> bool:
-        """True when a descriptor (a TOML file with ``dtype`` and ``channels``) sits beside it."""
+    def _probe(self, path: Path) -> bool:
+        # a descriptor (a TOML file with ``dtype`` and ``channels``) sits beside it
         try:
-            desc = find_descriptor(Path(path))
+            desc = find_descriptor(path)
             if desc is None:
                 return False
             table = tomllib.loads(desc.read_text(encoding="utf-8"))
@@ -234,11 +249,10 @@ class BinaryReader(FormatReader):
         except Exception:  # a probe never raises
             return False
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         if not path.is_file():
             raise FormatError(f"{path}: no such file")
-        table = (options or {}).get("binary")
+        table = options.get("binary")
         files = [str(path)]
         if table:
             source = "[binary] table of the channel map"
@@ -281,61 +295,42 @@ class BinaryReader(FormatReader):
             start_time=layout["start_time"],
             reader_version=self.version(),
             attrs=attrs,
-            private={"layout": layout},
+            private=_Layout(layout["dtype"], layout["layout"], layout["channels"],
+                            layout["header_bytes"], layout["n_samples"]),
         )
 
-    @staticmethod
-    def _open(header: SourceHeader) -> Any:
-        try:
-            return open(header.path, "rb")
-        except OSError as exc:
-            raise FormatError(f"{header.path}: cannot open ({exc.strerror})") from exc
+    @contextmanager
+    def _open(self, header: SourceHeader) -> Iterator[_Open]:
+        with library_errors(header.path, "cannot open"):
+            fh = open(header.path, "rb")
+        with fh:
+            yield _Open(header.path, header.private, fh)
 
-    @staticmethod
-    def _native(block: np.ndarray) -> np.ndarray:
-        """A contiguous native-byte-order copy (always a copy: blocks are read into a reused
-        buffer, so a view would change under the consumer's feet)."""
-        return np.array(block, dtype=block.dtype.newbyteorder("="), order="C", copy=True)
+    def _interleaved(self, header: SourceHeader) -> bool:
+        # a blocked file holds each channel contiguously: the per-channel loop reads it in order
+        return bool(header.private.layout == "interleaved")
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        ch = header.channel(name)
-        layout = header.private["layout"]
-        n, c, dtype = layout["n_samples"], layout["channels"], layout["dtype"]
-        stop = min(stop, n)
-        if stop <= start:
-            return np.empty(0, dtype=dtype.newbyteorder("="))
-        with self._open(header) as fh:
-            if layout["layout"] == "interleaved":
-                offset = layout["header_bytes"] + start * c * dtype.itemsize
-                frames = read_block(fh, header.path, offset, dtype, (stop - start) * c)
-                return self._native(frames.reshape(-1, c)[:, ch.index])
-            offset = layout["header_bytes"] + (ch.index * n + start) * dtype.itemsize
-            return self._native(read_block(fh, header.path, offset, dtype, stop - start))
+    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        lay, index = state.layout, int(channel.index or 0)
+        if lay.layout == "interleaved":
+            offset = lay.header_bytes + start * lay.channels * lay.dtype.itemsize
+            frames = read_block(state.fh, state.path, offset, lay.dtype, (stop - start) * lay.channels)
+            return frames.reshape(-1, lay.channels)[:, index]
+        offset = lay.header_bytes + (index * lay.n_samples + start) * lay.dtype.itemsize
+        return read_block(state.fh, state.path, offset, lay.dtype, stop - start)
 
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        layout = header.private["layout"]
-        if layout["layout"] == "blocked":
-            # each channel is contiguous: the per-channel default reads it sequentially
-            yield from super().iter_chunks(header, names, chunk_samples)
-            return
-        wanted = [header.channel(n) for n in self.wanted(header, names)]
-        n, c, dtype = layout["n_samples"], layout["channels"], layout["dtype"]
-        frame = c * dtype.itemsize
+    def _frames(
+        self, state: _Open, columns: Sequence[int], chunk_samples: int
+    ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
+        lay = state.layout
+        frame = lay.channels * lay.dtype.itemsize
         step = max(1, min(chunk_samples, BLOCK_BYTES // frame))
-        buffer = np.empty(step * c, dtype=dtype)  # reused for every block
-        with self._open(header) as fh:
-            for start in range(0, n, step):
-                stop = min(start + step, n)
-                offset = layout["header_bytes"] + start * frame
-                block = read_block(fh, header.path, offset, dtype, (stop - start) * c, out=buffer)
-                block = block.reshape(-1, c)
-                for ch in wanted:
-                    yield Chunk(ch.name, start, self._native(block[:, ch.index]))
+        buffer = np.empty(step * lay.channels, dtype=lay.dtype)  # reused for every block
+        for start in range(0, lay.n_samples, step):
+            count = (min(start + step, lay.n_samples) - start) * lay.channels
+            block = read_block(state.fh, state.path, lay.header_bytes + start * frame, lay.dtype, count, out=buffer)
+            block = block.reshape(-1, lay.channels)
+            yield start, {c: block[:, c] for c in columns}
 
     def write(
         self,

@@ -24,23 +24,17 @@ from __future__ import annotations
 import json
 import struct
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, BinaryIO, ClassVar
 
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    read_block,
-    single_rate_shape,
-)
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
+from aetool.formats.base import library_errors, read_block, single_rate_shape
 
 WAVE_FORMAT_PCM = 0x0001
 WAVE_FORMAT_IEEE_FLOAT = 0x0003
@@ -220,6 +214,27 @@ def _int24(frames: np.ndarray) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class _Data:
+    """Where the ``data`` chunk is and how its frames are stored: byte offset, frame count,
+    channels, bytes per sample (3 for packed 24-bit) and on-disk dtype."""
+
+    offset: int
+    frames: int
+    channels: int
+    width: int
+    disk: np.dtype
+
+
+@dataclass(frozen=True)
+class _Open:
+    """The open file and its data layout."""
+
+    path: Path
+    data: _Data
+    fh: BinaryIO
+
+
 class WavReader(FormatReader):
     """WAVE (``.wav``), RIFF or RF64, integer PCM or IEEE float, any channel count."""
 
@@ -228,17 +243,14 @@ class WavReader(FormatReader):
     description: ClassVar[str] = "WAVE PCM/float, RIFF and RF64"
     writable: ClassVar[bool] = True
     single_rate: ClassVar[bool] = True
+    reuses_buffer: ClassVar[bool] = True
 
-    def can_read(self, path: Path) -> bool:
-        try:
-            with open(path, "rb") as fh:
-                head = fh.read(12)
-            return head[:4] in (b"RIFF", b"RF64", b"BW64") and head[8:12] == b"WAVE"
-        except OSError:
-            return False
+    def _probe(self, path: Path) -> bool:
+        with open(path, "rb") as fh:
+            head = fh.read(12)
+        return head[:4] in (b"RIFF", b"RF64", b"BW64") and head[8:12] == b"WAVE"
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         if not path.is_file():
             raise FormatError(f"{path}: no such file")
         try:
@@ -291,57 +303,46 @@ class WavReader(FormatReader):
             start_time=start_time,
             reader_version=self.version(),
             attrs=attrs,
-            private={"wav": info},
+            private=_Data(info["offset"], info["frames"], n_ch, info["width"], np.dtype(info["disk"])),
         )
 
-    def _frames(
-        self, header: SourceHeader, start: int, stop: int, fh: Any = None, out: np.ndarray | None = None
-    ) -> np.ndarray:
+    @contextmanager
+    def _open(self, header: SourceHeader) -> Iterator[_Open]:
+        with library_errors(header.path, "cannot open"):
+            fh = open(header.path, "rb")
+        with fh:
+            yield _Open(header.path, header.private, fh)
+
+    def _interleaved(self, header: SourceHeader) -> bool:
+        return True
+
+    def _block(self, state: _Open, start: int, stop: int, out: np.ndarray | None = None) -> np.ndarray:
         """Frames ``start:stop`` as an (n, channels) array of the raw dtype.
 
         Plain block reads rather than a memory map, so resident memory stays bounded by the
         block size however large the file (see :func:`aetool.formats.base.read_block`).
         """
-        info = header.private["wav"]
-        c, width = info["channels"], info["width"]
-        if fh is None:
-            with open(header.path, "rb") as own:
-                return self._frames(header, start, stop, own, out)
-        offset = info["offset"] + start * c * width
-        if width == 3:
-            raw = read_block(fh, header.path, offset, np.dtype(np.uint8), (stop - start) * c * 3, out)
-            return _int24(raw.reshape(-1, c, 3))
-        raw = read_block(fh, header.path, offset, np.dtype(info["disk"]), (stop - start) * c, out)
-        frames = raw.reshape(-1, c)
-        target = _raw_dtype(info)
-        return frames if frames.dtype == target else frames.astype(target)
+        d = state.data
+        offset = d.offset + start * d.channels * d.width
+        if d.width == 3:
+            raw = read_block(state.fh, state.path, offset, np.dtype(np.uint8), (stop - start) * d.channels * 3, out)
+            return _int24(raw.reshape(-1, d.channels, 3))
+        frames = read_block(state.fh, state.path, offset, d.disk, (stop - start) * d.channels, out)
+        return frames.reshape(-1, d.channels)
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        ch = header.channel(name)
-        return np.ascontiguousarray(self._frames(header, start, stop)[:, ch.index])
+    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        return self._block(state, start, stop)[:, int(channel.index or 0)]
 
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        info = header.private["wav"]
-        names = self.wanted(header, names)
-        wanted = [header.channel(n) for n in names]
-        step = max(1, min(chunk_samples, BLOCK_BYTES // info["block_align"]))
-        buffer: np.ndarray | None = None  # read_block reuses it for every block
-        with open(header.path, "rb") as fh:
-            for start in range(0, info["frames"], step):
-                stop = min(start + step, info["frames"])
-                if buffer is None:
-                    width = 1 if info["width"] == 3 else 0
-                    buffer = np.empty(step * info["channels"] * (3 if width else 1),
-                                      dtype=np.uint8 if width else np.dtype(info["disk"]))
-                block = self._frames(header, start, stop, fh, buffer)  # one sequential read of all channels
-                for ch in wanted:
-                    # a copy, never a view: the block lives in the reused read buffer
-                    yield Chunk(ch.name, start, np.array(block[:, ch.index], order="C", copy=True))
+    def _frames(
+        self, state: _Open, columns: Sequence[int], chunk_samples: int
+    ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
+        d = state.data
+        step = max(1, min(chunk_samples, BLOCK_BYTES // (d.channels * d.width)))
+        # one sequential read of all channels per block, into one reused buffer
+        buffer = np.empty(step * d.channels * (3 if d.width == 3 else 1), dtype=np.uint8 if d.width == 3 else d.disk)
+        for start in range(0, d.frames, step):
+            block = self._block(state, start, min(start + step, d.frames), buffer)
+            yield start, {c: block[:, c] for c in columns}
 
     def write(
         self,
