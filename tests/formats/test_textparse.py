@@ -314,7 +314,7 @@ def test_damaged_text_is_a_clean_error_or_what_pandas_reads(tmp_path_factory, mo
     except FormatError as exc:
         assert str(path) in str(exc) and "\n" not in str(exc)
         return
-    info = header.private["text"]
+    info = header.private.info
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

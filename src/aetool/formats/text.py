@@ -39,6 +39,7 @@ import json
 import re
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any, ClassVar
@@ -47,16 +48,8 @@ import numpy as np
 
 from aetool.errors import FormatError
 from aetool.formats import textstream
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    rate_from_step,
-    single_rate_shape,
-)
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
+from aetool.formats.base import rate_from_step, single_rate_shape
 
 SNIFF_BYTES = 64 << 10
 SNIFF_LINES = 50
@@ -230,6 +223,19 @@ def _unique(names: list[str]) -> list[str]:
     return out
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """What the header found: the file, its sniffed dialect (:func:`sniff`), the data row
+    count, the time column (index, seconds per unit; ``None`` without one) and the rate [Hz]."""
+
+    path: Path
+    info: Mapping[str, Any]
+    rows: int
+    time_column: int | None
+    time_unit: float
+    fs_hz: float
+
+
 class TextReader(FormatReader):
     """Delimited text (``.csv``, ``.txt``, ``.tsv``, ``.dat``), one row per sample."""
 
@@ -239,10 +245,10 @@ class TextReader(FormatReader):
     writable: ClassVar[bool] = True
     single_rate: ClassVar[bool] = True
 
-    def can_read(self, path: Path) -> bool:
-        """True for text whose first lines split into columns (a header allowed)."""
+    def _probe(self, path: Path) -> bool:
+        # text whose first lines split into columns (a header allowed)
         try:
-            return sniff(Path(path))["n_cols"] >= 1
+            return sniff(path)["n_cols"] >= 1
         except Exception:  # a probe never raises
             return False
 
@@ -372,7 +378,7 @@ class TextReader(FormatReader):
 
     # ------------------------------------------------------------------ header
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         """Dialect, channels, row count and time base.
 
         The row count comes from counting newlines (no parsing); the time base from the first
@@ -381,7 +387,6 @@ class TextReader(FormatReader):
         :meth:`iter_chunks` streams (``aetool ingest`` fails before writing anything), so
         ingesting costs one parse of the file, not two.
         """
-        path = Path(path)
         if not path.is_file():
             raise FormatError(f"{path}: no such file")
         info = sniff(path)
@@ -389,7 +394,7 @@ class TextReader(FormatReader):
             names = _unique(info["header"])
         else:
             names = [str(i) for i in range(info["n_cols"])]
-        time_opts = dict((options or {}).get("time") or {})
+        time_opts = dict(options.get("time") or {})
         fs_given = time_opts.get("fs_hz")
         if fs_given is not None and (
             isinstance(fs_given, bool) or not isinstance(fs_given, int | float) or not fs_given > 0
@@ -406,7 +411,7 @@ class TextReader(FormatReader):
             n -= 1
             last = last[: last.rfind(b"\n") + 1]
             warnings.warn(f"{path}: the last line has no line end (file cut short?): its partial row "
-                          f"(line {info['skip'] + n + 1}) is dropped", stacklevel=2)
+                          f"(line {info['skip'] + n + 1}) is dropped", stacklevel=3)
         t0 = 0.0
         if t_idx is not None:
             head = self._read_rows(path, info, [t_idx], 0, min(n, HEAD_ROWS))[0]
@@ -468,7 +473,7 @@ class TextReader(FormatReader):
             "header_row": info["header"] is not None,
             "time_column": "" if t_idx is None else names[t_idx],
         }
-        private = {"text": info, "rows": n, "time": (t_idx, t_unit, t0, fs)}
+        private = _Layout(path, info, n, t_idx, t_unit, fs)
         return SourceHeader(
             path=path,
             format=self.name,
@@ -500,53 +505,43 @@ class TextReader(FormatReader):
             )
         return block
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        """Rows ``start:stop`` of one column (line ends are counted to ``start``, not parsed)."""
-        ch = header.channel(name)
-        info = header.private["text"]
-        stop = min(stop, header.private["rows"])
-        if stop <= start:
-            return np.empty(0, dtype=np.float64)
-        t_idx, t_unit, _, fs = header.private["time"]
-        cols = sorted({ch.index} | ({t_idx} if t_idx is not None else set()))
-        block = self._read_rows(header.path, info, cols, start, stop)
-        if t_idx is not None:
-            _TimeCheck(header.path, info["skip"], t_unit, 1.0 / fs).feed(
-                start, block[cols.index(t_idx)]
-            )
-        return np.ascontiguousarray(block[cols.index(ch.index)])
+    def _interleaved(self, header: SourceHeader) -> bool:
+        return True
 
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        """All wanted channels of each block together; the time column is checked as it
-        streams (a gap or step → :class:`FormatError` naming the line and the times)."""
-        info = header.private["text"]
-        names = self.wanted(header, names)
-        wanted = [header.channel(n) for n in names]
-        if not wanted:
-            return
-        t_idx, t_unit, _, fs = header.private["time"]
-        cols = sorted({c.index for c in wanted} | ({t_idx} if t_idx is not None else set()))
+    def _check(self, lay: _Layout) -> _TimeCheck | None:
+        if lay.time_column is None:
+            return None
+        return _TimeCheck(lay.path, lay.info["skip"], lay.time_unit, 1.0 / lay.fs_hz)
+
+    def _read(self, state: _Layout, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        # rows start:stop of one column (line ends are counted to start, not parsed), with the
+        # time column checked over them
+        t_idx, index = state.time_column, int(channel.index or 0)
+        cols = sorted({index} | ({t_idx} if t_idx is not None else set()))
+        block = self._read_rows(state.path, state.info, cols, start, stop)
+        check = self._check(state)
+        if check is not None and t_idx is not None:
+            check.feed(start, block[cols.index(t_idx)])
+        return block[cols.index(index)]
+
+    def _frames(
+        self, state: _Layout, columns: Sequence[int], chunk_samples: int
+    ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
+        # all wanted columns of each parsed block together; the time column is checked as it
+        # streams (a gap or step: FormatError naming the line and the times)
+        t_idx = state.time_column
+        cols = sorted(set(columns) | ({t_idx} if t_idx is not None else set()))
         pos = {c: i for i, c in enumerate(cols)}
-        check = (
-            _TimeCheck(header.path, info["skip"], t_unit, 1.0 / fs) if t_idx is not None else None
-        )
+        check = self._check(state)
         total = 0
-        for row, block in self._stream(header.path, info, cols, header.private["rows"]):
-            if check is not None:
+        for row, block in self._stream(state.path, state.info, cols, state.rows):
+            if check is not None and t_idx is not None:
                 check.feed(row, block[pos[t_idx]])
-            for lo in range(0, block.shape[1], chunk_samples):
-                hi = min(lo + chunk_samples, block.shape[1])
-                for ch in wanted:
-                    yield Chunk(ch.name, row + lo, block[pos[ch.index], lo:hi])
+            yield row, {c: block[pos[c]] for c in columns}
             total = row + block.shape[1]
-        if total != header.private["rows"]:
+        if total != state.rows:
             raise FormatError(
-                f"{header.path}: {total} data rows, but {header.private['rows']} lines were "
+                f"{state.path}: {total} data rows, but {state.rows} lines were "
                 "counted (the file changed since its header was read)"
             )
 
