@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, ClassVar
@@ -36,15 +38,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    single_rate_shape,
-)
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader, single_rate_shape
 
 FS_NAMES = ("fs_hz", "fs", "Fs")
 TIME_NAMES = ("time_s", "time", "t")
@@ -173,6 +167,9 @@ class _V5:
 
     def cls(self, name: str) -> str:
         return self.vars[name][1]
+
+    def close(self) -> None:
+        pass  # nothing stays open: scipy opens the file for each load
 
 
 def _check_v5_elements(path: Path) -> None:
@@ -393,13 +390,41 @@ def _h5_chars(codes: np.ndarray) -> str:
     return "".join(chr(int(c)) for c in np.asarray(codes).T.ravel())
 
 
-def _open(path: Path) -> _V5 | _V73:
+@contextmanager
+def _mat_file(path: Path) -> Iterator[_V5 | _V73]:
+    """The file's catalogue (and, for v7.3, the open HDF5 file), closed on exit."""
     version = mat_version(path)
-    if version == "7.3":
-        return _V73(path)
-    if version == "5":
-        return _V5(path)
-    raise _fail(path, "not a MATLAB v5 or v7.3 MAT-file (no 'MATLAB 5.0/7.3 MAT-file' header)")
+    if version not in ("5", "7.3"):
+        raise _fail(path, "not a MATLAB v5 or v7.3 MAT-file (no 'MATLAB 5.0/7.3 MAT-file' header)")
+    mat = _V73(path) if version == "7.3" else _V5(path)
+    try:
+        yield mat
+    finally:
+        mat.close()
+
+
+@dataclass(frozen=True)
+class _Entry:
+    """Where one channel lives: its variable, its column in the matrix (``None`` for a vector
+    variable) and whether that matrix is stored ``C × N``."""
+
+    var: str
+    col: int | None
+    transposed: bool
+
+
+@dataclass
+class _Open:
+    """The open file, where each channel lives, and (v5) the one variable and the one channel
+    column loaded at a time: v5 variables cannot be read in part."""
+
+    path: Path
+    mat: _V5 | _V73
+    entries: Mapping[str, _Entry]
+    var: str | None = None
+    data: Any = None
+    channel: str | None = None
+    column: np.ndarray | None = None
 
 
 # --------------------------------------------------------------------------- reader
@@ -414,23 +439,18 @@ class MatReader(FormatReader):
     writable: ClassVar[bool] = True
     single_rate: ClassVar[bool] = True
 
-    def can_read(self, path: Path) -> bool:
-        return mat_version(Path(path)) is not None
+    def _probe(self, path: Path) -> bool:
+        return mat_version(path) is not None
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         if not path.is_file():
             raise FormatError(f"{path}: no such file")
         if path.stat().st_size == 0:
             raise FormatError(f"{path}: file is empty")
-        mat = _open(path)
-        try:
-            return self._header(path, mat, options or {})
-        finally:
-            if isinstance(mat, _V73):
-                mat.close()
+        with _mat_file(path) as mat:
+            return self._parse(path, mat, options)
 
-    def _header(self, path: Path, mat: _V5 | _V73, options: Mapping[str, Any]) -> SourceHeader:
+    def _parse(self, path: Path, mat: _V5 | _V73, options: Mapping[str, Any]) -> SourceHeader:
         version = "7.3" if isinstance(mat, _V73) else "5"
         names_meta = mat.text("channel_names") if "channel_names" in mat.vars else None
         vectors: list[tuple[str, int, str]] = []  # (variable, length, dtype)
@@ -545,7 +565,7 @@ class MatReader(FormatReader):
             start_time=start_time,
             reader_version=self.version(),
             attrs={"mat_version": version, "ignored": ignored},
-            private={"mat": {e["name"]: e for e in layout}, "version": version},
+            private={e["name"]: _Entry(e["var"], e["col"], e["T"]) for e in layout},
         )
 
     def _rate(
@@ -583,78 +603,23 @@ class MatReader(FormatReader):
 
     # ------------------------------------------------------------------ samples
 
-    def _column(self, header: SourceHeader, entry: Mapping[str, Any], data: Any) -> np.ndarray:
-        arr = np.asarray(data)
-        if arr.dtype.kind == "c":
-            raise _fail(header.path, f"variable {entry['var']!r} is complex: not a channel")
-        if entry["col"] is not None:
-            arr = arr[entry["col"], :] if entry["T"] else arr[:, entry["col"]]
-        return np.ascontiguousarray(arr.ravel(), dtype=entry["dtype"])
+    @contextmanager
+    def _open(self, header: SourceHeader) -> Iterator[_Open]:
+        with _mat_file(header.path) as mat:
+            yield _Open(header.path, mat, header.private)
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        entry = header.private["mat"][header.channel(name).name]
-        mat = _open(header.path)
-        try:
-            if isinstance(mat, _V73):
-                return self._h5_slice(mat, entry, start, stop)
-            return self._column(header, entry, mat.load(entry["var"]))[start:stop].copy()
-        finally:
-            if isinstance(mat, _V73):
-                mat.close()
-
-    @staticmethod
-    def _h5_slice(mat: _V73, entry: Mapping[str, Any], start: int, stop: int) -> np.ndarray:
-        ds = mat.file[entry["var"]]
-        # HDF5 holds the transpose of the MATLAB array
-        if entry["col"] is None:
-            block = (
-                ds[0, start:stop]
-                if ds.ndim == 2 and ds.shape[0] == 1
-                else (ds[start:stop, 0] if ds.ndim == 2 else ds[start:stop])
-            )
-        elif entry["T"]:
-            block = ds[start:stop, entry["col"]]
-        else:
-            block = ds[entry["col"], start:stop]
-        if block.dtype.kind == "V" or block.dtype.names:
-            raise _fail(mat.path, f"variable {entry['var']!r} is complex: not a channel")
-        return np.ascontiguousarray(block, dtype=entry["dtype"])
-
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        names = self.wanted(header, names)
-        entries = [header.private["mat"][header.channel(n).name] for n in names]
-        n = header.channels[0].n_samples
-        mat = _open(header.path)
-        try:
-            if isinstance(mat, _V73):
-                for e in entries:
-                    for start in range(0, n, chunk_samples):
-                        stop = min(start + chunk_samples, n)
-                        yield Chunk(e["name"], start, self._h5_slice(mat, e, start, stop))
-                return
-            # v5: one variable in memory at a time (a matrix once for all its columns)
-            by_var: dict[str, list[Mapping[str, Any]]] = {}
-            for e in entries:
-                by_var.setdefault(e["var"], []).append(e)
-            for var, group in by_var.items():
-                data = mat.load(var)
-                for e in group:
-                    column = self._column(header, e, data)
-                    if len(column) != n:
-                        raise _fail(
-                            header.path, f"variable {var!r} changed since its header was read"
-                        )
-                    for start in range(0, n, chunk_samples):
-                        yield Chunk(e["name"], start, column[start : start + chunk_samples].copy())
-                del data
-        finally:
-            if isinstance(mat, _V73):
-                mat.close()
+    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        entry = state.entries[channel.name]
+        if isinstance(state.mat, _V73):
+            return _h5_slice(state.mat, entry, start, stop)
+        if state.channel != channel.name:
+            if state.var != entry.var:
+                state.var, state.data, state.column = None, None, None  # free the last one first
+                state.data, state.var = state.mat.load(entry.var), entry.var
+            state.column, state.channel = _column(state.path, entry, channel, state.data), channel.name
+        assert state.column is not None
+        # a copy: a view would keep the whole column alive as long as one block of it is
+        return state.column[start:stop].copy()
 
     # ------------------------------------------------------------------ writing
 
@@ -705,6 +670,35 @@ class MatReader(FormatReader):
         else:
             _write_v73(path, dict(zip(names, (s.data for s in signals))), meta)
         return [path]
+
+
+def _column(path: Path, entry: _Entry, channel: SourceChannel, data: Any) -> np.ndarray:
+    """One channel's samples out of its loaded v5 variable."""
+    arr = np.asarray(data)
+    if arr.dtype.kind == "c":
+        raise _fail(path, f"variable {entry.var!r} is complex: not a channel")
+    if entry.col is not None:
+        arr = arr[entry.col, :] if entry.transposed else arr[:, entry.col]
+    return np.ascontiguousarray(arr.ravel(), dtype=channel.dtype)
+
+
+def _h5_slice(mat: _V73, entry: _Entry, start: int, stop: int) -> np.ndarray:
+    """Samples ``start:stop`` of one channel of a v7.3 file (HDF5 holds the transpose of the
+    MATLAB array, so a matrix column is one contiguous HDF5 row)."""
+    ds = mat.file[entry.var]
+    if entry.col is None:
+        block = (
+            ds[0, start:stop]
+            if ds.ndim == 2 and ds.shape[0] == 1
+            else (ds[start:stop, 0] if ds.ndim == 2 else ds[start:stop])
+        )
+    elif entry.transposed:
+        block = ds[start:stop, entry.col]
+    else:
+        block = ds[entry.col, start:stop]
+    if block.dtype.kind == "V" or block.dtype.names:
+        raise _fail(mat.path, f"variable {entry.var!r} is complex: not a channel")
+    return np.asarray(block)
 
 
 def _identifier(name: str) -> str:
