@@ -14,7 +14,7 @@ from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar, NamedTuple, TypeVar
+from typing import Any, BinaryIO, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -27,6 +27,8 @@ DEFAULT_CHUNK_SAMPLES = 1 << 22
 MAX_CHANNELS = 1024
 
 _T = TypeVar("_T")
+#: what a subclass may set as class keywords
+_CLASS_KEYWORDS = {"name", "extensions", "description", "requires", "writable", "single_rate", "reuses_buffer"}
 #: end of a block iterator (``next``'s default: a block may be any value)
 _END: Any = object()
 
@@ -200,6 +202,16 @@ class FormatReader:
     single_rate: ClassVar[bool] = False
     #: whether the blocks of ``_frames`` live in one reused read buffer (chunks then copy)
     reuses_buffer: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **attrs: Any) -> None:
+        # a reader's registration data given as class keywords (class Wav(FormatReader,
+        # name="wav", ...)); plain class attributes work as well
+        unknown = sorted(set(attrs) - _CLASS_KEYWORDS)
+        if unknown:
+            raise TypeError(f"{cls.__name__}: unknown reader setting {unknown[0]!r}")
+        super().__init_subclass__()
+        for key, value in attrs.items():
+            setattr(cls, key, value)
 
     # -- the public contract ----------------------------------------------------------------
 
@@ -388,10 +400,14 @@ class FormatReader:
         raise NotImplementedError
 
     def _open(self, header: SourceHeader) -> AbstractContextManager[Any]:
-        return nullcontext(header.private)
+        return nullcontext(header)
 
     def _read(self, state: Any, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
-        raise NotImplementedError
+        # a plugin written against the first contract overrides read_range itself (and gets
+        # the header as its state from the default _open)
+        if type(self).read_range is FormatReader.read_range:
+            raise NotImplementedError(f"format {self.name!r} implements neither _read nor read_range")
+        return type(self).read_range(self, state, channel.name, start, stop)
 
     def _blocks(self, state: Any, channel: SourceChannel, chunk_samples: int) -> Iterator[tuple[int, np.ndarray]]:
         for start in range(0, channel.n_samples, chunk_samples):
@@ -407,6 +423,14 @@ class FormatReader:
 
     def _gaps(self, header: SourceHeader, channel: SourceChannel) -> tuple[tuple[int, int], ...]:
         return ()
+
+    def _source_header(
+        self, path: Path, channels: Sequence[SourceChannel], start_time: datetime | None,
+        attrs: Mapping[str, Any], private: Any,
+    ) -> SourceHeader:
+        """The header of ``path`` as this reader (format name, library version) found it."""
+        return SourceHeader(path=path, format=self.name, channels=tuple(channels), start_time=start_time,
+                            reader_version=self.version(), attrs=attrs, private=private)
 
     # -- the loop, once -----------------------------------------------------------------------
 
@@ -456,6 +480,62 @@ class FormatReader:
             position = start + rows
         for ch in wanted:
             _check_length(header, ch, position)
+
+
+@dataclass(frozen=True)
+class Opened:
+    """An open source: the library's (or the file's) handle and the reader's layout.
+
+    Parameters
+    ----------
+    path
+        The file (named in errors).
+    layout
+        The reader's parsed layout (:attr:`SourceHeader.private`).
+    handle
+        What reads the samples: an open binary file, an ``asammdf.MDF``, a ``TdmsFile``.
+    """
+
+    path: Path
+    layout: Any
+    handle: Any
+
+
+@contextmanager
+def opened(header: SourceHeader, handle: AbstractContextManager[Any]) -> Iterator[Opened]:
+    """The ``_open`` hook of a reader whose state is one handle that closes itself.
+
+    Parameters
+    ----------
+    header : SourceHeader
+        What the reader's header parse returned; its ``private`` becomes ``layout``.
+    handle : context manager
+        Yields the open handle and closes it on exit (a file object, ``contextlib.closing``).
+
+    Yields
+    ------
+    Opened
+        Path, layout and handle, for the reader's ``_read`` and ``_frames`` hooks.
+    """
+    with handle as h:
+        yield Opened(header.path, header.private, h)
+
+
+def open_binary(path: Path) -> BinaryIO:
+    """Open ``path`` for plain binary reads (formats aetool parses itself: binary, WAV).
+
+    Parameters
+    ----------
+    path : Path
+        The source file.
+
+    Returns
+    -------
+    BinaryIO
+        The open file; one that cannot be opened is a :class:`FormatError` naming it.
+    """
+    with library_errors(path, "cannot open"):
+        return open(path, "rb")
 
 
 def _column(header: SourceHeader, ch: SourceChannel) -> int:

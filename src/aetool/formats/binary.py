@@ -28,17 +28,17 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, BinaryIO, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from aetool.errors import FormatError
+from aetool.formats import base
 from aetool.formats.base import MAX_CHANNELS, FormatReader, Signal, SourceChannel, SourceHeader
-from aetool.formats.base import library_errors, read_block, single_rate_shape
 
 DTYPES = ("int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "float32", "float64")
 BYTE_ORDERS = {"little": "<", "big": ">"}
@@ -219,15 +219,6 @@ class _Layout:
     n_samples: int
 
 
-@dataclass(frozen=True)
-class _Open:
-    """The open data file and its layout."""
-
-    path: Path
-    layout: _Layout
-    fh: BinaryIO
-
-
 class BinaryReader(FormatReader):
     """Raw binary samples (``.bin``, ``.raw``, ``.dat``) laid out as a TOML descriptor says."""
 
@@ -288,60 +279,41 @@ class BinaryReader(FormatReader):
             "descriptor": source,
             "files": files,
         }
-        return SourceHeader(
-            path=path,
-            format=self.name,
-            channels=channels,
-            start_time=layout["start_time"],
-            reader_version=self.version(),
-            attrs=attrs,
-            private=_Layout(layout["dtype"], layout["layout"], layout["channels"],
-                            layout["header_bytes"], layout["n_samples"]),
-        )
+        return self._source_header(path, channels, layout["start_time"], attrs,
+                                   _Layout(layout["dtype"], layout["layout"], layout["channels"], layout["header_bytes"], layout["n_samples"]))
 
-    @contextmanager
-    def _open(self, header: SourceHeader) -> Iterator[_Open]:
-        with library_errors(header.path, "cannot open"):
-            fh = open(header.path, "rb")
-        with fh:
-            yield _Open(header.path, header.private, fh)
+    def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
+        return base.opened(header, base.open_binary(header.path))
 
     def _interleaved(self, header: SourceHeader) -> bool:
         # a blocked file holds each channel contiguously: the per-channel loop reads it in order
         return bool(header.private.layout == "interleaved")
 
-    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
-        lay, index = state.layout, int(channel.index or 0)
+    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        lay: _Layout = state.layout
+        index = int(channel.index or 0)
         if lay.layout == "interleaved":
             offset = lay.header_bytes + start * lay.channels * lay.dtype.itemsize
-            frames = read_block(state.fh, state.path, offset, lay.dtype, (stop - start) * lay.channels)
+            frames = base.read_block(state.handle, state.path, offset, lay.dtype, (stop - start) * lay.channels)
             return frames.reshape(-1, lay.channels)[:, index]
         offset = lay.header_bytes + (index * lay.n_samples + start) * lay.dtype.itemsize
-        return read_block(state.fh, state.path, offset, lay.dtype, stop - start)
+        return base.read_block(state.handle, state.path, offset, lay.dtype, stop - start)
 
     def _frames(
-        self, state: _Open, columns: Sequence[int], chunk_samples: int
+        self, state: base.Opened, columns: Sequence[int], chunk_samples: int
     ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
-        lay = state.layout
+        lay: _Layout = state.layout
         frame = lay.channels * lay.dtype.itemsize
         step = max(1, min(chunk_samples, BLOCK_BYTES // frame))
         buffer = np.empty(step * lay.channels, dtype=lay.dtype)  # reused for every block
         for start in range(0, lay.n_samples, step):
             count = (min(start + step, lay.n_samples) - start) * lay.channels
-            block = read_block(state.fh, state.path, lay.header_bytes + start * frame, lay.dtype, count, out=buffer)
+            block = base.read_block(state.handle, state.path, lay.header_bytes + start * frame, lay.dtype, count, out=buffer)
             block = block.reshape(-1, lay.channels)
             yield start, {c: block[:, c] for c in columns}
 
-    def write(
-        self,
-        path: Path,
-        signals: Sequence[Signal],
-        start_time: datetime | None = None,
-        *,
-        layout: str = "interleaved",
-        byte_order: str = "little",
-        header_bytes: int = 0,
-    ) -> list[Path]:
+    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
+              layout: str = "interleaved", byte_order: str = "little", header_bytes: int = 0) -> list[Path]:
         """Write ``signals`` as one raw file plus its descriptor ``<file>.toml``.
 
         Samples are stored in their common dtype (:func:`numpy.result_type` of the signals),
@@ -358,7 +330,7 @@ class BinaryReader(FormatReader):
             raise ValueError(f"binary: layout {layout!r}: expected 'interleaved' or 'blocked'")
         if byte_order not in BYTE_ORDERS:
             raise ValueError(f"binary: byte_order {byte_order!r}: expected 'little' or 'big'")
-        n, _ = single_rate_shape("binary", signals)
+        n, _ = base.single_rate_shape("binary", signals)
         common = np.result_type(*[np.asarray(s.data).dtype for s in signals])
         if common.name not in DTYPES:
             raise ValueError(

@@ -38,7 +38,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader, single_rate_shape
+from aetool.formats import base
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
 
 FS_NAMES = ("fs_hz", "fs", "Fs")
 TIME_NAMES = ("time_s", "time", "t")
@@ -558,15 +559,8 @@ class MatReader(FormatReader):
                     attrs={"mat_variable": e["var"]},
                 )
             )
-        return SourceHeader(
-            path=path,
-            format=self.name,
-            channels=tuple(channels),
-            start_time=start_time,
-            reader_version=self.version(),
-            attrs={"mat_version": version, "ignored": ignored},
-            private={e["name"]: _Entry(e["var"], e["col"], e["T"]) for e in layout},
-        )
+        return self._source_header(path, channels, start_time, {"mat_version": version, "ignored": ignored},
+                                   {e["name"]: _Entry(e["var"], e["col"], e["T"]) for e in layout})
 
     def _rate(
         self, path: Path, mat: _V5 | _V73, n: int, options: Mapping[str, Any]
@@ -623,14 +617,8 @@ class MatReader(FormatReader):
 
     # ------------------------------------------------------------------ writing
 
-    def write(
-        self,
-        path: Path,
-        signals: Sequence[Signal],
-        start_time: datetime | None = None,
-        *,
-        version: str = "5",
-    ) -> list[Path]:
+    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
+              version: str = "5") -> list[Path]:
         """Write ``signals`` as one column vector each, plus ``fs_hz``, ``channel_names``,
         ``units``, ``scales``, ``offsets`` (and ``start_time``).
 
@@ -646,7 +634,7 @@ class MatReader(FormatReader):
         path = Path(path)
         if version not in ("5", "7.3"):
             raise ValueError(f"mat: version {version!r}: expected '5' or '7.3'")
-        _, fs = single_rate_shape("mat", signals)
+        _, fs = base.single_rate_shape("mat", signals)
         names = [_identifier(s.name) for s in signals]
         if len(set(names)) != len(names) or set(names) & RESERVED:
             raise ValueError(f"mat: variable names {names} repeat or use a reserved name")

@@ -29,8 +29,8 @@ from __future__ import annotations
 import json
 import logging
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
+from contextlib import AbstractContextManager, closing
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -39,8 +39,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
+from aetool.formats import base
 from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
-from aetool.formats.base import check_file, library_errors, rate_from_step, require
 
 _MAGICS = (b"MDF     ", b"UnFinMF ")
 #: records per block when scanning a time master (8 MiB of float64)
@@ -57,6 +57,17 @@ def _text(value: Any) -> str:
     if isinstance(value, str):
         return value
     return "<conversion>"  # a nested (numeric) conversion in a value table
+
+
+def _range_to_text(conv: Any, refs: Mapping[str, Any], n: int) -> str:
+    """A range → text table (MDF 3 and 4 store it alike) as the JSON of ``attrs["value_table"]``."""
+    return json.dumps({
+        "type": "range_to_text",
+        "lower": [float(conv[f"lower_{i}"]) for i in range(n)],
+        "upper": [float(conv[f"upper_{i}"]) for i in range(n)],
+        "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
+        "default": _text(refs.get("default_addr")),
+    })
 
 
 def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
@@ -91,15 +102,7 @@ def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
             }
             return "table", 1.0, 0.0, json.dumps(table)
         if kind == c.CONVERSION_TYPE_RTABX:
-            n = int(conv.val_param_nr) // 2
-            table = {
-                "type": "range_to_text",
-                "lower": [float(conv[f"lower_{i}"]) for i in range(n)],
-                "upper": [float(conv[f"upper_{i}"]) for i in range(n)],
-                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-                "default": _text(refs.get("default_addr")),
-            }
-            return "table", 1.0, 0.0, json.dumps(table)
+            return "table", 1.0, 0.0, _range_to_text(conv, refs, int(conv.val_param_nr) // 2)
         if kind == c.CONVERSION_TYPE_BITFIELD:
             n = int(conv.val_param_nr)
             table = {
@@ -127,16 +130,8 @@ def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
         }
         return "table", 1.0, 0.0, json.dumps(table)
     if kind == c3.CONVERSION_TYPE_RTABX:
-        n = int(conv.ref_param_nr) - 1
         refs = conv.referenced_blocks or {}
-        table = {
-            "type": "range_to_text",
-            "lower": [float(conv[f"lower_{i}"]) for i in range(n)],
-            "upper": [float(conv[f"upper_{i}"]) for i in range(n)],
-            "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-            "default": _text(refs.get("default_addr")),
-        }
-        return "table", 1.0, 0.0, json.dumps(table)
+        return "table", 1.0, 0.0, _range_to_text(conv, refs, int(conv.ref_param_nr) - 1)
     return "physical", 1.0, 0.0, None
 
 
@@ -256,15 +251,6 @@ class _Source:
     element: tuple[int, ...] | None
 
 
-@dataclass(frozen=True)
-class _Open:
-    """An open MDF file and the channel locations of its header."""
-
-    path: Path
-    mdf: Any
-    sources: Mapping[str, _Source]
-
-
 class MdfReader(FormatReader):
     """Reader and writer of ASAM MDF files (``.mf4``, ``.mdf``)."""
 
@@ -278,36 +264,30 @@ class MdfReader(FormatReader):
         with open(path, "rb") as fh:
             return fh.read(8) in _MAGICS
 
-    @contextmanager
-    def _library(self, path: Path) -> Iterator[Any]:
-        """The file opened by asammdf (which logs, and swallows, some parse errors: silenced,
+    def _library(self, path: Path) -> closing[Any]:
+        """The file base.opened by asammdf (which logs, and swallows, some parse errors: silenced,
         as aetool says what is wrong in its own line), closed on exit."""
         from asammdf import MDF
 
-        check_file(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)", 64)
+        base.check_file(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)", 64)
         logger = logging.getLogger("asammdf")
         level = logger.level
         logger.setLevel(logging.CRITICAL)
         try:
-            with library_errors(path, "corrupt MDF file"), warnings.catch_warnings():
+            with base.library_errors(path, "corrupt MDF file"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 mdf = MDF(str(path))
         finally:
             logger.setLevel(level)
-        try:
-            yield mdf
-        finally:
-            mdf.close()
+        return closing(mdf)
 
-    @contextmanager
-    def _open(self, header: SourceHeader) -> Iterator[_Open]:
-        with self._library(header.path) as mdf:
-            yield _Open(header.path, mdf, header.private)
+    def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
+        return base.opened(header, self._library(header.path))
 
     # -- header -----------------------------------------------------------------------------
 
     def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
-        with self._library(path) as mdf, library_errors(path, "corrupt MDF file"):
+        with self._library(path) as mdf, base.library_errors(path, "corrupt MDF file"):
             return self._parse(path, mdf)
 
     def _parse(self, path: Path, mdf: Any) -> SourceHeader:
@@ -365,7 +345,7 @@ class MdfReader(FormatReader):
             acq = getattr(group.channel_group, "acq_name", "")
             if acq:
                 g_attrs["mdf_acq_name"] = str(acq)
-            fs = rate_from_step(step)
+            fs = base.rate_from_step(step)
             deviation = _grid_deviation(mdf, gi, n, t0, 1.0 / fs)  # of the grid actually stored
             g_attrs["time_jitter_max_s"] = jitter
             g_attrs["time_grid_max_dev_s"] = deviation
@@ -390,14 +370,14 @@ class MdfReader(FormatReader):
                         private[name] = _Source("master", gi, ci, None)
                     continue
                 dtype = np.dtype(ch.dtype_fmt)
-                base, shape = (dtype.base, dtype.shape) if dtype.subdtype else (dtype, ())
+                scalar, shape = (dtype.base, dtype.shape) if dtype.subdtype else (dtype, ())
                 if ci in shapes:
                     shape = shapes[ci]
                 mode, scale, offset, table = _classify(ch.conversion, version)
-                if mode == "text" or base.kind not in "biuf":
+                if mode == "text" or scalar.kind not in "biuf":
                     skipped.append(f"{ch.name} ({label}: not numeric)")
                     continue
-                store = np.dtype("float64") if mode == "physical" else base
+                store = np.dtype("float64") if mode == "physical" else scalar
                 name = ch.name if counts[ch.name] == 1 else f"{ch.name}@{label}"
                 conv = ch.conversion
                 # the channel's own unit first (asammdf reports text-table entries as a
@@ -415,21 +395,18 @@ class MdfReader(FormatReader):
                         name=ename, dtype=store.name, unit=str(unit), scale=scale, offset=offset,
                         index=len(channels), attrs=c_attrs, **common))
                     private[ename] = _Source(mode, gi, ci, element)
-        require(path, bool(channels), "no numeric channels with a time base in the MDF file")
+        base.require(path, bool(channels), "no numeric channels with a time base in the MDF file")
         if skipped:
             attrs["skipped_channels"] = "; ".join(skipped)
-        return SourceHeader(
-            path=path, format=self.name, channels=tuple(channels), start_time=start,
-            reader_version=self.version(), attrs=attrs, private=private,
-        )
+        return self._source_header(path, channels, start, attrs, private)
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
-        src = state.sources[channel.name]
+    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        src = state.layout[channel.name]
         if src.mode == "master":
-            return np.asarray(state.mdf.get_master(src.group, record_offset=start, record_count=stop - start))
-        data, _ = state.mdf.get(
+            return np.asarray(state.handle.get_master(src.group, record_offset=start, record_count=stop - start))
+        data, _ = state.handle.get(
             group=src.group, index=src.index, raw=src.mode != "physical", samples_only=True,
             record_offset=start, record_count=stop - start,
         )
@@ -478,7 +455,7 @@ class MdfReader(FormatReader):
                     if sig.scale != 1.0 or sig.offset != 0.0:
                         conv = {"a": float(sig.scale), "b": float(sig.offset)}
                     out.append(MdfSignal(np.ascontiguousarray(sig.data), t, name=sig.name,
-                                         unit=sig.unit, conversion=conv))
+                                      unit=sig.unit, conversion=conv))
                 mdf.append(out, acq_name=f"{fs:g} Hz", comment=f"{fs:g} Hz")
             written = mdf.save(str(path), overwrite=True)
         finally:

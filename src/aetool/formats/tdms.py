@@ -24,7 +24,7 @@ from __future__ import annotations
 import logging
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, closing
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -33,8 +33,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
+from aetool.formats import base
 from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
-from aetool.formats.base import check_file, library_errors, rate_from_step, require
 
 _MAGIC = b"TDSm"
 #: LabVIEW's time-stamp epoch: a wf_start_time equal to it means "relative time"
@@ -114,14 +114,6 @@ class _Source:
     scaler: int | None
 
 
-@dataclass(frozen=True)
-class _Open:
-    """An open TDMS file (metadata parsed) and the channel locations of its header."""
-
-    tdms: Any
-    sources: Mapping[str, _Source]
-
-
 class TdmsReader(FormatReader):
     """Reader and writer of NI TDMS files (``.tdms``)."""
 
@@ -137,13 +129,12 @@ class TdmsReader(FormatReader):
 
     # -- header -----------------------------------------------------------------------------
 
-    @contextmanager
-    def _library(self, path: Path) -> Iterator[Any]:
-        """The file opened by npTDMS (metadata only), closed on exit."""
+    def _library(self, path: Path) -> closing[Any]:
+        """The file base.opened by npTDMS (metadata only), closed on exit."""
         from nptdms import TdmsFile
         from nptdms.log import log_manager
 
-        check_file(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)", 28)
+        base.check_file(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)", 28)
         # npTDMS prints its warnings on stderr through a handler of its own: aetool collects
         # them (below) and says what matters in its one line, so that handler stays silent
         log_manager.console_handler.setLevel(logging.CRITICAL + 1)
@@ -152,29 +143,26 @@ class TdmsReader(FormatReader):
         logger.addHandler(collect)
         propagate, logger.propagate = logger.propagate, False
         try:
-            with library_errors(path, "corrupt TDMS file"), warnings.catch_warnings():
+            with base.library_errors(path, "corrupt TDMS file"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 tdms = TdmsFile.open(str(path), raw_timestamps=True)
         finally:
             logger.removeHandler(collect)
             logger.propagate = propagate
-        try:
-            # npTDMS reads what it can of a cut-off last segment and only logs it: a recording
-            # that silently lost its tail is an error here
-            bad = [m for m in collect.messages if any(h in m for h in _TRUNCATION_HINTS)]
-            require(path, not bad, f"truncated or corrupt TDMS file ({bad[0] if bad else ''})")
-            yield tdms
-        finally:
+        # npTDMS reads what it can of a cut-off last segment and only logs it: a recording
+        # that silently lost its tail is an error here
+        bad = [m for m in collect.messages if any(h in m for h in _TRUNCATION_HINTS)]
+        if bad:
             tdms.close()
+            raise FormatError(f"{path}: truncated or corrupt TDMS file ({bad[0]})")
+        return closing(tdms)
 
-    @contextmanager
-    def _open(self, header: SourceHeader) -> Iterator[_Open]:
-        with self._library(header.path) as tdms:
-            yield _Open(tdms, header.private)
+    def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
+        return base.opened(header, self._library(header.path))
 
     def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         fs_default = dict(options.get("time") or {}).get("fs_hz")
-        with self._library(path) as tdms, library_errors(path, "corrupt TDMS file"):
+        with self._library(path) as tdms, base.library_errors(path, "corrupt TDMS file"):
             return self._parse(path, tdms, fs_default)
 
     def _parse(self, path: Path, tdms: Any, fs_default: float | None) -> SourceHeader:
@@ -212,7 +200,7 @@ class TdmsReader(FormatReader):
                     continue
                 inc = props.get("wf_increment")
                 if inc is not None and float(inc) > 0:
-                    fs = rate_from_step(float(inc))
+                    fs = base.rate_from_step(float(inc))
                 elif fs_default is not None:
                     fs = float(fs_default)
                 else:
@@ -241,7 +229,7 @@ class TdmsReader(FormatReader):
                         group=group.name, channel=ch.name, mode=mode, scaler=scaler,
                     )
                 )
-        require(path, bool(found), "no numeric channels in the TDMS file")
+        base.require(path, bool(found), "no numeric channels in the TDMS file")
         starts = [f["start_ns"] for f in found if f["start_ns"] is not None]
         start_time = None
         ref_ns = None
@@ -268,28 +256,25 @@ class TdmsReader(FormatReader):
                 attrs[f"tdms_{key}"] = value
         if skipped:
             attrs["skipped_channels"] = ", ".join(skipped)
-        return SourceHeader(
-            path=path, format=self.name, channels=tuple(channels), start_time=start_time,
-            reader_version=self.version(), attrs=attrs, private=private,
-        )
+        return self._source_header(path, channels, start_time, attrs, private)
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
-        src = state.sources[channel.name]
-        obj = state.tdms[src.group][src.channel]
+    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        src = state.layout[channel.name]
+        obj = state.handle[src.group][src.channel]
         data = obj.read_data(start, stop - start, scaled=src.mode == "evaluated")
         return data[src.scaler] if isinstance(data, dict) else data
 
-    def _blocks(self, state: _Open, channel: SourceChannel, chunk_samples: int) -> Iterator[tuple[int, np.ndarray]]:
+    def _blocks(self, state: base.Opened, channel: SourceChannel, chunk_samples: int) -> Iterator[tuple[int, np.ndarray]]:
         """The file's own stored chunks (npTDMS ``data_chunks``), whatever ``chunk_samples``.
 
         npTDMS reads a whole stored chunk to serve any range inside it, so reading by offset
         block by block would read a large segment many times over; walking the stored chunks
         reads every byte once, and memory stays bounded by the file's own chunk size.
         """
-        src = state.sources[channel.name]
-        for stored in state.tdms[src.group][src.channel].data_chunks():
+        src = state.layout[channel.name]
+        for stored in state.handle[src.group][src.channel].data_chunks():
             if src.mode == "evaluated":
                 yield stored.offset, np.asarray(stored[:])
                 continue

@@ -39,6 +39,7 @@ import json
 import re
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -47,9 +48,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats import textstream
+from aetool.formats import base, textstream
 from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
-from aetool.formats.base import rate_from_step, single_rate_shape
 
 SNIFF_BYTES = 64 << 10
 SNIFF_LINES = 50
@@ -429,7 +429,7 @@ class TextReader(FormatReader):
                         f"{path}: time goes backwards or stands still: first row {t0:.9g} s, "
                         f"last row (line {info['skip'] + n}) {t_last:.9g} s"
                     )
-                fs = rate_from_step((t_last - t0) / (n - 1))
+                fs = base.rate_from_step((t_last - t0) / (n - 1))
                 if fs_given is not None and abs(fs - fs_given) > 0.01 * fs_given:
                     raise FormatError(
                         f"{path}: the time column gives {fs:.9g} Hz but [time] fs_hz = {fs_given}: "
@@ -474,15 +474,7 @@ class TextReader(FormatReader):
             "time_column": "" if t_idx is None else names[t_idx],
         }
         private = _Layout(path, info, n, t_idx, t_unit, fs)
-        return SourceHeader(
-            path=path,
-            format=self.name,
-            channels=tuple(channels),
-            start_time=start_time,
-            reader_version=self.version(),
-            attrs=attrs,
-            private=private,
-        )
+        return self._source_header(path, channels, start_time, attrs, private)
 
     # ------------------------------------------------------------------ samples
 
@@ -504,6 +496,9 @@ class TextReader(FormatReader):
                 f"{path}: file changed since its header was read ({got} rows at {start})"
             )
         return block
+
+    def _open(self, header: SourceHeader) -> AbstractContextManager[_Layout]:
+        return nullcontext(header.private)  # nothing stays open: each pass opens the file itself
 
     def _interleaved(self, header: SourceHeader) -> bool:
         return True
@@ -547,16 +542,8 @@ class TextReader(FormatReader):
 
     # ------------------------------------------------------------------ writing
 
-    def write(
-        self,
-        path: Path,
-        signals: Sequence[Signal],
-        start_time: datetime | None = None,
-        *,
-        delimiter: str = ",",
-        header: bool = True,
-        time_column: bool = True,
-    ) -> list[Path]:
+    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
+              delimiter: str = ",", header: bool = True, time_column: bool = True) -> list[Path]:
         """Write ``signals`` as delimited text, one row per sample.
 
         Values are written with Python's shortest round-trip repr (floats read back exactly;
@@ -578,7 +565,7 @@ class TextReader(FormatReader):
         path = Path(path)
         if delimiter not in (",", "\t", ";", " "):
             raise ValueError(f"csv: delimiter {delimiter!r}: expected ',', tab, ';' or ' '")
-        n, fs = single_rate_shape("csv", signals)
+        n, fs = base.single_rate_shape("csv", signals)
         names = [s.name for s in signals]
         if len(set(names)) != len(names) or (time_column and "time_s" in names):
             raise ValueError(f"csv: channel names must be unique and not 'time_s': {names}")
@@ -630,9 +617,9 @@ class _TimeCheck:
         # the failure, described from the plain arrays
         t = t * self.unit if self.unit != 1.0 else t
         if self.last is not None:
-            prev, cur, base = np.concatenate(([self.last], t[:-1])), t, row
+            prev, cur, first = np.concatenate(([self.last], t[:-1])), t, row
         else:
-            prev, cur, base = t[:-1], t[1:], row + 1  # base: row of cur[0]
+            prev, cur, first = t[:-1], t[1:], row + 1  # first: row of cur[0]
         d = cur - prev
         ok = np.abs(d - self.step) <= JITTER * self.step
         if not np.isfinite(t).all():
@@ -648,7 +635,7 @@ class _TimeCheck:
         else:
             what = f"non-uniform time column (step differs from {self.step:.6g} s by more than {JITTER:.0%})"
         raise FormatError(
-            f"{self.path}: {what} at line {self.skip + base + i + 1}: {prev[i]:.9g} s → "
+            f"{self.path}: {what} at line {self.skip + first + i + 1}: {prev[i]:.9g} s → "
             f"{cur[i]:.9g} s; aetool needs uniform sampling"
         )
 

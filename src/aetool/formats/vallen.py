@@ -36,8 +36,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aetool.errors import FormatError
+from aetool.formats import base
 from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
-from aetool.formats.base import check_file, library_errors, rate_from_step, require
 
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _SIBLING = {".pridb": ".tradb", ".tradb": ".pridb"}
@@ -67,16 +67,16 @@ def _check_size(path: Path) -> None:
     """
     with open(path, "rb") as fh:
         head = fh.read(100)
-    require(path, len(head) == 100, "truncated Vallen database (incomplete SQLite header)")
+    base.require(path, len(head) == 100, "truncated Vallen database (incomplete SQLite header)")
     page = int.from_bytes(head[16:18], "big")
     page = 65536 if page == 1 else page
     pages = int.from_bytes(head[28:32], "big")
     valid = head[24:28] == head[92:96]  # the page count is only kept when these agree
     size = path.stat().st_size
-    require(path, page >= 512 and size % page == 0,
+    base.require(path, page >= 512 and size % page == 0,
             f"truncated or corrupt Vallen database ({size} bytes, page size {page})")
     if valid and pages:
-        require(path, size >= pages * page,
+        base.require(path, size >= pages * page,
                 f"truncated Vallen database ({size} bytes, header says {pages * page})")
 
 
@@ -84,17 +84,17 @@ def _pair(path: Path) -> tuple[Path, Path | None]:
     """``(tradb, pridb or None)`` for a given path of either kind."""
     path = Path(path)
     suffix = path.suffix.lower()
-    require(path, suffix in _SIBLING, "expected a .pridb or .tradb file")
-    check_file(path, _is_sqlite(path), "not a Vallen database (not an SQLite file)")
+    base.require(path, suffix in _SIBLING, "expected a .pridb or .tradb file")
+    base.check_file(path, _is_sqlite(path), "not a Vallen database (not an SQLite file)")
     _check_size(path)
     sibling = path.with_suffix(_SIBLING[suffix])
     if suffix == ".pridb":
-        require(path, sibling.is_file(), f"missing sibling {sibling.name} (the AE waveforms)")
+        base.require(path, sibling.is_file(), f"missing sibling {sibling.name} (the AE waveforms)")
         return _pair(sibling)[0], path
     if not sibling.is_file():
         return path, None
-    require(sibling, sibling.stat().st_size > 0, "file is empty")
-    require(sibling, _is_sqlite(sibling), "not a Vallen database (not an SQLite file)")
+    base.require(sibling, sibling.stat().st_size > 0, "file is empty")
+    base.require(sibling, _is_sqlite(sibling), "not a Vallen database (not an SQLite file)")
     _check_size(sibling)
     return path, sibling
 
@@ -167,12 +167,12 @@ class VallenReader(FormatReader):
 
     def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         tradb, pridb = _pair(path)
-        with library_errors(tradb, "corrupt Vallen database"):  # sqlite3.DatabaseError, KeyError, ...
+        with base.library_errors(tradb, "corrupt Vallen database"):  # sqlite3.DatabaseError, KeyError, ...
             channels, private, attrs = self._tradb_channels(tradb)
         files = [str(tradb)]
         start_time = None
         if pridb is not None:
-            with library_errors(pridb, "corrupt Vallen database"):
+            with base.library_errors(pridb, "corrupt Vallen database"):
                 files.insert(0, str(pridb))
                 start_time, zone_note = self._start_time(pridb)
                 if zone_note:
@@ -182,12 +182,10 @@ class VallenReader(FormatReader):
                 private.update(par_private)
         else:
             attrs["warning"] = f"no sibling {tradb.with_suffix('.pridb').name}: no start time, no parametric inputs"
-        require(path, bool(channels), "no AE records or parametric data in the Vallen databases")
+        base.require(path, bool(channels), "no AE records or parametric data in the Vallen databases")
         attrs["files"] = files
-        return SourceHeader(
-            path=path, format=self.name, channels=tuple(channels), start_time=start_time,
-            reader_version=self.version(), attrs=attrs, private=_Layout(tradb, pridb, private),
-        )
+        return self._source_header(path, channels, start_time, attrs,
+                                   _Layout(tradb, pridb, private))
 
     def _tradb_channels(self, tradb: Path) -> tuple[list[SourceChannel], dict[str, _Transient | _Parametric], dict[str, Any]]:
         from vallenae.io import TraDatabase
@@ -207,7 +205,7 @@ class VallenReader(FormatReader):
         finally:
             db.close()
         timebase = int(info.get("TimeBase", 0) or 0)
-        require(tradb, timebase > 0, f"TimeBase {timebase} in tr_globalinfo is not a tick rate")
+        base.require(tradb, timebase > 0, f"TimeBase {timebase} in tr_globalinfo is not a tick rate")
         attrs: dict[str, Any] = {"tradb_timebase": timebase}
         per: dict[int, list[tuple]] = {}
         for row in rows:
@@ -218,17 +216,17 @@ class VallenReader(FormatReader):
             recs = per[chan]
             name = f"ch{chan}"
             rates = {int(r[3]) for r in recs}
-            require(tradb, len(rates) == 1 and min(rates) > 0,
+            base.require(tradb, len(rates) == 1 and min(rates) > 0,
                     f"channel {name}: records with sample rates {sorted(rates)} Hz")
             fs = rates.pop()
             factors = {r[4] for r in recs}
-            require(tradb, len(factors) == 1 and None not in factors,
+            base.require(tradb, len(factors) == 1 and None not in factors,
                     f"channel {name}: records with different or missing TR_mV {sorted(map(str, factors))}")
             tr_mv = float(factors.pop())
             trai = np.array([int(r[0]) for r in recs], dtype=np.int64)
             start = np.array([round(float(r[1]) * fs) for r in recs], dtype=np.int64)
             count = np.array([int(r[2]) for r in recs], dtype=np.int64)
-            require(tradb, bool(np.all(count >= 0)), f"channel {name}: negative record length")
+            base.require(tradb, bool(np.all(count >= 0)), f"channel {name}: negative record length")
             if np.any(np.diff(start) < 0):
                 raise FormatError(f"{tradb}: channel {name}: records not in time order by TRAI")
             first = int(start[0])
@@ -325,7 +323,7 @@ class VallenReader(FormatReader):
         t = times / timebase
         d = np.diff(t)
         step = float(np.median(d))
-        require(pridb, step > 0, f"parametric time stamps do not increase (median step {step} s)")
+        base.require(pridb, step > 0, f"parametric time stamps do not increase (median step {step} s)")
         jitter = float(max(d.max() - step, step - d.min()))
         attrs: dict[str, Any] = {"time_jitter_max_s": jitter}
         if jitter > 0.01 * step:
@@ -335,11 +333,11 @@ class VallenReader(FormatReader):
         private: dict[str, _Parametric] = {}
         for col in pa:
             fac = factors[col]
-            require(pridb, len(fac) == 1, f"parametric {col}: several {col}_mV factors {sorted(map(str, fac))}")
+            base.require(pridb, len(fac) == 1, f"parametric {col}: several {col}_mV factors {sorted(map(str, fac))}")
             mv = fac.pop()
             scale, unit = (float(mv) * 1e-3, "V") if mv is not None else (1.0, "")
             channels.append(SourceChannel(
-                name=col, dtype="float64", n_samples=int(t.size), fs_hz=rate_from_step(step),
+                name=col, dtype="float64", n_samples=int(t.size), fs_hz=base.rate_from_step(step),
                 t0_s=float(t[0]), unit=unit, scale=scale, index=first_index + len(channels),
                 timebase="parametric", attrs={**attrs, "source": "pridb parametric"},
             ))
@@ -353,10 +351,10 @@ class VallenReader(FormatReader):
         from vallenae.io import TraDatabase
 
         layout: _Layout = header.private
-        with library_errors(layout.tradb, "cannot open"):
+        with base.library_errors(layout.tradb, "cannot open"):
             tra = TraDatabase(str(layout.tradb), mode="ro")
         try:
-            with library_errors(layout.pridb or layout.tradb, "cannot open"):
+            with base.library_errors(layout.pridb or layout.tradb, "cannot open"):
                 pri = _connect(layout.pridb) if layout.pridb is not None else None
             try:
                 yield _Open(layout, tra, pri)
@@ -388,7 +386,7 @@ class VallenReader(FormatReader):
             wanted = p.trai[b:min(hi, b + _BATCH)].tolist()
             index = {t: i for i, t in zip(range(b, b + len(wanted)), wanted)}
             got = 0
-            with library_errors(tra_path, f"cannot decode channel {name!r}"):
+            with base.library_errors(tra_path, f"cannot decode channel {name!r}"):
                 for rec in state.tra.iread(trai=wanted, raw=True):
                     i = index.get(int(rec.trai))
                     if i is None or int(rec.channel) != p.chan:
@@ -412,7 +410,7 @@ class VallenReader(FormatReader):
         pridb = state.layout.pridb
         if state.pri is None or pridb is None:
             raise FormatError(f"{state.layout.tradb}: {name!r}: no pridb to read it from")
-        with library_errors(pridb, f"cannot read {name!r}"):
+        with base.library_errors(pridb, f"cannot read {name!r}"):
             rows = state.pri.execute(
                 f'SELECT "{p.column}" FROM ae_data WHERE SetType == 1 ORDER BY SetID '
                 "LIMIT ? OFFSET ?", (stop - start, start)).fetchall()
@@ -489,7 +487,7 @@ class VallenReader(FormatReader):
             pri.write_marker(MarkerRecord(time=0.0, set_type=4, data="Resume", number=1))
             if wall is not None:
                 pri.write_marker(MarkerRecord(time=0.0, set_type=5,
-                                              data=wall.strftime("%Y-%m-%d %H:%M:%S")))
+                                           data=wall.strftime("%Y-%m-%d %H:%M:%S")))
                 pri.write_marker(MarkerRecord(time=0.0, set_type=4,
-                                              data="TimeZone: +00:00 (UTC)", number=2))
+                                           data="TimeZone: +00:00 (UTC)", number=2))
         return [pri_path, tra_path]

@@ -24,17 +24,17 @@ from __future__ import annotations
 import json
 import struct
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, BinaryIO, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from aetool.errors import FormatError
+from aetool.formats import base
 from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
-from aetool.formats.base import library_errors, read_block, single_rate_shape
 
 WAVE_FORMAT_PCM = 0x0001
 WAVE_FORMAT_IEEE_FLOAT = 0x0003
@@ -226,15 +226,6 @@ class _Data:
     disk: np.dtype
 
 
-@dataclass(frozen=True)
-class _Open:
-    """The open file and its data layout."""
-
-    path: Path
-    data: _Data
-    fh: BinaryIO
-
-
 class WavReader(FormatReader):
     """WAVE (``.wav``), RIFF or RF64, integer PCM or IEEE float, any channel count."""
 
@@ -296,47 +287,36 @@ class WavReader(FormatReader):
             "wav_format": "float" if info["float"] else "pcm",
             "wav_bits": bits,
         }
-        return SourceHeader(
-            path=path,
-            format=self.name,
-            channels=channels,
-            start_time=start_time,
-            reader_version=self.version(),
-            attrs=attrs,
-            private=_Data(info["offset"], info["frames"], n_ch, info["width"], np.dtype(info["disk"])),
-        )
+        return self._source_header(path, channels, start_time, attrs,
+                                   _Data(info["offset"], info["frames"], n_ch, info["width"], np.dtype(info["disk"])))
 
-    @contextmanager
-    def _open(self, header: SourceHeader) -> Iterator[_Open]:
-        with library_errors(header.path, "cannot open"):
-            fh = open(header.path, "rb")
-        with fh:
-            yield _Open(header.path, header.private, fh)
+    def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
+        return base.opened(header, base.open_binary(header.path))
 
     def _interleaved(self, header: SourceHeader) -> bool:
         return True
 
-    def _block(self, state: _Open, start: int, stop: int, out: np.ndarray | None = None) -> np.ndarray:
+    def _block(self, state: base.Opened, start: int, stop: int, out: np.ndarray | None = None) -> np.ndarray:
         """Frames ``start:stop`` as an (n, channels) array of the raw dtype.
 
         Plain block reads rather than a memory map, so resident memory stays bounded by the
         block size however large the file (see :func:`aetool.formats.base.read_block`).
         """
-        d = state.data
+        d: _Data = state.layout
         offset = d.offset + start * d.channels * d.width
         if d.width == 3:
-            raw = read_block(state.fh, state.path, offset, np.dtype(np.uint8), (stop - start) * d.channels * 3, out)
+            raw = base.read_block(state.handle, state.path, offset, np.dtype(np.uint8), (stop - start) * d.channels * 3, out)
             return _int24(raw.reshape(-1, d.channels, 3))
-        frames = read_block(state.fh, state.path, offset, d.disk, (stop - start) * d.channels, out)
+        frames = base.read_block(state.handle, state.path, offset, d.disk, (stop - start) * d.channels, out)
         return frames.reshape(-1, d.channels)
 
-    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
         return self._block(state, start, stop)[:, int(channel.index or 0)]
 
     def _frames(
-        self, state: _Open, columns: Sequence[int], chunk_samples: int
+        self, state: base.Opened, columns: Sequence[int], chunk_samples: int
     ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
-        d = state.data
+        d: _Data = state.layout
         step = max(1, min(chunk_samples, BLOCK_BYTES // (d.channels * d.width)))
         # one sequential read of all channels per block, into one reused buffer
         buffer = np.empty(step * d.channels * (3 if d.width == 3 else 1), dtype=np.uint8 if d.width == 3 else d.disk)
@@ -344,15 +324,8 @@ class WavReader(FormatReader):
             block = self._block(state, start, min(start + step, d.frames), buffer)
             yield start, {c: block[:, c] for c in columns}
 
-    def write(
-        self,
-        path: Path,
-        signals: Sequence[Signal],
-        start_time: datetime | None = None,
-        *,
-        bits: int | None = None,
-        rf64: bool = False,
-    ) -> list[Path]:
+    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
+              bits: int | None = None, rf64: bool = False) -> list[Path]:
         """Write ``signals`` (one rate, one length) as a WAVE file.
 
         Parameters
@@ -372,7 +345,7 @@ class WavReader(FormatReader):
             out of range.
         """
         path = Path(path)
-        n, fs = single_rate_shape("wav", signals)
+        n, fs = base.single_rate_shape("wav", signals)
         if fs != int(fs) or not 0 < fs <= _U32_MAX:
             raise ValueError(
                 f"wav: sample rate {fs} Hz must be a whole number of Hz (WAVE stores an integer)"
