@@ -29,7 +29,7 @@ from __future__ import annotations
 import json
 import logging
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import AbstractContextManager, closing
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -59,15 +59,21 @@ def _text(value: Any) -> str:
     return "<conversion>"  # a nested (numeric) conversion in a value table
 
 
-def _range_to_text(conv: Any, refs: Mapping[str, Any], n: int) -> str:
-    """A range → text table (MDF 3 and 4 store it alike) as the JSON of ``attrs["value_table"]``."""
-    return json.dumps({
-        "type": "range_to_text",
-        "lower": [float(conv[f"lower_{i}"]) for i in range(n)],
-        "upper": [float(conv[f"upper_{i}"]) for i in range(n)],
-        "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-        "default": _text(refs.get("default_addr")),
-    })
+def _table(kind: str, conv: Any, keys: Mapping[str, str], n: int, text: Callable[[str], Any],
+           **extra: Any) -> str:
+    """A value/range/bit → text table as the JSON of ``attrs["value_table"]``: for each
+    ``field: block key`` of ``keys`` the ``n`` numbers ``conv[f"{key}_{i}"]`` (bit masks stay
+    integers), the ``n`` texts ``text(f"text_{i}")`` (MDF 4 keeps them in the referenced
+    blocks, MDF 3 in the conversion itself), then ``extra`` (the default text)."""
+    table: dict[str, Any] = {"type": kind}
+    for name, key in keys.items():
+        cast = int if name == "masks" else float
+        table[name] = [cast(conv[f"{key}_{i}"]) for i in range(n)]
+    table["texts"] = [_text(text(f"text_{i}")) for i in range(n)]
+    return json.dumps({**table, **extra})
+
+
+_RANGES = {"lower": "lower", "upper": "upper"}
 
 
 def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
@@ -92,25 +98,14 @@ def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
                 return "linear", p[1] / p[5], p[2] / p[5], None
             return "physical", 1.0, 0.0, None
         refs = conv.referenced_blocks or {}
+        n = int(getattr(conv, "val_param_nr", 0) or 0)
+        default = _text(refs.get("default_addr"))
         if kind == c.CONVERSION_TYPE_TABX:
-            n = int(conv.val_param_nr)
-            table = {
-                "type": "value_to_text",
-                "values": [float(conv[f"val_{i}"]) for i in range(n)],
-                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-                "default": _text(refs.get("default_addr")),
-            }
-            return "table", 1.0, 0.0, json.dumps(table)
+            return "table", 1.0, 0.0, _table("value_to_text", conv, {"values": "val"}, n, refs.get, default=default)
         if kind == c.CONVERSION_TYPE_RTABX:
-            return "table", 1.0, 0.0, _range_to_text(conv, refs, int(conv.val_param_nr) // 2)
+            return "table", 1.0, 0.0, _table("range_to_text", conv, _RANGES, n // 2, refs.get, default=default)
         if kind == c.CONVERSION_TYPE_BITFIELD:
-            n = int(conv.val_param_nr)
-            table = {
-                "type": "bitfield_text",
-                "masks": [int(conv[f"mask_{i}"]) for i in range(n)],
-                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-            }
-            return "table", 1.0, 0.0, json.dumps(table)
+            return "table", 1.0, 0.0, _table("bitfield_text", conv, {"masks": "mask"}, n, refs.get)
         if kind in (c.CONVERSION_TYPE_TTAB, c.CONVERSION_TYPE_TRANS):
             return "text", 1.0, 0.0, None
         return "physical", 1.0, 0.0, None
@@ -122,16 +117,12 @@ def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
         return "linear", float(conv.a), float(conv.b), None  # asammdf: phys = raw*a + b
     if kind == c3.CONVERSION_TYPE_TABX:
         n = int(conv.ref_param_nr)
-        table = {
-            "type": "value_to_text",
-            "values": [float(conv[f"param_val_{i}"]) for i in range(n)],
-            "texts": [_text(conv[f"text_{i}"]) for i in range(n)],
-            "default": "",
-        }
-        return "table", 1.0, 0.0, json.dumps(table)
+        return "table", 1.0, 0.0, _table("value_to_text", conv, {"values": "param_val"}, n, conv.__getitem__, default="")
     if kind == c3.CONVERSION_TYPE_RTABX:
         refs = conv.referenced_blocks or {}
-        return "table", 1.0, 0.0, _range_to_text(conv, refs, int(conv.ref_param_nr) - 1)
+        n = int(conv.ref_param_nr) - 1
+        default = _text(refs.get("default_addr"))
+        return "table", 1.0, 0.0, _table("range_to_text", conv, _RANGES, n, refs.get, default=default)
     return "physical", 1.0, 0.0, None
 
 
