@@ -32,7 +32,7 @@ from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -219,15 +219,10 @@ class _Layout:
     n_samples: int
 
 
-class BinaryReader(FormatReader):
+class BinaryReader(FormatReader, name="binary", extensions=(".bin", ".raw", ".dat"),
+                   description="raw binary samples with a TOML descriptor", writable=True,
+                   single_rate=True, reuses_buffer=True):
     """Raw binary samples (``.bin``, ``.raw``, ``.dat``) laid out as a TOML descriptor says."""
-
-    name: ClassVar[str] = "binary"
-    extensions: ClassVar[tuple[str, ...]] = (".bin", ".raw", ".dat")
-    description: ClassVar[str] = "raw binary samples with a TOML descriptor"
-    writable: ClassVar[bool] = True
-    single_rate: ClassVar[bool] = True
-    reuses_buffer: ClassVar[bool] = True
 
     def _probe(self, path: Path) -> bool:
         # a descriptor (a TOML file with ``dtype`` and ``channels``) sits beside it

@@ -33,7 +33,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -431,14 +431,10 @@ class _Open:
 # --------------------------------------------------------------------------- reader
 
 
-class MatReader(FormatReader):
+class MatReader(FormatReader, name="mat", extensions=(".mat",),
+                description="MATLAB MAT-file v5 (scipy) and v7.3 (HDF5)", writable=True,
+                single_rate=True):
     """MATLAB ``.mat`` v5 and v7.3 holding channel vectors or an ``N × C`` matrix."""
-
-    name: ClassVar[str] = "mat"
-    extensions: ClassVar[tuple[str, ...]] = (".mat",)
-    description: ClassVar[str] = "MATLAB MAT-file v5 (scipy) and v7.3 (HDF5)"
-    writable: ClassVar[bool] = True
-    single_rate: ClassVar[bool] = True
 
     def _probe(self, path: Path) -> bool:
         return mat_version(path) is not None

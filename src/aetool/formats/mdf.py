@@ -34,7 +34,7 @@ from contextlib import AbstractContextManager, closing
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -242,14 +242,10 @@ class _Source:
     element: tuple[int, ...] | None
 
 
-class MdfReader(FormatReader):
+class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
+                description="ASAM MDF 3/4 (INCA, CANape, ...), via asammdf", requires=("asammdf",),
+                writable=True):
     """Reader and writer of ASAM MDF files (``.mf4``, ``.mdf``)."""
-
-    name: ClassVar[str] = "mdf"
-    extensions: ClassVar[tuple[str, ...]] = (".mf4", ".mdf")
-    description: ClassVar[str] = "ASAM MDF 3/4 (INCA, CANape, ...), via asammdf"
-    requires: ClassVar[tuple[str, ...]] = ("asammdf",)
-    writable: ClassVar[bool] = True
 
     def _probe(self, path: Path) -> bool:
         with open(path, "rb") as fh:

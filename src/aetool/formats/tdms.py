@@ -28,7 +28,7 @@ from contextlib import AbstractContextManager, closing
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -114,14 +114,10 @@ class _Source:
     scaler: int | None
 
 
-class TdmsReader(FormatReader):
+class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
+                 description="NI TDMS (LabVIEW / DAQmx), via npTDMS", requires=("nptdms",),
+                 writable=True):
     """Reader and writer of NI TDMS files (``.tdms``)."""
-
-    name: ClassVar[str] = "tdms"
-    extensions: ClassVar[tuple[str, ...]] = (".tdms",)
-    description: ClassVar[str] = "NI TDMS (LabVIEW / DAQmx), via npTDMS"
-    requires: ClassVar[tuple[str, ...]] = ("nptdms",)
-    writable: ClassVar[bool] = True
 
     def _probe(self, path: Path) -> bool:
         with open(path, "rb") as fh:

@@ -43,7 +43,7 @@ from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -236,14 +236,10 @@ class _Layout:
     fs_hz: float
 
 
-class TextReader(FormatReader):
+class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", ".dat"),
+                 description="delimited text: comma, tab, semicolon or whitespace", writable=True,
+                 single_rate=True):
     """Delimited text (``.csv``, ``.txt``, ``.tsv``, ``.dat``), one row per sample."""
-
-    name: ClassVar[str] = "csv"
-    extensions: ClassVar[tuple[str, ...]] = (".csv", ".txt", ".tsv", ".dat")
-    description: ClassVar[str] = "delimited text: comma, tab, semicolon or whitespace"
-    writable: ClassVar[bool] = True
-    single_rate: ClassVar[bool] = True
 
     def _probe(self, path: Path) -> bool:
         # text whose first lines split into columns (a header allowed)

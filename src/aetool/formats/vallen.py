@@ -31,7 +31,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta, timezone
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -144,14 +144,10 @@ class _Open:
     pri: sqlite3.Connection | None
 
 
-class VallenReader(FormatReader):
+class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
+                   description="Vallen AMSY pridb/tradb (SQLite), via vallenae",
+                   requires=("vallenae",), writable=True):
     """Reader and writer of Vallen ``.pridb``/``.tradb`` pairs."""
-
-    name: ClassVar[str] = "vallen"
-    extensions: ClassVar[tuple[str, ...]] = (".pridb", ".tradb")
-    description: ClassVar[str] = "Vallen AMSY pridb/tradb (SQLite), via vallenae"
-    requires: ClassVar[tuple[str, ...]] = ("vallenae",)
-    writable: ClassVar[bool] = True
 
     def _probe(self, path: Path) -> bool:
         if path.suffix.lower() not in _SIBLING or not _is_sqlite(path):

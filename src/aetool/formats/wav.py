@@ -28,7 +28,7 @@ from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -226,15 +226,10 @@ class _Data:
     disk: np.dtype
 
 
-class WavReader(FormatReader):
+class WavReader(FormatReader, name="wav", extensions=(".wav",),
+                description="WAVE PCM/float, RIFF and RF64", writable=True, single_rate=True,
+                reuses_buffer=True):
     """WAVE (``.wav``), RIFF or RF64, integer PCM or IEEE float, any channel count."""
-
-    name: ClassVar[str] = "wav"
-    extensions: ClassVar[tuple[str, ...]] = (".wav",)
-    description: ClassVar[str] = "WAVE PCM/float, RIFF and RF64"
-    writable: ClassVar[bool] = True
-    single_rate: ClassVar[bool] = True
-    reuses_buffer: ClassVar[bool] = True
 
     def _probe(self, path: Path) -> bool:
         with open(path, "rb") as fh:
