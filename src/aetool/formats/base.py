@@ -650,7 +650,7 @@ def read_block(
         out = np.empty(count, dtype=dtype)
     target = out[:count]
     fh.seek(offset)
-    got = fh.readinto(memoryview(target).cast("B"))
+    got = fh.readinto(target.data.cast("B"))
     if got != count * dtype.itemsize:
         raise FormatError(f"{path}: file ends early ({got // dtype.itemsize} of {count} values at byte {offset})")
     return target

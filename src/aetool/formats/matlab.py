@@ -646,7 +646,7 @@ class MatReader(FormatReader, name="mat", extensions=(".mat",),
         if version == "5":
             import scipy.io
 
-            data = {nm: np.asarray(s.data).reshape(-1, 1) for nm, s in zip(names, signals)}
+            data: dict[str, Any] = {nm: np.asarray(s.data).reshape(-1, 1) for nm, s in zip(names, signals)}
             data.update(meta)
             data["channel_names"] = np.array(names, dtype=object)
             data["units"] = np.array([s.unit for s in signals], dtype=object)

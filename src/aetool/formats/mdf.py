@@ -344,7 +344,7 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
                     f"the uniform grid strays up to {deviation:.3g} s); fs_hz is 1/median step, "
                     f"exact times in channel 'time@{label}'"
                 )
-            common = dict(n_samples=n, fs_hz=fs, t0_s=t0, timebase=label)
+            common: dict[str, Any] = dict(n_samples=n, fs_hz=fs, t0_s=t0, timebase=label)
             for ci, ch in enumerate(group.channels):
                 if ci not in shapes and ch.name in elements_of:
                     continue
@@ -438,7 +438,7 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
                 t = np.arange(n, dtype=np.float64) / fs
                 out = []
                 for sig in sigs:
-                    conv = None
+                    conv: dict[str, object] | None = None
                     if sig.scale != 1.0 or sig.offset != 0.0:
                         conv = {"a": float(sig.scale), "b": float(sig.offset)}
                     out.append(MdfSignal(np.ascontiguousarray(sig.data), t, name=sig.name,

@@ -208,20 +208,20 @@ class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
                 start_ns = _timestamp_ns(start)
                 if start_ns == _LABVIEW_EPOCH:
                     start_ns = None
-                attrs: dict[str, Any] = {"tdms_scaling": mode, "tdms_group": group.name}
+                ch_attrs: dict[str, Any] = {"tdms_scaling": mode, "tdms_group": group.name}
                 if scaler is not None:
-                    attrs["daqmx_scaler"] = int(scaler)
+                    ch_attrs["daqmx_scaler"] = int(scaler)
                 if mode == "evaluated":
-                    attrs["note"] = "non-linear NI scaling: stored as scaled float64 values"
+                    ch_attrs["note"] = "non-linear NI scaling: stored as scaled float64 values"
                 for key in ("NI_ChannelName", "NI_UnitDescription", "wf_xname", "wf_xunit_string"):
                     if key in props:
-                        attrs[key] = str(props[key])
+                        ch_attrs[key] = str(props[key])
                 found.append(
                     dict(
                         name=cname, dtype=dtype.name, n=len(ch), fs=fs,
                         offset_s=float(props.get("wf_start_offset", 0.0) or 0.0),
                         start_ns=start_ns, unit=str(props.get("unit_string", "") or ""),
-                        scale=float(slope), offset=float(intercept), attrs=attrs,
+                        scale=float(slope), offset=float(intercept), attrs=ch_attrs,
                         group=group.name, channel=ch.name, mode=mode, scaler=scaler,
                     )
                 )

@@ -433,7 +433,8 @@ class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", "
                     )
             _TimeCheck(path, info["skip"], t_unit, 1.0 / fs).feed(0, head)
         else:
-            fs = float(fs_given)  # _time_column guarantees it is there
+            assert fs_given is not None  # _time_column raised without one
+            fs = float(fs_given)
         meta = info["meta"]
         meta_ch = meta.get("channels") if isinstance(meta.get("channels"), dict) else {}
         channels = []
@@ -613,10 +614,10 @@ class _TimeCheck:
         # the failure, described from the plain arrays
         t = t * self.unit if self.unit != 1.0 else t
         if self.last is not None:
-            prev, cur, first = np.concatenate(([self.last], t[:-1])), t, row
+            before, cur, first = np.concatenate(([self.last], t[:-1])), t, row
         else:
-            prev, cur, first = t[:-1], t[1:], row + 1  # first: row of cur[0]
-        d = cur - prev
+            before, cur, first = t[:-1], t[1:], row + 1  # first: row of cur[0]
+        d = cur - before
         ok = np.abs(d - self.step) <= JITTER * self.step
         if not np.isfinite(t).all():
             i = int(np.argmax(~np.isfinite(t)))
@@ -631,7 +632,7 @@ class _TimeCheck:
         else:
             what = f"non-uniform time column (step differs from {self.step:.6g} s by more than {JITTER:.0%})"
         raise FormatError(
-            f"{self.path}: {what} at line {self.skip + first + i + 1}: {prev[i]:.9g} s → "
+            f"{self.path}: {what} at line {self.skip + first + i + 1}: {before[i]:.9g} s → "
             f"{cur[i]:.9g} s; aetool needs uniform sampling"
         )
 

@@ -100,7 +100,7 @@ def _count_range(path: Path, start: int, stop: int) -> int:
     from aetool.formats import _textparse as kernel
 
     buf = np.empty(4 * BLOCK_BYTES, dtype=np.uint8)  # reused: fresh pages cost a fault each
-    view = memoryview(buf)
+    view = buf.data
     count = 0
     with open(path, "rb", buffering=0) as fh:
         fh.seek(start)
@@ -225,7 +225,7 @@ def iter_blocks(
                     buf = np.empty(want + PAD, dtype=np.uint8)
                 size = len(carry)
                 buf[:size] = carry
-                view = memoryview(buf)
+                view = buf.data
                 while size < want and (n := fh.readinto(view[size:want])):
                     size += n
                 eof = size < want

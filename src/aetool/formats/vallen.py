@@ -430,7 +430,7 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
         resolution. Parametric inputs are not written (vallenae's fresh pridb has no PA
         columns or ``PA<i>_mV`` factors).
         """
-        from vallenae.io import MarkerRecord, PriDatabase, TraDatabase, TraRecord
+        from vallenae.io import MarkerRecord, PriDatabase, SetType, TraDatabase, TraRecord
 
         path = Path(path)
         if path.suffix.lower() not in _SIBLING:
@@ -480,10 +480,10 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
                 for k, sig in enumerate(signals, start=1):
                     con.execute('INSERT INTO ae_params (ID, SetupID, Chan, "ADC_µV") VALUES (?,?,?,?)',
                                 (k, 1, k, sig.scale * 1e6))
-            pri.write_marker(MarkerRecord(time=0.0, set_type=4, data="Resume", number=1))
+            pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.LABEL, data="Resume", number=1))
             if wall is not None:
-                pri.write_marker(MarkerRecord(time=0.0, set_type=5,
+                pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.DATETIME,
                                            data=wall.strftime("%Y-%m-%d %H:%M:%S")))
-                pri.write_marker(MarkerRecord(time=0.0, set_type=4,
+                pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.LABEL,
                                            data="TimeZone: +00:00 (UTC)", number=2))
         return [pri_path, tra_path]
