@@ -76,22 +76,51 @@ class Channel:
 
     @property
     def n_samples(self) -> int:
+        """Number of samples."""
         return int(self.data.shape[0])
 
     @property
     def duration_s(self) -> float:
+        """Length of the channel [s]: ``n_samples / fs_hz``."""
         return self.n_samples / self.fs_hz
 
     @property
     def raw_dtype(self) -> np.dtype:
+        """NumPy dtype of the stored (raw) samples, e.g. ``int16`` ADC codes."""
         return np.dtype(self.data.dtype)
 
     def raw(self, start: int = 0, stop: int | None = None) -> np.ndarray:
-        """Raw samples ``start:stop`` as stored."""
+        """Raw samples ``start:stop`` as stored.
+
+        Parameters
+        ----------
+        start : int
+            First sample.
+        stop : int or None
+            End (exclusive); ``None`` for the end of the channel.
+
+        Returns
+        -------
+        numpy.ndarray
+            The samples in :attr:`raw_dtype` (integer ADC codes stay integers).
+        """
         return np.asarray(self.data[start : self.n_samples if stop is None else stop])
 
     def values(self, start: int = 0, stop: int | None = None) -> np.ndarray:
-        """Physical values ``start:stop`` as float64 (``raw * scale + offset``)."""
+        """Physical values ``start:stop``.
+
+        Parameters
+        ----------
+        start : int
+            First sample.
+        stop : int or None
+            End (exclusive); ``None`` for the end of the channel.
+
+        Returns
+        -------
+        numpy.ndarray
+            float64 ``raw * scale + offset``, in :attr:`unit` (V for AE, bar for pressure).
+        """
         raw = self.raw(start, stop)
         out = raw.astype(np.float64)
         if self.scale != 1.0:
@@ -101,8 +130,20 @@ class Channel:
         return out
 
     def iter_values(self, chunk_samples: int = 1 << 22, overlap: int = 0) -> Iterator[tuple[int, np.ndarray]]:
-        """Yield ``(start, values)`` blocks of physical values; consecutive blocks share
-        ``overlap`` samples (for filters that need context)."""
+        """Stream the physical values in blocks.
+
+        Parameters
+        ----------
+        chunk_samples : int
+            Samples per block (more than ``overlap``).
+        overlap : int
+            Samples consecutive blocks share (context for filters).
+
+        Yields
+        ------
+        tuple of (int, numpy.ndarray)
+            ``(start, values)``: the block's first sample and its float64 values in :attr:`unit`.
+        """
         if chunk_samples <= overlap:
             raise ValueError("chunk_samples must exceed overlap")
         n = self.n_samples
@@ -115,12 +156,38 @@ class Channel:
             start = stop - overlap
 
     def times(self, start: int = 0, stop: int | None = None) -> np.ndarray:
-        """Sample times in seconds after the recording's start."""
+        """Sample times of ``start:stop``.
+
+        Parameters
+        ----------
+        start : int
+            First sample.
+        stop : int or None
+            End (exclusive); ``None`` for the end of the channel.
+
+        Returns
+        -------
+        numpy.ndarray
+            float64 times [s] after the recording's ``start_time``: ``t0_s + i / fs_hz``.
+        """
         stop = self.n_samples if stop is None else stop
         return self.t0_s + np.arange(start, stop, dtype=np.float64) / self.fs_hz
 
     def with_data(self, data: ArrayLike, **changes: Any) -> Channel:
-        """A new channel with other samples (and optionally other metadata)."""
+        """A new channel with other samples (the stored channel is never changed).
+
+        Parameters
+        ----------
+        data : ArrayLike
+            The new samples (e.g. a filtered copy).
+        **changes
+            Other fields to replace (``unit``, ``scale``, ``name``, ...).
+
+        Returns
+        -------
+        Channel
+            The copy with ``data`` and ``changes``.
+        """
         return replace(self, data=data, **changes)
 
     def __repr__(self) -> str:
@@ -192,11 +259,33 @@ class Recording:
             ) from None
 
     def by_role(self, role: str) -> list[Channel]:
-        """All channels with ``role``."""
+        """All channels with ``role``.
+
+        Parameters
+        ----------
+        role : str
+            ``ae``, ``encoder``, ``tdc``, ``cam``, ``speed``, ``pressure``, ``angle``, ``other``.
+
+        Returns
+        -------
+        list of Channel
+            In source order; empty when there is none.
+        """
         return [ch for ch in self.channels.values() if ch.role == role]
 
     def channel(self, role: str) -> Channel:
-        """The one channel with ``role``; :class:`InputError` naming the role if none."""
+        """The channel with ``role`` (the first, if several).
+
+        Parameters
+        ----------
+        role : str
+            The role wanted (``"ae"``, ``"encoder"``, ...).
+
+        Returns
+        -------
+        Channel
+            The channel; :class:`InputError` naming the role and listing the channels if none.
+        """
         found = self.by_role(role)
         if not found:
             have = ", ".join(f"{c.name} ({c.role})" for c in self.channels.values())
@@ -204,11 +293,38 @@ class Recording:
         return found[0]
 
     def has_role(self, role: str) -> bool:
+        """Whether any channel has ``role``.
+
+        Parameters
+        ----------
+        role : str
+            The role asked about.
+
+        Returns
+        -------
+        bool
+            ``True`` when :meth:`by_role` finds one.
+        """
         return bool(self.by_role(role))
 
     def with_channels(self, channels: Sequence[Channel] | Mapping[str, Channel], step: str | None = None,
                       parameters: Mapping[str, Any] | None = None) -> Recording:
-        """A new recording with other channels; ``step`` is appended to the history."""
+        """A new recording with other channels (this one stays as it is).
+
+        Parameters
+        ----------
+        channels : sequence of Channel or mapping of str to Channel
+            The channels of the new recording (a sequence is keyed by channel name).
+        step : str or None
+            Name of the processing step that made them, appended to :attr:`history`.
+        parameters : mapping or None
+            That step's parameters, kept in its history entry.
+
+        Returns
+        -------
+        Recording
+            The copy with ``channels`` and the extended history.
+        """
         if not isinstance(channels, Mapping):
             channels = {c.name: c for c in channels}
         history = self.history
@@ -221,31 +337,87 @@ class Recording:
     # processing, provided by aetool.signal (imported lazily: keeps `import aetool` light)
     def crank_angle(self, **kwargs: Any) -> Any:
         """Crank angle θ(t), cycle index and speed from the encoder; see
-        :func:`aetool.signal.crank.crank_angle`."""
+        :func:`aetool.signal.crank.crank_angle`.
+
+        Parameters
+        ----------
+        **kwargs
+            Passed on; see the function named above.
+
+        Returns
+        -------
+        CrankAngle
+            θ(t) [deg] (0–720° a cycle, combustion TDC at 360°), interpolated between its
+            knots (tooth edges), with its diagnostics.
+        """
         from aetool.signal.crank import crank_angle
 
         return crank_angle(self, **kwargs)
 
     def highpass(self, **kwargs: Any) -> Recording:
-        """High-pass the AE channel(s); see :func:`aetool.signal.filters.highpass_recording`."""
+        """High-pass the AE channel(s); see :func:`aetool.signal.filters.highpass_recording`.
+
+        Parameters
+        ----------
+        **kwargs
+            Passed on; see the function named above.
+
+        Returns
+        -------
+        Recording
+            A new recording with the filtered AE channel(s).
+        """
         from aetool.signal.filters import highpass_recording
 
         return highpass_recording(self, **kwargs)
 
     def denoise(self, **kwargs: Any) -> Recording:
-        """Wavelet-denoise the AE channel(s); see :func:`aetool.signal.denoise.denoise_recording`."""
+        """Wavelet-denoise the AE channel(s); see :func:`aetool.signal.denoise.denoise_recording`.
+
+        Parameters
+        ----------
+        **kwargs
+            Passed on; see the function named above.
+
+        Returns
+        -------
+        Recording
+            A new recording with the denoised AE channel(s).
+        """
         from aetool.signal.denoise import denoise_recording
 
         return denoise_recording(self, **kwargs)
 
     def stft(self, **kwargs: Any) -> Any:
-        """Spectrogram of a channel; see :func:`aetool.signal.spectral.stft_recording`."""
+        """Spectrogram of a channel; see :func:`aetool.signal.spectral.stft_recording`.
+
+        Parameters
+        ----------
+        **kwargs
+            Passed on; see the function named above.
+
+        Returns
+        -------
+        Spectrogram
+            Power over time [s] (and crank angle [deg]) and frequency [Hz].
+        """
         from aetool.signal.spectral import stft_recording
 
         return stft_recording(self, **kwargs)
 
     def cycles(self, **kwargs: Any) -> Any:
-        """Per-cycle crank-angle matrix of AE energy; see :func:`aetool.signal.angle.cycles`."""
+        """Per-cycle crank-angle matrix of AE energy; see :func:`aetool.signal.angle.cycles`.
+
+        Parameters
+        ----------
+        **kwargs
+            Passed on; see the function named above.
+
+        Returns
+        -------
+        CycleMatrix
+            One row per engine cycle, one column per crank-angle bin [deg].
+        """
         from aetool.signal.angle import cycles
 
         return cycles(self, **kwargs)

@@ -261,8 +261,10 @@ class FormatReader:
             What :meth:`read_header` returned for the file.
         name : str
             Channel name.
-        start, stop : int
-            Sample range, stop exclusive; must lie inside ``0:n_samples``.
+        start : int
+            First sample (0-based).
+        stop : int
+            One past the last sample; ``start <= stop <= n_samples``.
 
         Returns
         -------
@@ -377,8 +379,10 @@ class FormatReader:
             The file's header.
         name : str
             Channel name.
-        start, stop : int
-            Sample range, stop exclusive.
+        start : int
+            First sample of the range.
+        stop : int
+            End of the range (exclusive).
 
         Returns
         -------
@@ -607,19 +611,40 @@ def library_errors(path: Path, what: str) -> Iterator[None]:
 
 
 def rate_from_step(step_s: float) -> float:
-    """Sample rate in Hz from a sample interval, snapped to a whole number of Hz when the
-    interval is that rate's reciprocal to within floating-point rounding (a stored increment
-    of 1e-5 s is 100 kHz, not 99999.99999999999 Hz)."""
+    """Sample rate from a sample interval, snapped to a whole number of Hz when the interval
+    is that rate's reciprocal to within floating-point rounding.
+
+    Parameters
+    ----------
+    step_s : float
+        Sample interval [s], > 0.
+
+    Returns
+    -------
+    float
+        Sample rate [Hz]: a stored increment of 1e-5 s gives 100000.0, not 99999.99999999999.
+    """
     fs = 1.0 / float(step_s)
     nearest = round(fs)
     return float(nearest) if nearest > 0 and abs(fs - nearest) <= 1e-9 * fs else fs
 
 
 def single_rate_shape(fmt: str, signals: Sequence[Signal]) -> tuple[int, float]:
-    """``(n_samples, fs_hz)`` shared by all ``signals``, for formats with one time base.
+    """Length and rate shared by all ``signals``, for formats with one time base.
 
-    Raises ``ValueError`` (a programming error of the caller, not bad user input) when there
-    is nothing to write or the signals differ in length or rate.
+    Parameters
+    ----------
+    fmt : str
+        Format name, for the message.
+    signals : sequence of Signal
+        What is to be written.
+
+    Returns
+    -------
+    tuple of (int, float)
+        ``(n_samples, fs_hz)``: samples per channel and sample rate [Hz]. ``ValueError`` (a
+        programming error of the caller, not bad user input) when there is nothing to write or
+        the signals differ in length or rate.
     """
     if not signals:
         raise ValueError(f"{fmt}: nothing to write (no signals)")
@@ -640,10 +665,28 @@ def read_block(
 
     Plain reads, not a memory map: pages of a mapping held for a whole pass count in the
     process's resident memory, so streaming a 2 GB file through one map looks like 2 GB RSS.
-    ``out`` (at least ``count`` items of ``dtype``) is filled and a view of it returned: a
-    reader that streams reuses one buffer, as a fresh large array per block costs a page fault
-    per 4 KiB page. A short read (the file was truncated after its header was parsed) is a
-    :class:`FormatError`.
+
+    Parameters
+    ----------
+    fh : binary file
+        Open for reading, seekable.
+    path : Path
+        The file's name, for the message.
+    offset : int
+        Byte position of the first item.
+    dtype : numpy.dtype
+        Item type as stored (byte order included).
+    count : int
+        Number of items.
+    out : numpy.ndarray or None
+        A buffer of at least ``count`` items of ``dtype`` to fill: a reader that streams
+        reuses one, as a fresh large array per block costs a page fault per 4 KiB page.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``count`` items (a view of ``out`` when given). A short read (the file was truncated
+        after its header was parsed) is a :class:`FormatError`.
     """
     dtype = np.dtype(dtype)
     if out is None or out.dtype != dtype or out.size < count:
@@ -657,8 +700,15 @@ def read_block(
 
 
 def check_regular_file(path: Path) -> None:
-    """Refuse at once what is not a regular file (after following symlinks): a FIFO would block
-    the first read forever, a device never ends, a directory is no recording."""
+    """Refuse at once what is not a regular file (after following symlinks).
+
+    A FIFO would block the first read forever, a device never ends, a directory is no recording.
+
+    Parameters
+    ----------
+    path : Path
+        The file given; :class:`FormatError` naming it and what it is otherwise.
+    """
     import stat
 
     try:
@@ -676,9 +726,19 @@ def check_regular_file(path: Path) -> None:
 
 
 def check_file(path: Path, is_format: bool, what: str, min_bytes: int = 1) -> None:
-    """The checks every reader makes before handing a file to its library: it exists, is a
-    regular file, is not empty, passes the format's content probe (``is_format``, with ``what``
-    the message when it does not) and holds at least ``min_bytes``."""
+    """The checks every reader makes before handing a file to its library.
+
+    Parameters
+    ----------
+    path : Path
+        The file: it must exist, be a regular file and not be empty.
+    is_format : bool
+        Result of the format's content probe.
+    what : str
+        The message when the probe failed (``"not a TDMS file (no 'TDSm' lead-in)"``).
+    min_bytes : int
+        Smallest size [bytes] a valid file of the format can have (its fixed header).
+    """
     check_regular_file(path)
     size = path.stat().st_size
     require(path, size > 0, "file is empty")
@@ -687,6 +747,16 @@ def check_file(path: Path, is_format: bool, what: str, min_bytes: int = 1) -> No
 
 
 def require(path: Path, condition: bool, message: str) -> None:
-    """Raise :class:`FormatError` ``"<path>: <message>"`` unless ``condition`` holds."""
+    """Raise :class:`FormatError` ``"<path>: <message>"`` unless ``condition`` holds.
+
+    Parameters
+    ----------
+    path : Path
+        The file the condition is about.
+    condition : bool
+        What must hold.
+    message : str
+        What is wrong when it does not.
+    """
     if not condition:
         raise FormatError(f"{path}: {message}")

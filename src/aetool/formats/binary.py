@@ -62,12 +62,34 @@ BLOCK_BYTES = 32 << 20
 
 
 def descriptor_paths(path: Path) -> list[Path]:
-    """Where a descriptor for ``path`` may live, in the order they are tried."""
+    """Where a descriptor for ``path`` may live, in the order they are tried.
+
+    Parameters
+    ----------
+    path : Path
+        The raw data file.
+
+    Returns
+    -------
+    list of Path
+        ``<file>.toml`` (``rec.bin.toml``), then ``<stem>.toml`` (``rec.toml``).
+    """
     return [path.with_name(path.name + ".toml"), path.with_suffix(".toml")]
 
 
 def find_descriptor(path: Path) -> Path | None:
-    """The descriptor file beside ``path`` (``<file>.toml`` then ``<stem>.toml``), if any."""
+    """The descriptor file beside ``path``, if there is one.
+
+    Parameters
+    ----------
+    path : Path
+        The raw data file.
+
+    Returns
+    -------
+    Path or None
+        The first of :func:`descriptor_paths` that exists (never ``path`` itself).
+    """
     for candidate in descriptor_paths(path):
         if candidate != path and candidate.is_file():
             return candidate
@@ -112,7 +134,23 @@ def _list_key(
 
 
 def parse_descriptor(path: Path, table: Mapping[str, Any], source: str) -> dict[str, Any]:
-    """Validate a descriptor table against ``path``'s size; returns the parsed layout.
+    """Validate a descriptor table against ``path``'s size.
+
+    Parameters
+    ----------
+    path : Path
+        The raw data file (its size must match the layout exactly).
+    table : mapping
+        The descriptor keys (a TOML file or the channel map's ``[binary]`` table).
+    source : str
+        Where the table came from, named in messages.
+
+    Returns
+    -------
+    dict
+        The parsed layout: ``dtype`` (numpy, with byte order), ``layout``, ``channels``,
+        ``header_bytes``, ``fs_hz`` [Hz], per-channel ``names``/``units``/``scales``/
+        ``offsets``, ``start_time``, ``n_samples`` per channel and ``source``.
 
     Raises
     ------
@@ -311,9 +349,22 @@ class BinaryReader(FormatReader, name="binary", extensions=(".bin", ".raw", ".da
               layout: str = "interleaved", byte_order: str = "little", header_bytes: int = 0) -> list[Path]:
         """Write ``signals`` as one raw file plus its descriptor ``<file>.toml``.
 
-        Samples are stored in their common dtype (:func:`numpy.result_type` of the signals),
-        ``layout`` and ``byte_order`` as given; ``header_bytes`` zero bytes precede them (to
-        exercise readers of files with a vendor header).
+        Samples are stored in their common dtype (:func:`numpy.result_type` of the signals).
+
+        Parameters
+        ----------
+        path : Path
+            The data file; the descriptor goes to ``<path>.toml``.
+        signals : sequence of Signal
+            One rate [Hz] and one length for all; names, units and scaling go to the descriptor.
+        start_time : datetime or None
+            Written as the descriptor's ISO 8601 ``start_time``.
+        layout : str
+            ``"interleaved"`` (sample-major) or ``"blocked"`` (channel after channel).
+        byte_order : str
+            ``"little"`` or ``"big"``.
+        header_bytes : int
+            Zero bytes before the samples (to exercise readers of files with a vendor header).
 
         Returns
         -------

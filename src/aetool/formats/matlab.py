@@ -65,7 +65,18 @@ GAP = 1.5
 
 
 def mat_version(path: Path) -> str | None:
-    """``"5"``, ``"7.3"`` or ``None`` from the 128-byte MAT-file header."""
+    """The MAT-file version from its 128-byte header.
+
+    Parameters
+    ----------
+    path : Path
+        The file to look at (unreadable counts as not a MAT-file).
+
+    Returns
+    -------
+    str or None
+        ``"5"``, ``"7.3"``, or ``None`` for anything else.
+    """
     try:
         with open(path, "rb") as fh:
             head = fh.read(128)
@@ -106,7 +117,23 @@ def _texts(value: Any) -> list[str]:
 
 
 def check_time(path: Path, t: np.ndarray, name: str) -> tuple[float, float]:
-    """(fs_hz, t0_s) of a uniform time vector; :class:`FormatError` names the sample."""
+    """Sample rate and start of a uniform time vector.
+
+    Parameters
+    ----------
+    path : Path
+        The file, named in messages.
+    t : numpy.ndarray
+        Time stamps [s]: finite, increasing, no step beyond 1.5× the median, jitter ≤ 1 %.
+    name : str
+        The variable's name, named in messages.
+
+    Returns
+    -------
+    tuple of (float, float)
+        ``(fs_hz, t0_s)``: rate [Hz] (snapped to whole Hz within rounding) and first time
+        stamp [s]; :class:`FormatError` naming the offending sample otherwise.
+    """
     t = np.asarray(t, dtype=np.float64).ravel()
     if len(t) < 2:
         raise _fail(path, f"time vector {name!r} has {len(t)} sample(s): no sample rate")
@@ -623,9 +650,20 @@ class MatReader(FormatReader, name="mat", extensions=(".mat",),
 
         Parameters
         ----------
-        version
+        path : Path
+            The ``.mat`` file to write.
+        signals : sequence of Signal
+            Sharing one sample rate [Hz] (stored as ``fs_hz``) and length.
+        start_time : datetime or None
+            Stored as ISO 8601 text in ``start_time``.
+        version : str
             ``"5"`` (``scipy.io.savemat``, whole arrays in memory) or ``"7.3"`` (HDF5 with the
             512-byte MATLAB userblock, written block by block).
+
+        Returns
+        -------
+        list of Path
+            ``[path]``.
         """
         path = Path(path)
         if version not in ("5", "7.3"):

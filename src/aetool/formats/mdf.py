@@ -414,9 +414,24 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
     def write(
         self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None
     ) -> list[Path]:
-        """Write ``signals`` as MDF 4.10: one channel group per (sample rate, length), each with
-        its own time master from 0 s; ``scale``/``offset`` other than 1/0 become a linear
-        conversion over the stored (integer) samples; units are kept."""
+        """Write ``signals`` as MDF 4.10 with asammdf.
+
+        Parameters
+        ----------
+        path : Path
+            The ``.mf4`` file to write (replaced if it exists).
+        signals : sequence of Signal
+            Any rates: one channel group per (sample rate [Hz], length), each with its own time
+            master from 0 s; ``scale``/``offset`` other than 1/0 become a linear conversion over
+            the stored (integer) samples; units are kept.
+        start_time : datetime or None
+            The header's start time (naive times are taken as UTC).
+
+        Returns
+        -------
+        list of Path
+            The file asammdf wrote.
+        """
         from asammdf import MDF
         from asammdf import Signal as MdfSignal
 

@@ -46,7 +46,13 @@ def _targets() -> dict[str, str]:
 
 
 def format_names() -> list[str]:
-    """Names of every known format (built-in and plugins)."""
+    """Names of every known format.
+
+    Returns
+    -------
+    list of str
+        The built-in formats, then those of ``aetool.formats`` entry points (plugins).
+    """
     return list(_targets())
 
 
@@ -83,11 +89,25 @@ def _damaged(path: object, reader: FormatReader, exc: BaseException) -> FormatEr
 
 
 def guard(reader: FormatReader) -> FormatReader:
-    """Make ``reader`` safe to call on any file: the one place where what a third-party
-    library raises on damaged input (``UnicodeDecodeError``, ``struct.error``,
-    ``OverflowError``, h5py's ``RuntimeError``, ``MemoryError``, ...) becomes a one-line
-    :class:`FormatError` naming the file, and where a content probe that raises means "not
-    this format". The reader's own :class:`InputError` passes unchanged."""
+    """Make ``reader`` safe to call on any file.
+
+    The one place where what a third-party library raises on damaged input
+    (``UnicodeDecodeError``, ``struct.error``, ``OverflowError``, h5py's ``RuntimeError``,
+    ``MemoryError``, ...) becomes a one-line :class:`FormatError` naming the file, and where a
+    content probe that raises means "not this format". The reader's own :class:`InputError`
+    passes unchanged.
+
+    Parameters
+    ----------
+    reader : FormatReader
+        A reader instance (built-in or plugin).
+
+    Returns
+    -------
+    FormatReader
+        The same instance, its ``can_read``, ``read_header``, ``read_range`` and
+        ``iter_chunks`` wrapped (once: guarding a guarded reader changes nothing).
+    """
     if getattr(reader, "_guarded", False):
         return reader
     cls = type(reader)
@@ -144,6 +164,19 @@ def _available() -> list[FormatReader]:
 
 def detect(path: Path, fmt: str | None = None) -> FormatReader:
     """Choose the reader for ``path``: ``fmt`` if given, else by extension, else by content.
+
+    Parameters
+    ----------
+    path : Path
+        The source file (must be a regular file).
+    fmt : str or None
+        A format name that overrides detection (``--format``).
+
+    Returns
+    -------
+    FormatReader
+        The (guarded) reader; when the extension names a format whose probe fails, that
+        reader's own error says what is wrong with the file.
 
     Raises
     ------

@@ -282,10 +282,25 @@ class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
     def write(
         self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None
     ) -> list[Path]:
-        """Write ``signals`` as one TDMS group ``"aetool"`` (a name ``"group/channel"`` picks
-        its own group). Each channel gets its own ``wf_increment`` (multi-rate is fine),
-        ``wf_start_time`` (UTC), ``unit_string`` and, unless the scaling is the identity, an NI
-        linear scale so that integer samples round-trip as integers with their scaling."""
+        """Write ``signals`` as a TDMS file with npTDMS, in segments of :data:`SEGMENT_SAMPLES`.
+
+        Parameters
+        ----------
+        path : Path
+            The ``.tdms`` file to write.
+        signals : sequence of Signal
+            Each becomes a channel of group ``"aetool"`` (a name ``"group/channel"`` picks its
+            own group) with its own ``wf_increment`` = 1/rate [s] (multi-rate is fine),
+            ``unit_string`` and, unless the scaling is the identity, an NI linear scale, so that
+            integer samples round-trip as integers with their scaling.
+        start_time : datetime or None
+            Every channel's ``wf_start_time`` (converted to UTC).
+
+        Returns
+        -------
+        list of Path
+            ``[path]``.
+        """
         from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter, types
 
         path = Path(path)

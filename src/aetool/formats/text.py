@@ -74,7 +74,19 @@ _UNIT_SECONDS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs
 
 
 def time_unit(name: str) -> float | None:
-    """Seconds per unit of a column whose name looks like time (``"Time [ms]"`` → 1e-3)."""
+    """Seconds per unit of a column whose name looks like time.
+
+    Parameters
+    ----------
+    name : str
+        A header field (``"t"``, ``"time_s"``, ``"Time [ms]"``, ...).
+
+    Returns
+    -------
+    float or None
+        Seconds per unit of the column (``"Time [ms]"`` → 1e-3), ``None`` when the name does
+        not look like time.
+    """
     m = _TIME_NAME.match(name)
     if not m:
         return None
@@ -100,6 +112,19 @@ def _split(line: str, sep: str | None) -> list[str]:
 
 def sniff(path: Path) -> dict[str, Any]:
     """Delimiter, decimal mark, preamble, header and column count from the first lines.
+
+    Parameters
+    ----------
+    path : Path
+        The text file; only its first :data:`SNIFF_BYTES` are read.
+
+    Returns
+    -------
+    dict
+        ``sep`` (``None`` for runs of blanks), ``decimal``, ``encoding``, ``preamble`` and
+        ``skip`` (lines before the header / the first data row), ``header`` (field names or
+        ``None``), ``n_cols``, ``line_bytes`` (median line length [bytes]) and the ``# aetool:``
+        ``meta``.
 
     Raises
     ------
@@ -549,13 +574,24 @@ class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", "
 
         Parameters
         ----------
-        delimiter
+        path : Path
+            The text file to write (UTF-8, ``\\n`` line ends).
+        signals : sequence of Signal
+            Sharing one sample rate [Hz] and length; names must be unique and not ``time_s``.
+        start_time : datetime or None
+            Kept in the ``# aetool:`` preamble line.
+        delimiter : str
             ``","``, ``"\\t"``, ``";"`` or ``" "``.
-        header
+        header : bool
             Write the header row (channel names); without it, columns are read back as
             ``"0"``, ``"1"``, … and the time needs ``[time] source = 0`` (or ``fs_hz``).
-        time_column
-            Write the ``time_s`` column (else reading back needs ``[time] fs_hz``).
+        time_column : bool
+            Write the ``time_s`` column [s] (else reading back needs ``[time] fs_hz``).
+
+        Returns
+        -------
+        list of Path
+            ``[path]``.
         """
         import pandas as pd
 

@@ -63,8 +63,21 @@ class _Block:
 
 
 def data_offset(path: Path, skip_lines: int) -> int:
-    """Byte offset of the line after the first ``skip_lines`` lines (after a UTF-8 byte-order
-    mark when there are none to skip)."""
+    """Byte offset of the first data line.
+
+    Parameters
+    ----------
+    path : Path
+        The text file.
+    skip_lines : int
+        Lines before the data (preamble and header).
+
+    Returns
+    -------
+    int
+        Offset [bytes] of the line after the first ``skip_lines`` lines (after a UTF-8
+        byte-order mark when there are none to skip).
+    """
     if skip_lines == 0:
         with open(path, "rb") as fh:
             return 3 if fh.read(3) == b"\xef\xbb\xbf" else 0
@@ -84,8 +97,21 @@ def data_offset(path: Path, skip_lines: int) -> int:
 
 
 def count_newlines(path: Path) -> int:
-    """Number of ``\\n`` bytes in ``path``: each half of the file counted on its own thread
-    (the kernel releases the GIL), each read in blocks into one reused buffer."""
+    """Number of ``\\n`` bytes in ``path``.
+
+    Each half of the file is counted on its own thread (the kernel releases the GIL), each
+    read in blocks into one reused buffer.
+
+    Parameters
+    ----------
+    path : Path
+        The text file.
+
+    Returns
+    -------
+    int
+        Line ends in the file.
+    """
     size = path.stat().st_size
     threads = min(2, os.cpu_count() or 1) if size > 4 * BLOCK_BYTES else 1
     bounds = [size * k // threads for k in range(threads + 1)]
@@ -140,13 +166,37 @@ def iter_blocks(
     block_bytes: int | None = None,
     threads: int | None = None,
 ) -> Iterator[tuple[int, np.ndarray]]:
-    """Yield ``(first row, values)`` for the data rows of ``path`` from byte ``offset``.
+    """Parse the data rows of ``path`` from byte ``offset``, block by block.
 
-    ``values`` is a fresh ``(len(usecols), rows)`` float64 array whose k-th row is file column
-    ``usecols[k]``. Stops after ``nrows`` rows. ``first_line`` is the 1-based line number of
-    row 0, for messages; ``block_bytes`` the read size (default :data:`BLOCK_BYTES`; smaller
-    for a few rows); ``threads`` the parsing threads (default: up to two; 0 parses in the
-    calling thread, one block at a time, for a few rows).
+    Parameters
+    ----------
+    path : Path
+        The text file.
+    dialect : Dialect
+        Separator, decimal mark and field count per line.
+    usecols : sequence of int
+        File columns to parse (0-based).
+    nrows : int
+        Rows to parse at most.
+    offset : int
+        Byte offset of row 0 (:func:`data_offset`).
+    foreign : Foreign
+        Parser of the lines the compiled kernel leaves (quoted fields, ``NA`` words):
+        ``foreign(data, n_lines)`` returns their ``(len(usecols), n_lines)`` values as pandas
+        reads them.
+    first_line : int
+        1-based line number of row 0, for messages.
+    block_bytes : int or None
+        Read size [bytes] (default :data:`BLOCK_BYTES`; smaller for a few rows).
+    threads : int or None
+        Parsing threads (default: up to two; 0 parses in the calling thread, one block at a
+        time, for a few rows).
+
+    Yields
+    ------
+    tuple of (int, numpy.ndarray)
+        ``(first row, values)``: ``values`` is a fresh ``(len(usecols), rows)`` float64 array
+        whose k-th row is file column ``usecols[k]``.
 
     Raises
     ------

@@ -422,13 +422,26 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
     ) -> list[Path]:
         """Write int16 AE ``signals`` as a new pridb/tradb pair with vallenae.
 
-        Each signal becomes Vallen channel 1, 2, ... (read back as ``ch1``, ``ch2``, ...) in
-        gap-free records of :data:`WRITE_RECORD_SAMPLES` samples (raw int16, ``TR_mV =
-        scale*1e3``; the offset must be 0), TRAI in time order over all channels. The pridb
-        gets the Resume / date-time / TimeZone (UTC) markers; the sub-second part of
-        ``start_time`` goes into the record times, since Vallen's date marker has 1 s
-        resolution. Parametric inputs are not written (vallenae's fresh pridb has no PA
-        columns or ``PA<i>_mV`` factors).
+        Parametric inputs are not written (vallenae's fresh pridb has no PA columns or
+        ``PA<i>_mV`` factors).
+
+        Parameters
+        ----------
+        path : Path
+            Either name of the pair (``x.pridb`` or ``x.tradb``); both are (re)created.
+        signals : sequence of Signal
+            int16 ADC codes with ``offset`` 0, ``scale`` in V per LSB and an integer rate [Hz].
+            Each becomes Vallen channel 1, 2, ... (read back as ``ch1``, ``ch2``, ...) in
+            gap-free records of :data:`WRITE_RECORD_SAMPLES` samples (``TR_mV = scale*1e3``),
+            TRAI in time order over all channels.
+        start_time : datetime or None
+            The pridb's date-time marker (1 s resolution; the sub-second part goes into the
+            record times), with Resume and TimeZone (UTC) markers.
+
+        Returns
+        -------
+        list of Path
+            The pridb and the tradb.
         """
         from vallenae.io import MarkerRecord, PriDatabase, SetType, TraDatabase, TraRecord
 

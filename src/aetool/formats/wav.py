@@ -53,7 +53,19 @@ def _fail(path: Path, message: str) -> FormatError:
 
 
 def parse_wav(path: Path) -> dict[str, Any]:
-    """Walk the RIFF/RF64 chunk list of ``path``; returns the format and the data location.
+    """Walk the RIFF/RF64 chunk list of ``path`` (chunk headers only, never the samples).
+
+    Parameters
+    ----------
+    path : Path
+        The WAVE file.
+
+    Returns
+    -------
+    dict
+        The ``fmt `` fields (``channels``, ``fs_hz`` [Hz], ``bits``, ``width`` [bytes per
+        sample], ``block_align`` [bytes per frame], ``disk`` dtype, ``float``), the ``data``
+        chunk's byte ``offset`` and ``nbytes``, ``frames``, ``rf64`` and the ``aetl`` ``meta``.
 
     Raises
     ------
@@ -325,13 +337,24 @@ class WavReader(FormatReader, name="wav", extensions=(".wav",),
 
         Parameters
         ----------
-        bits
+        path : Path
+            The ``.wav`` file to write.
+        signals : sequence of Signal
+            Sharing one whole-number sample rate [Hz] and length; names go to the ``aetl`` chunk.
+        start_time : datetime or None
+            Kept in the ``aetl`` chunk as ISO 8601 text.
+        bits : int or None
             Sample format: 16/24/32 for integer PCM, taken from the data's dtype when ``None``
             (int16 → 16, int32 → 32, float32 → 32-bit float, float64 → 64-bit float). ``24``
             stores int32 data that fits in 24 bits as packed 3-byte samples.
-        rf64
+        rf64 : bool
             Write an RF64 file (``ds64`` chunk) even when the data is below 4 GiB; RF64 is
             chosen anyway when it is needed.
+
+        Returns
+        -------
+        list of Path
+            ``[path]``.
 
         Raises
         ------
