@@ -339,11 +339,6 @@ class Recording:
         """Crank angle θ(t), cycle index and speed from the encoder; see
         :func:`aetool.signal.crank.crank_angle`.
 
-        Parameters
-        ----------
-        **kwargs
-            Passed on; see the function named above.
-
         Returns
         -------
         CrankAngle
@@ -357,11 +352,6 @@ class Recording:
     def highpass(self, **kwargs: Any) -> Recording:
         """High-pass the AE channel(s); see :func:`aetool.signal.filters.highpass_recording`.
 
-        Parameters
-        ----------
-        **kwargs
-            Passed on; see the function named above.
-
         Returns
         -------
         Recording
@@ -373,11 +363,6 @@ class Recording:
 
     def denoise(self, **kwargs: Any) -> Recording:
         """Wavelet-denoise the AE channel(s); see :func:`aetool.signal.denoise.denoise_recording`.
-
-        Parameters
-        ----------
-        **kwargs
-            Passed on; see the function named above.
 
         Returns
         -------
@@ -391,11 +376,6 @@ class Recording:
     def stft(self, **kwargs: Any) -> Any:
         """Spectrogram of a channel; see :func:`aetool.signal.spectral.stft_recording`.
 
-        Parameters
-        ----------
-        **kwargs
-            Passed on; see the function named above.
-
         Returns
         -------
         Spectrogram
@@ -407,11 +387,6 @@ class Recording:
 
     def cycles(self, **kwargs: Any) -> Any:
         """Per-cycle crank-angle matrix of AE energy; see :func:`aetool.signal.angle.cycles`.
-
-        Parameters
-        ----------
-        **kwargs
-            Passed on; see the function named above.
 
         Returns
         -------

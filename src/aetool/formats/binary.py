@@ -67,7 +67,7 @@ def descriptor_paths(path: Path) -> list[Path]:
     Parameters
     ----------
     path : Path
-        The raw data file.
+        The raw data file (``rec.bin``), whose descriptor is sought.
 
     Returns
     -------

@@ -282,7 +282,8 @@ class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
     def write(
         self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None
     ) -> list[Path]:
-        """Write ``signals`` as a TDMS file with npTDMS, in segments of :data:`SEGMENT_SAMPLES`.
+        """Write ``signals`` as a TDMS file with npTDMS, in segments of
+        :data:`SEGMENT_SAMPLES` samples per channel, as a DAQ logger writes them.
 
         Parameters
         ----------
