@@ -107,7 +107,8 @@ class Channel:
         return np.asarray(self.data[start : self.n_samples if stop is None else stop])
 
     def values(self, start: int = 0, stop: int | None = None) -> np.ndarray:
-        """Physical values ``start:stop``.
+        """Physical values ``start:stop``, converted from the raw samples on the fly (nothing
+        stored changes).
 
         Parameters
         ----------
@@ -163,7 +164,8 @@ class Channel:
         start : int
             First sample.
         stop : int or None
-            End (exclusive); ``None`` for the end of the channel.
+            End (exclusive); ``None`` for the end of the channel. The channel's own uniform
+            time base gives the times: nothing is resampled.
 
         Returns
         -------
@@ -336,8 +338,8 @@ class Recording:
 
     # processing, provided by aetool.signal (imported lazily: keeps `import aetool` light)
     def crank_angle(self, **kwargs: Any) -> Any:
-        """Crank angle θ(t), cycle index and speed from the encoder; see
-        :func:`aetool.signal.crank.crank_angle`.
+        """Crank angle θ(t) from the encoder (or angle/speed channel); see
+        :func:`aetool.signal.crank.crank_angle` for the settings.
 
         Returns
         -------
@@ -355,14 +357,15 @@ class Recording:
         Returns
         -------
         Recording
-            A new recording with the filtered AE channel(s).
+            A new recording with the filtered AE channel(s) (history entry ``highpass``).
         """
         from aetool.signal.filters import highpass_recording
 
         return highpass_recording(self, **kwargs)
 
     def denoise(self, **kwargs: Any) -> Recording:
-        """Wavelet-denoise the AE channel(s); see :func:`aetool.signal.denoise.denoise_recording`.
+        """Wavelet-denoise the AE channel(s) into a new recording; see
+        :func:`aetool.signal.denoise.denoise_recording` for the wavelet and threshold settings.
 
         Returns
         -------
@@ -379,19 +382,22 @@ class Recording:
         Returns
         -------
         Spectrogram
-            Power over time [s] (and crank angle [deg]) and frequency [Hz].
+            Power over segment time [s] and frequency [Hz], the segment times also as
+            crank angle [deg] when the crank angle is known or computed.
         """
         from aetool.signal.spectral import stft_recording
 
         return stft_recording(self, **kwargs)
 
     def cycles(self, **kwargs: Any) -> Any:
-        """Per-cycle crank-angle matrix of AE energy; see :func:`aetool.signal.angle.cycles`.
+        """Per-cycle crank-angle matrix of a channel; see :func:`aetool.signal.angle.cycles`.
 
         Returns
         -------
         CycleMatrix
-            One row per engine cycle, one column per crank-angle bin [deg].
+            One row per engine cycle and one column per crank-angle bin [deg] over
+            0–720° (combustion TDC at 360°): for an AE channel the RMS in each bin [V],
+            for other channels the value at the bin centres.
         """
         from aetool.signal.angle import cycles
 
