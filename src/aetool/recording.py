@@ -95,9 +95,9 @@ class Channel:
         Parameters
         ----------
         start : int
-            First sample.
+            Index of the first sample wanted.
         stop : int or None
-            End (exclusive); ``None`` for the end of the channel.
+            Index after the last one; ``None`` reads to the end of the channel.
 
         Returns
         -------
