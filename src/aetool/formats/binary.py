@@ -28,27 +28,20 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, Literal
 
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    MAX_CHANNELS,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    read_block,
-    single_rate_shape,
-)
+from aetool.formats import base
+from aetool.formats.base import MAX_CHANNELS, FormatReader, Signal, SourceChannel, SourceHeader
 
 DTYPES = ("int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "float32", "float64")
-BYTE_ORDERS = {"little": "<", "big": ">"}
+BYTE_ORDERS: dict[str, Literal["<", ">"]] = {"little": "<", "big": ">"}
 LAYOUTS = ("interleaved", "blocked")
 KEYS = (
     "dtype",
@@ -69,12 +62,34 @@ BLOCK_BYTES = 32 << 20
 
 
 def descriptor_paths(path: Path) -> list[Path]:
-    """Where a descriptor for ``path`` may live, in the order they are tried."""
+    """Where a descriptor for ``path`` may live, in the order they are tried.
+
+    Parameters
+    ----------
+    path : Path
+        The raw data file (``rec.bin``), whose descriptor is sought.
+
+    Returns
+    -------
+    list of Path
+        ``<file>.toml`` (``rec.bin.toml``), then ``<stem>.toml`` (``rec.toml``).
+    """
     return [path.with_name(path.name + ".toml"), path.with_suffix(".toml")]
 
 
 def find_descriptor(path: Path) -> Path | None:
-    """The descriptor file beside ``path`` (``<file>.toml`` then ``<stem>.toml``), if any."""
+    """The descriptor file beside ``path``, if there is one.
+
+    Parameters
+    ----------
+    path : Path
+        The raw data file.
+
+    Returns
+    -------
+    Path or None
+        The first of :func:`descriptor_paths` that exists (never ``path`` itself).
+    """
     for candidate in descriptor_paths(path):
         if candidate != path and candidate.is_file():
             return candidate
@@ -119,7 +134,23 @@ def _list_key(
 
 
 def parse_descriptor(path: Path, table: Mapping[str, Any], source: str) -> dict[str, Any]:
-    """Validate a descriptor table against ``path``'s size; returns the parsed layout.
+    """Validate a descriptor table against ``path``'s size.
+
+    Parameters
+    ----------
+    path : Path
+        The raw data file (its size must match the layout exactly).
+    table : mapping
+        The descriptor keys (a TOML file or the channel map's ``[binary]`` table).
+    source : str
+        Where the table came from, named in messages.
+
+    Returns
+    -------
+    dict
+        The parsed layout: ``dtype`` (numpy, with byte order), ``layout``, ``channels``,
+        ``header_bytes``, ``fs_hz`` [Hz], per-channel ``names``/``units``/``scales``/
+        ``offsets``, ``start_time``, ``n_samples`` per channel and ``source``.
 
     Raises
     ------
@@ -214,19 +245,27 @@ def parse_descriptor(path: Path, table: Mapping[str, Any], source: str) -> dict[
     }
 
 
-class BinaryReader(FormatReader):
+@dataclass(frozen=True)
+class _Layout:
+    """Where the samples are: stored dtype (with byte order), ``"interleaved"`` or
+    ``"blocked"``, channel count, bytes before the first sample, samples per channel."""
+
+    dtype: np.dtype
+    layout: str
+    channels: int
+    header_bytes: int
+    n_samples: int
+
+
+class BinaryReader(FormatReader, name="binary", extensions=(".bin", ".raw", ".dat"),
+                   description="raw binary samples with a TOML descriptor", writable=True,
+                   single_rate=True, reuses_buffer=True):
     """Raw binary samples (``.bin``, ``.raw``, ``.dat``) laid out as a TOML descriptor says."""
 
-    name: ClassVar[str] = "binary"
-    extensions: ClassVar[tuple[str, ...]] = (".bin", ".raw", ".dat")
-    description: ClassVar[str] = "raw binary samples with a TOML descriptor"
-    writable: ClassVar[bool] = True
-    single_rate: ClassVar[bool] = True
-
-    def can_read(self, path: Path) -> bool:
-        """True when a descriptor (a TOML file with ``dtype`` and ``channels``) sits beside it."""
+    def _probe(self, path: Path) -> bool:
+        # a descriptor (a TOML file with ``dtype`` and ``channels``) sits beside it
         try:
-            desc = find_descriptor(Path(path))
+            desc = find_descriptor(path)
             if desc is None:
                 return False
             table = tomllib.loads(desc.read_text(encoding="utf-8"))
@@ -234,11 +273,10 @@ class BinaryReader(FormatReader):
         except Exception:  # a probe never raises
             return False
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         if not path.is_file():
             raise FormatError(f"{path}: no such file")
-        table = (options or {}).get("binary")
+        table = options.get("binary")
         files = [str(path)]
         if table:
             source = "[binary] table of the channel map"
@@ -274,84 +312,59 @@ class BinaryReader(FormatReader):
             "descriptor": source,
             "files": files,
         }
-        return SourceHeader(
-            path=path,
-            format=self.name,
-            channels=channels,
-            start_time=layout["start_time"],
-            reader_version=self.version(),
-            attrs=attrs,
-            private={"layout": layout},
-        )
+        return self._source_header(path, channels, layout["start_time"], attrs,
+                                   _Layout(layout["dtype"], layout["layout"], layout["channels"], layout["header_bytes"], layout["n_samples"]))
 
-    @staticmethod
-    def _open(header: SourceHeader) -> Any:
-        try:
-            return open(header.path, "rb")
-        except OSError as exc:
-            raise FormatError(f"{header.path}: cannot open ({exc.strerror})") from exc
+    def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
+        return base.opened(header, base.open_binary(header.path))
 
-    @staticmethod
-    def _native(block: np.ndarray) -> np.ndarray:
-        """A contiguous native-byte-order copy (always a copy: blocks are read into a reused
-        buffer, so a view would change under the consumer's feet)."""
-        return np.array(block, dtype=block.dtype.newbyteorder("="), order="C", copy=True)
+    def _interleaved(self, header: SourceHeader) -> bool:
+        # a blocked file holds each channel contiguously: the per-channel loop reads it in order
+        return bool(header.private.layout == "interleaved")
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        ch = header.channel(name)
-        layout = header.private["layout"]
-        n, c, dtype = layout["n_samples"], layout["channels"], layout["dtype"]
-        stop = min(stop, n)
-        if stop <= start:
-            return np.empty(0, dtype=dtype.newbyteorder("="))
-        with self._open(header) as fh:
-            if layout["layout"] == "interleaved":
-                offset = layout["header_bytes"] + start * c * dtype.itemsize
-                frames = read_block(fh, header.path, offset, dtype, (stop - start) * c)
-                return self._native(frames.reshape(-1, c)[:, ch.index])
-            offset = layout["header_bytes"] + (ch.index * n + start) * dtype.itemsize
-            return self._native(read_block(fh, header.path, offset, dtype, stop - start))
+    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        lay: _Layout = state.layout
+        index = int(channel.index or 0)
+        if lay.layout == "interleaved":
+            offset = lay.header_bytes + start * lay.channels * lay.dtype.itemsize
+            frames = base.read_block(state.handle, state.path, offset, lay.dtype, (stop - start) * lay.channels)
+            return frames.reshape(-1, lay.channels)[:, index]
+        offset = lay.header_bytes + (index * lay.n_samples + start) * lay.dtype.itemsize
+        return base.read_block(state.handle, state.path, offset, lay.dtype, stop - start)
 
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        layout = header.private["layout"]
-        if layout["layout"] == "blocked":
-            # each channel is contiguous: the per-channel default reads it sequentially
-            yield from super().iter_chunks(header, names, chunk_samples)
-            return
-        wanted = [header.channel(n) for n in self.wanted(header, names)]
-        n, c, dtype = layout["n_samples"], layout["channels"], layout["dtype"]
-        frame = c * dtype.itemsize
+    def _frames(
+        self, state: base.Opened, columns: Sequence[int], chunk_samples: int
+    ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
+        lay: _Layout = state.layout
+        frame = lay.channels * lay.dtype.itemsize
         step = max(1, min(chunk_samples, BLOCK_BYTES // frame))
-        buffer = np.empty(step * c, dtype=dtype)  # reused for every block
-        with self._open(header) as fh:
-            for start in range(0, n, step):
-                stop = min(start + step, n)
-                offset = layout["header_bytes"] + start * frame
-                block = read_block(fh, header.path, offset, dtype, (stop - start) * c, out=buffer)
-                block = block.reshape(-1, c)
-                for ch in wanted:
-                    yield Chunk(ch.name, start, self._native(block[:, ch.index]))
+        buffer = np.empty(step * lay.channels, dtype=lay.dtype)  # reused for every block
+        for start in range(0, lay.n_samples, step):
+            count = (min(start + step, lay.n_samples) - start) * lay.channels
+            block = base.read_block(state.handle, state.path, lay.header_bytes + start * frame, lay.dtype, count, out=buffer)
+            block = block.reshape(-1, lay.channels)
+            yield start, {c: block[:, c] for c in columns}
 
-    def write(
-        self,
-        path: Path,
-        signals: Sequence[Signal],
-        start_time: datetime | None = None,
-        *,
-        layout: str = "interleaved",
-        byte_order: str = "little",
-        header_bytes: int = 0,
-    ) -> list[Path]:
+    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
+              layout: str = "interleaved", byte_order: str = "little", header_bytes: int = 0) -> list[Path]:
         """Write ``signals`` as one raw file plus its descriptor ``<file>.toml``.
 
-        Samples are stored in their common dtype (:func:`numpy.result_type` of the signals),
-        ``layout`` and ``byte_order`` as given; ``header_bytes`` zero bytes precede them (to
-        exercise readers of files with a vendor header).
+        Samples are stored in their common dtype (:func:`numpy.result_type` of the signals).
+
+        Parameters
+        ----------
+        path : Path
+            The data file; the descriptor goes to ``<path>.toml``.
+        signals : sequence of Signal
+            One rate [Hz] and one length for all; names, units and scaling go to the descriptor.
+        start_time : datetime or None
+            Written as the descriptor's ISO 8601 ``start_time``.
+        layout : str
+            ``"interleaved"`` (sample-major) or ``"blocked"`` (channel after channel).
+        byte_order : str
+            ``"little"`` or ``"big"``.
+        header_bytes : int
+            Zero bytes before the samples (to exercise readers of files with a vendor header).
 
         Returns
         -------
@@ -363,7 +376,7 @@ class BinaryReader(FormatReader):
             raise ValueError(f"binary: layout {layout!r}: expected 'interleaved' or 'blocked'")
         if byte_order not in BYTE_ORDERS:
             raise ValueError(f"binary: byte_order {byte_order!r}: expected 'little' or 'big'")
-        n, _ = single_rate_shape("binary", signals)
+        n, _ = base.single_rate_shape("binary", signals)
         common = np.result_type(*[np.asarray(s.data).dtype for s in signals])
         if common.name not in DTYPES:
             raise ValueError(

@@ -29,37 +29,24 @@ from __future__ import annotations
 import json
 import logging
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import AbstractContextManager, closing
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    check_file,
-    rate_from_step,
-    require,
-)
+from aetool.formats import base
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
 
 _MAGICS = (b"MDF     ", b"UnFinMF ")
 #: records per block when scanning a time master (8 MiB of float64)
 _SCAN_RECORDS = 1 << 20
 #: a group is "uniform" when every step is within this fraction of the median step
 _JITTER_TOLERANCE = 0.01
-
-
-def _oneline(exc: BaseException) -> str:
-    """A library exception as one short line (asammdf messages can span lines)."""
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text[:200]}"
 
 
 def _text(value: Any) -> str:
@@ -70,6 +57,23 @@ def _text(value: Any) -> str:
     if isinstance(value, str):
         return value
     return "<conversion>"  # a nested (numeric) conversion in a value table
+
+
+def _table(kind: str, conv: Any, keys: Mapping[str, str], n: int, text: Callable[[str], Any],
+           **extra: Any) -> str:
+    """A value/range/bit → text table as the JSON of ``attrs["value_table"]``: for each
+    ``field: block key`` of ``keys`` the ``n`` numbers ``conv[f"{key}_{i}"]`` (bit masks stay
+    integers), the ``n`` texts ``text(f"text_{i}")`` (MDF 4 keeps them in the referenced
+    blocks, MDF 3 in the conversion itself), then ``extra`` (the default text)."""
+    table: dict[str, Any] = {"type": kind}
+    for name, key in keys.items():
+        cast = int if name == "masks" else float
+        table[name] = [cast(conv[f"{key}_{i}"]) for i in range(n)]
+    table["texts"] = [_text(text(f"text_{i}")) for i in range(n)]
+    return json.dumps({**table, **extra})
+
+
+_RANGES = {"lower": "lower", "upper": "upper"}
 
 
 def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
@@ -94,33 +98,14 @@ def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
                 return "linear", p[1] / p[5], p[2] / p[5], None
             return "physical", 1.0, 0.0, None
         refs = conv.referenced_blocks or {}
+        n = int(getattr(conv, "val_param_nr", 0) or 0)
+        default = _text(refs.get("default_addr"))
         if kind == c.CONVERSION_TYPE_TABX:
-            n = int(conv.val_param_nr)
-            table = {
-                "type": "value_to_text",
-                "values": [float(conv[f"val_{i}"]) for i in range(n)],
-                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-                "default": _text(refs.get("default_addr")),
-            }
-            return "table", 1.0, 0.0, json.dumps(table)
+            return "table", 1.0, 0.0, _table("value_to_text", conv, {"values": "val"}, n, refs.get, default=default)
         if kind == c.CONVERSION_TYPE_RTABX:
-            n = int(conv.val_param_nr) // 2
-            table = {
-                "type": "range_to_text",
-                "lower": [float(conv[f"lower_{i}"]) for i in range(n)],
-                "upper": [float(conv[f"upper_{i}"]) for i in range(n)],
-                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-                "default": _text(refs.get("default_addr")),
-            }
-            return "table", 1.0, 0.0, json.dumps(table)
+            return "table", 1.0, 0.0, _table("range_to_text", conv, _RANGES, n // 2, refs.get, default=default)
         if kind == c.CONVERSION_TYPE_BITFIELD:
-            n = int(conv.val_param_nr)
-            table = {
-                "type": "bitfield_text",
-                "masks": [int(conv[f"mask_{i}"]) for i in range(n)],
-                "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-            }
-            return "table", 1.0, 0.0, json.dumps(table)
+            return "table", 1.0, 0.0, _table("bitfield_text", conv, {"masks": "mask"}, n, refs.get)
         if kind in (c.CONVERSION_TYPE_TTAB, c.CONVERSION_TYPE_TRANS):
             return "text", 1.0, 0.0, None
         return "physical", 1.0, 0.0, None
@@ -132,24 +117,12 @@ def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
         return "linear", float(conv.a), float(conv.b), None  # asammdf: phys = raw*a + b
     if kind == c3.CONVERSION_TYPE_TABX:
         n = int(conv.ref_param_nr)
-        table = {
-            "type": "value_to_text",
-            "values": [float(conv[f"param_val_{i}"]) for i in range(n)],
-            "texts": [_text(conv[f"text_{i}"]) for i in range(n)],
-            "default": "",
-        }
-        return "table", 1.0, 0.0, json.dumps(table)
+        return "table", 1.0, 0.0, _table("value_to_text", conv, {"values": "param_val"}, n, conv.__getitem__, default="")
     if kind == c3.CONVERSION_TYPE_RTABX:
-        n = int(conv.ref_param_nr) - 1
         refs = conv.referenced_blocks or {}
-        table = {
-            "type": "range_to_text",
-            "lower": [float(conv[f"lower_{i}"]) for i in range(n)],
-            "upper": [float(conv[f"upper_{i}"]) for i in range(n)],
-            "texts": [_text(refs.get(f"text_{i}")) for i in range(n)],
-            "default": _text(refs.get("default_addr")),
-        }
-        return "table", 1.0, 0.0, json.dumps(table)
+        n = int(conv.ref_param_nr) - 1
+        default = _text(refs.get("default_addr"))
+        return "table", 1.0, 0.0, _table("range_to_text", conv, _RANGES, n, refs.get, default=default)
     return "physical", 1.0, 0.0, None
 
 
@@ -258,54 +231,53 @@ def _grid_deviation(mdf: Any, gi: int, n: int, t0: float, step: float) -> float:
     return worst
 
 
-class MdfReader(FormatReader):
+@dataclass(frozen=True)
+class _Source:
+    """Where one source channel lives: its conversion ``mode`` (``"master"`` for an exposed
+    time master), channel group and index, and the element of an array channel."""
+
+    mode: str
+    group: int
+    index: int
+    element: tuple[int, ...] | None
+
+
+class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
+                description="ASAM MDF 3/4 (INCA, CANape, ...), via asammdf", requires=("asammdf",),
+                writable=True):
     """Reader and writer of ASAM MDF files (``.mf4``, ``.mdf``)."""
 
-    name: ClassVar[str] = "mdf"
-    extensions: ClassVar[tuple[str, ...]] = (".mf4", ".mdf")
-    description: ClassVar[str] = "ASAM MDF 3/4 (INCA, CANape, ...), via asammdf"
-    requires: ClassVar[tuple[str, ...]] = ("asammdf",)
-    writable: ClassVar[bool] = True
+    def _probe(self, path: Path) -> bool:
+        with open(path, "rb") as fh:
+            return fh.read(8) in _MAGICS
 
-    def can_read(self, path: Path) -> bool:
-        try:
-            with open(path, "rb") as fh:
-                return fh.read(8) in _MAGICS
-        except OSError:
-            return False
-
-    def _open(self, path: Path) -> Any:
+    def _library(self, path: Path) -> closing[Any]:
+        """The file base.opened by asammdf (which logs, and swallows, some parse errors: silenced,
+        as aetool says what is wrong in its own line), closed on exit."""
         from asammdf import MDF
 
-        path = Path(path)
-        check_file(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)", 64)
+        base.check_file(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)", 64)
         logger = logging.getLogger("asammdf")
         level = logger.level
-        logger.setLevel(logging.CRITICAL)  # asammdf logs (and swallows) some parse errors
+        logger.setLevel(logging.CRITICAL)
         try:
-            with warnings.catch_warnings():
+            with base.library_errors(path, "corrupt MDF file"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                return MDF(str(path))
-        except Exception as exc:  # asammdf raises struct.error, KeyError, MdfException, ...
-            raise FormatError(f"{path}: corrupt MDF file ({_oneline(exc)})") from exc
+                mdf = MDF(str(path))
         finally:
             logger.setLevel(level)
+        return closing(mdf)
+
+    def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
+        return base.opened(header, self._library(header.path))
 
     # -- header -----------------------------------------------------------------------------
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
-        mdf = self._open(path)
-        try:
-            return self._header(path, mdf)
-        except FormatError:
-            raise
-        except Exception as exc:
-            raise FormatError(f"{path}: corrupt MDF file ({_oneline(exc)})") from exc
-        finally:
-            mdf.close()
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
+        with self._library(path) as mdf, base.library_errors(path, "corrupt MDF file"):
+            return self._parse(path, mdf)
 
-    def _header(self, path: Path, mdf: Any) -> SourceHeader:
+    def _parse(self, path: Path, mdf: Any) -> SourceHeader:
         version = str(mdf.version)
         hd = mdf.header
         start = hd.start_time
@@ -326,7 +298,7 @@ class MdfReader(FormatReader):
                 counts[ch.name] = counts.get(ch.name, 0) + 1
 
         channels: list[SourceChannel] = []
-        private: dict[str, Any] = {}
+        private: dict[str, _Source] = {}
         skipped: list[str] = []
         for gi, group in enumerate(mdf.groups):
             n = int(group.channel_group.cycles_nr)
@@ -360,7 +332,7 @@ class MdfReader(FormatReader):
             acq = getattr(group.channel_group, "acq_name", "")
             if acq:
                 g_attrs["mdf_acq_name"] = str(acq)
-            fs = rate_from_step(step)
+            fs = base.rate_from_step(step)
             deviation = _grid_deviation(mdf, gi, n, t0, 1.0 / fs)  # of the grid actually stored
             g_attrs["time_jitter_max_s"] = jitter
             g_attrs["time_grid_max_dev_s"] = deviation
@@ -372,7 +344,7 @@ class MdfReader(FormatReader):
                     f"the uniform grid strays up to {deviation:.3g} s); fs_hz is 1/median step, "
                     f"exact times in channel 'time@{label}'"
                 )
-            common = dict(n_samples=n, fs_hz=fs, t0_s=t0, timebase=label)
+            common: dict[str, Any] = dict(n_samples=n, fs_hz=fs, t0_s=t0, timebase=label)
             for ci, ch in enumerate(group.channels):
                 if ci not in shapes and ch.name in elements_of:
                     continue
@@ -382,17 +354,17 @@ class MdfReader(FormatReader):
                         channels.append(SourceChannel(
                             name=name, dtype="float64", unit="s", index=len(channels),
                             attrs={**g_attrs, "mdf_conversion": "time master"}, **common))
-                        private[name] = ("master", gi, ci, None, "float64")
+                        private[name] = _Source("master", gi, ci, None)
                     continue
                 dtype = np.dtype(ch.dtype_fmt)
-                base, shape = (dtype.base, dtype.shape) if dtype.subdtype else (dtype, ())
+                scalar, shape = (dtype.base, dtype.shape) if dtype.subdtype else (dtype, ())
                 if ci in shapes:
                     shape = shapes[ci]
                 mode, scale, offset, table = _classify(ch.conversion, version)
-                if mode == "text" or base.kind not in "biuf":
+                if mode == "text" or scalar.kind not in "biuf":
                     skipped.append(f"{ch.name} ({label}: not numeric)")
                     continue
-                store = np.dtype("float64") if mode == "physical" else base
+                store = np.dtype("float64") if mode == "physical" else scalar
                 name = ch.name if counts[ch.name] == 1 else f"{ch.name}@{label}"
                 conv = ch.conversion
                 # the channel's own unit first (asammdf reports text-table entries as a
@@ -409,84 +381,57 @@ class MdfReader(FormatReader):
                     channels.append(SourceChannel(
                         name=ename, dtype=store.name, unit=str(unit), scale=scale, offset=offset,
                         index=len(channels), attrs=c_attrs, **common))
-                    private[ename] = (mode, gi, ci, element, store.name)
-        require(path, bool(channels), "no numeric channels with a time base in the MDF file")
+                    private[ename] = _Source(mode, gi, ci, element)
+        base.require(path, bool(channels), "no numeric channels with a time base in the MDF file")
         if skipped:
             attrs["skipped_channels"] = "; ".join(skipped)
-        return SourceHeader(
-            path=path, format=self.name, channels=tuple(channels), start_time=start,
-            reader_version=self.version(), attrs=attrs, private=private,
-        )
+        return self._source_header(path, channels, start, attrs, private)
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _read(self, mdf: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        self.check_range(header, name, start, stop)
-        mode, gi, ci, element, dtype = header.private[name]
-        if stop == start:
-            return np.empty(0, dtype=dtype)
-        try:
-            if mode == "master":
-                data = mdf.get_master(gi, record_offset=start, record_count=stop - start)
-            else:
-                data, _ = mdf.get(
-                    group=gi, index=ci, raw=mode != "physical", samples_only=True,
-                    record_offset=start, record_count=stop - start,
-                )
-        except Exception as exc:
-            raise FormatError(
-                f"{header.path}: cannot read channel {name!r} ({_oneline(exc)})"
-            ) from exc
+    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        src = state.layout[channel.name]
+        if src.mode == "master":
+            return np.asarray(state.handle.get_master(src.group, record_offset=start, record_count=stop - start))
+        data, _ = state.handle.get(
+            group=src.group, index=src.index, raw=src.mode != "physical", samples_only=True,
+            record_offset=start, record_count=stop - start,
+        )
         data = np.asarray(data)
         if data.dtype.names:  # array channel: asammdf returns records of one sub-array field
             data = data[data.dtype.names[0]]
-        if element is not None:
-            if data.ndim != 1 + len(element):
-                raise FormatError(
-                    f"{header.path}: array channel {name!r}: records have shape "
-                    f"{data.shape[1:]}, expected {len(element)} dimensions (corrupt file?)"
-                )
-            data = data[(slice(None), *element)]
-        if data.shape != (stop - start,):
+        if src.element is None:
+            return data
+        if data.ndim != 1 + len(src.element):
             raise FormatError(
-                f"{header.path}: channel {name!r}: got {data.shape[0] if data.ndim else 0} "
-                f"samples for {start}:{stop} (file truncated?)"
+                f"{state.path}: array channel {channel.name!r}: records have shape "
+                f"{data.shape[1:]}, expected {len(src.element)} dimensions (corrupt file?)"
             )
-        return data.astype(dtype, copy=False)
-
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        header.channel(name)
-        mdf = self._open(header.path)
-        try:
-            return self._read(mdf, header, name, start, stop)
-        finally:
-            mdf.close()
-
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        wanted = self.wanted(header, names)
-        mdf = self._open(header.path)
-        try:
-            for name in wanted:
-                n = header.channel(name).n_samples
-                for start in range(0, n, chunk_samples):
-                    stop = min(start + chunk_samples, n)
-                    yield Chunk(name, start, self._read(mdf, header, name, start, stop))
-        finally:
-            mdf.close()
+        return data[(slice(None), *src.element)]
 
     # -- writer -----------------------------------------------------------------------------
 
     def write(
         self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None
     ) -> list[Path]:
-        """Write ``signals`` as MDF 4.10: one channel group per (sample rate, length), each with
-        its own time master from 0 s; ``scale``/``offset`` other than 1/0 become a linear
-        conversion over the stored (integer) samples; units are kept."""
+        """Write ``signals`` as MDF 4.10 with asammdf.
+
+        Parameters
+        ----------
+        path : Path
+            The ``.mf4`` file to write (replaced if it exists).
+        signals : sequence of Signal
+            Any rates: one channel group per (sample rate [Hz], length), each with its own time
+            master from 0 s; ``scale``/``offset`` other than 1/0 become a linear conversion over
+            the stored (integer) samples; units are kept.
+        start_time : datetime or None
+            The header's start time (naive times are taken as UTC).
+
+        Returns
+        -------
+        list of Path
+            The file asammdf wrote.
+        """
         from asammdf import MDF
         from asammdf import Signal as MdfSignal
 
@@ -508,11 +453,11 @@ class MdfReader(FormatReader):
                 t = np.arange(n, dtype=np.float64) / fs
                 out = []
                 for sig in sigs:
-                    conv = None
+                    conv: dict[str, object] | None = None
                     if sig.scale != 1.0 or sig.offset != 0.0:
                         conv = {"a": float(sig.scale), "b": float(sig.offset)}
                     out.append(MdfSignal(np.ascontiguousarray(sig.data), t, name=sig.name,
-                                         unit=sig.unit, conversion=conv))
+                                      unit=sig.unit, conversion=conv))
                 mdf.append(out, acq_name=f"{fs:g} Hz", comment=f"{fs:g} Hz")
             written = mdf.save(str(path), overwrite=True)
         finally:

@@ -24,35 +24,23 @@ from __future__ import annotations
 import logging
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager, closing
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    check_file,
-    rate_from_step,
-    require,
-)
+from aetool.formats import base
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
 
 _MAGIC = b"TDSm"
 #: LabVIEW's time-stamp epoch: a wf_start_time equal to it means "relative time"
 _LABVIEW_EPOCH = np.datetime64("1904-01-01T00:00:00", "ns")
 #: npTDMS's marker for "this scale reads the raw data"
 _RAW_SOURCE = 0xFFFFFFFF
-#: exceptions npTDMS lets through on damaged files
-_LIB_ERRORS = (OSError, ValueError, KeyError, IndexError, TypeError, EOFError, OverflowError,
-               MemoryError, UnicodeDecodeError, AttributeError, RuntimeError)
-
-
 class _Collect(logging.Handler):
     """Collects npTDMS's log warnings: it logs (and carries on) where a file is cut off."""
 
@@ -115,31 +103,34 @@ def _linear_chain(scaling: Any, index: int) -> tuple[float, float, int | None] |
 SEGMENT_SAMPLES = 1 << 20
 
 
-class TdmsReader(FormatReader):
+@dataclass(frozen=True)
+class _Source:
+    """Where one source channel lives: group and channel name, NI scaling ``mode``
+    (``"none"``, ``"linear"``, ``"evaluated"``) and the DAQmx raw scaler it reads, if any."""
+
+    group: str
+    channel: str
+    mode: str
+    scaler: int | None
+
+
+class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
+                 description="NI TDMS (LabVIEW / DAQmx), via npTDMS", requires=("nptdms",),
+                 writable=True):
     """Reader and writer of NI TDMS files (``.tdms``)."""
 
-    name: ClassVar[str] = "tdms"
-    extensions: ClassVar[tuple[str, ...]] = (".tdms",)
-    description: ClassVar[str] = "NI TDMS (LabVIEW / DAQmx), via npTDMS"
-    requires: ClassVar[tuple[str, ...]] = ("nptdms",)
-    writable: ClassVar[bool] = True
-
-    def can_read(self, path: Path) -> bool:
-        try:
-            with open(path, "rb") as fh:
-                return fh.read(4) == _MAGIC
-        except OSError:
-            return False
+    def _probe(self, path: Path) -> bool:
+        with open(path, "rb") as fh:
+            return fh.read(4) == _MAGIC
 
     # -- header -----------------------------------------------------------------------------
 
-    def _open(self, path: Path) -> Any:
+    def _library(self, path: Path) -> closing[Any]:
+        """The file base.opened by npTDMS (metadata only), closed on exit."""
         from nptdms import TdmsFile
-
-        path = Path(path)
-        check_file(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)", 28)
         from nptdms.log import log_manager
 
+        base.check_file(path, self.can_read(path), "not a TDMS file (no 'TDSm' lead-in)", 28)
         # npTDMS prints its warnings on stderr through a handler of its own: aetool collects
         # them (below) and says what matters in its one line, so that handler stays silent
         log_manager.console_handler.setLevel(logging.CRITICAL + 1)
@@ -148,13 +139,9 @@ class TdmsReader(FormatReader):
         logger.addHandler(collect)
         propagate, logger.propagate = logger.propagate, False
         try:
-            with warnings.catch_warnings():
+            with base.library_errors(path, "corrupt TDMS file"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 tdms = TdmsFile.open(str(path), raw_timestamps=True)
-        except _LIB_ERRORS as exc:
-            raise FormatError(f"{path}: corrupt TDMS file ({type(exc).__name__}: {exc})") from exc
-        except Exception as exc:  # npTDMS raises bare Exception for bad segments
-            raise FormatError(f"{path}: corrupt TDMS file ({exc})") from exc
         finally:
             logger.removeHandler(collect)
             logger.propagate = propagate
@@ -164,23 +151,17 @@ class TdmsReader(FormatReader):
         if bad:
             tdms.close()
             raise FormatError(f"{path}: truncated or corrupt TDMS file ({bad[0]})")
-        return tdms
+        return closing(tdms)
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
-        time_opts = dict((options or {}).get("time", {}))
-        fs_default = time_opts.get("fs_hz")
-        tdms = self._open(path)
-        try:
-            return self._header(path, tdms, fs_default)
-        except FormatError:
-            raise
-        except Exception as exc:
-            raise FormatError(f"{path}: corrupt TDMS file ({type(exc).__name__}: {exc})") from exc
-        finally:
-            tdms.close()
+    def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
+        return base.opened(header, self._library(header.path))
 
-    def _header(self, path: Path, tdms: Any, fs_default: float | None) -> SourceHeader:
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
+        fs_default = dict(options.get("time") or {}).get("fs_hz")
+        with self._library(path) as tdms, base.library_errors(path, "corrupt TDMS file"):
+            return self._parse(path, tdms, fs_default)
+
+    def _parse(self, path: Path, tdms: Any, fs_default: float | None) -> SourceHeader:
         from nptdms import types
         from nptdms.scaling import get_scaling
 
@@ -215,7 +196,7 @@ class TdmsReader(FormatReader):
                     continue
                 inc = props.get("wf_increment")
                 if inc is not None and float(inc) > 0:
-                    fs = rate_from_step(float(inc))
+                    fs = base.rate_from_step(float(inc))
                 elif fs_default is not None:
                     fs = float(fs_default)
                 else:
@@ -227,24 +208,24 @@ class TdmsReader(FormatReader):
                 start_ns = _timestamp_ns(start)
                 if start_ns == _LABVIEW_EPOCH:
                     start_ns = None
-                attrs: dict[str, Any] = {"tdms_scaling": mode, "tdms_group": group.name}
+                ch_attrs: dict[str, Any] = {"tdms_scaling": mode, "tdms_group": group.name}
                 if scaler is not None:
-                    attrs["daqmx_scaler"] = int(scaler)
+                    ch_attrs["daqmx_scaler"] = int(scaler)
                 if mode == "evaluated":
-                    attrs["note"] = "non-linear NI scaling: stored as scaled float64 values"
+                    ch_attrs["note"] = "non-linear NI scaling: stored as scaled float64 values"
                 for key in ("NI_ChannelName", "NI_UnitDescription", "wf_xname", "wf_xunit_string"):
                     if key in props:
-                        attrs[key] = str(props[key])
+                        ch_attrs[key] = str(props[key])
                 found.append(
                     dict(
                         name=cname, dtype=dtype.name, n=len(ch), fs=fs,
                         offset_s=float(props.get("wf_start_offset", 0.0) or 0.0),
                         start_ns=start_ns, unit=str(props.get("unit_string", "") or ""),
-                        scale=float(slope), offset=float(intercept), attrs=attrs,
+                        scale=float(slope), offset=float(intercept), attrs=ch_attrs,
                         group=group.name, channel=ch.name, mode=mode, scaler=scaler,
                     )
                 )
-        require(path, bool(found), "no numeric channels in the TDMS file")
+        base.require(path, bool(found), "no numeric channels in the TDMS file")
         starts = [f["start_ns"] for f in found if f["start_ns"] is not None]
         start_time = None
         ref_ns = None
@@ -252,7 +233,7 @@ class TdmsReader(FormatReader):
             ref_ns = min(starts).astype("datetime64[us]").astype("datetime64[ns]")
             start_time = ref_ns.astype("datetime64[us]").item().replace(tzinfo=UTC)
         channels = []
-        private: dict[str, Any] = {}
+        private: dict[str, _Source] = {}
         for i, f in enumerate(found):
             t0 = f["offset_s"]
             if f["start_ns"] is not None and ref_ns is not None:
@@ -264,113 +245,63 @@ class TdmsReader(FormatReader):
                     attrs=f["attrs"],
                 )
             )
-            private[f["name"]] = (f["group"], f["channel"], f["mode"], f["scaler"], f["dtype"])
+            private[f["name"]] = _Source(f["group"], f["channel"], f["mode"], f["scaler"])
         attrs: dict[str, Any] = {}
         for key, value in tdms.properties.items():
             if isinstance(value, str | int | float | bool) and not isinstance(value, np.generic):
                 attrs[f"tdms_{key}"] = value
         if skipped:
             attrs["skipped_channels"] = ", ".join(skipped)
-        return SourceHeader(
-            path=path, format=self.name, channels=tuple(channels), start_time=start_time,
-            reader_version=self.version(), attrs=attrs, private=private,
-        )
+        return self._source_header(path, channels, start_time, attrs, private)
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _read(self, tdms: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        self.check_range(header, name, start, stop)
-        group, channel, mode, scaler, dtype = header.private[name]
-        try:
-            obj = tdms[group][channel]
-            if mode == "evaluated":
-                data = obj.read_data(start, stop - start, scaled=True)
-            else:
-                data = obj.read_data(start, stop - start, scaled=False)
-                if isinstance(data, dict):
-                    data = data[scaler]
-        except FormatError:
-            raise
-        except Exception as exc:
-            raise FormatError(
-                f"{header.path}: cannot read channel {name!r} ({type(exc).__name__}: {exc})"
-            ) from exc
-        data = np.asarray(data)
-        if data.shape != (stop - start,):
-            raise FormatError(
-                f"{header.path}: channel {name!r}: got {data.size} samples for {start}:{stop} "
-                "(file truncated?)"
-            )
-        return data.astype(dtype, copy=False)
+    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        src = state.layout[channel.name]
+        obj = state.handle[src.group][src.channel]
+        data = obj.read_data(start, stop - start, scaled=src.mode == "evaluated")
+        return data[src.scaler] if isinstance(data, dict) else data
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        tdms = self._open(header.path)
-        try:
-            return self._read(tdms, header, name, start, stop)
-        finally:
-            tdms.close()
-
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        """Stream each channel in the file's own data chunks (npTDMS ``data_chunks``).
+    def _blocks(self, state: base.Opened, channel: SourceChannel, chunk_samples: int) -> Iterator[tuple[int, np.ndarray]]:
+        """The file's own stored chunks (npTDMS ``data_chunks``), whatever ``chunk_samples``.
 
         npTDMS reads a whole stored chunk to serve any range inside it, so reading by offset
         block by block would read a large segment many times over; walking the stored chunks
         reads every byte once, and memory stays bounded by the file's own chunk size.
         """
-        wanted = self.wanted(header, names)
-        tdms = self._open(header.path)  # one open (metadata parse) for every block
-        try:
-            for name in wanted:
-                yield from self._stream_channel(tdms, header, name, chunk_samples)
-        finally:
-            tdms.close()
-
-    def _stream_channel(self, tdms: Any, header: SourceHeader, name: str, chunk_samples: int) -> Iterator[Chunk]:
-        ch = header.channel(name)
-        group, channel, mode, scaler, dtype = header.private[name]
-        position = 0
-        try:
-            for stored in tdms[group][channel].data_chunks():
-                if mode == "evaluated":
-                    data = np.asarray(stored[:])
-                else:
-                    raw = stored._raw_data  # the unscaled samples; no public accessor exists
-                    data = raw.scaler_data[scaler] if raw.data is None else raw.data
-                if stored.offset != position:
-                    raise FormatError(
-                        f"{header.path}: channel {name!r}: stored chunk at {stored.offset}, expected {position}"
-                    )
-                data = np.asarray(data).astype(dtype, copy=False)
-                for start in range(0, len(data), chunk_samples):
-                    block = data[start : start + chunk_samples]
-                    yield Chunk(name, position + start, block)
-                position += len(data)
-        except FormatError:
-            raise
-        except Exception as exc:
-            raise FormatError(
-                f"{header.path}: cannot read channel {name!r} ({type(exc).__name__}: {exc})"
-            ) from exc
-        if position != ch.n_samples:
-            raise FormatError(
-                f"{header.path}: channel {name!r}: {position} of {ch.n_samples} samples in the file "
-                "(truncated?)"
-            )
+        src = state.layout[channel.name]
+        for stored in state.handle[src.group][src.channel].data_chunks():
+            if src.mode == "evaluated":
+                yield stored.offset, np.asarray(stored[:])
+                continue
+            raw = stored._raw_data  # the unscaled samples; no public accessor exists
+            yield stored.offset, raw.scaler_data[src.scaler] if raw.data is None else raw.data
 
     # -- writer -----------------------------------------------------------------------------
 
     def write(
         self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None
     ) -> list[Path]:
-        """Write ``signals`` as one TDMS group ``"aetool"`` (a name ``"group/channel"`` picks
-        its own group). Each channel gets its own ``wf_increment`` (multi-rate is fine),
-        ``wf_start_time`` (UTC), ``unit_string`` and, unless the scaling is the identity, an NI
-        linear scale so that integer samples round-trip as integers with their scaling."""
+        """Write ``signals`` as a TDMS file with npTDMS, in segments of
+        :data:`SEGMENT_SAMPLES` samples per channel, as a DAQ logger writes them.
+
+        Parameters
+        ----------
+        path : Path
+            The ``.tdms`` file to write.
+        signals : sequence of Signal
+            Each becomes a channel of group ``"aetool"`` (a name ``"group/channel"`` picks its
+            own group) with its own ``wf_increment`` = 1/rate [s] (multi-rate is fine),
+            ``unit_string`` and, unless the scaling is the identity, an NI linear scale, so that
+            integer samples round-trip as integers with their scaling.
+        start_time : datetime or None
+            Every channel's ``wf_start_time`` (converted to UTC).
+
+        Returns
+        -------
+        list of Path
+            ``[path]``.
+        """
         from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter, types
 
         path = Path(path)

@@ -39,24 +39,17 @@ import json
 import re
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats import textstream
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    rate_from_step,
-    single_rate_shape,
-)
+from aetool.formats import base, textstream
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
 
 SNIFF_BYTES = 64 << 10
 SNIFF_LINES = 50
@@ -81,7 +74,19 @@ _UNIT_SECONDS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs
 
 
 def time_unit(name: str) -> float | None:
-    """Seconds per unit of a column whose name looks like time (``"Time [ms]"`` → 1e-3)."""
+    """Seconds per unit of a column whose name looks like time.
+
+    Parameters
+    ----------
+    name : str
+        A header field (``"t"``, ``"time_s"``, ``"Time [ms]"``, ...).
+
+    Returns
+    -------
+    float or None
+        Seconds per unit of the column (``"Time [ms]"`` → 1e-3), ``None`` when the name does
+        not look like time.
+    """
     m = _TIME_NAME.match(name)
     if not m:
         return None
@@ -107,6 +112,19 @@ def _split(line: str, sep: str | None) -> list[str]:
 
 def sniff(path: Path) -> dict[str, Any]:
     """Delimiter, decimal mark, preamble, header and column count from the first lines.
+
+    Parameters
+    ----------
+    path : Path
+        The text file; only its first :data:`SNIFF_BYTES` are read.
+
+    Returns
+    -------
+    dict
+        ``sep`` (``None`` for runs of blanks), ``decimal``, ``encoding``, ``preamble`` and
+        ``skip`` (lines before the header / the first data row), ``header`` (field names or
+        ``None``), ``n_cols``, ``line_bytes`` (median line length [bytes]) and the ``# aetool:``
+        ``meta``.
 
     Raises
     ------
@@ -230,19 +248,28 @@ def _unique(names: list[str]) -> list[str]:
     return out
 
 
-class TextReader(FormatReader):
+@dataclass(frozen=True)
+class _Layout:
+    """What the header found: the file, its sniffed dialect (:func:`sniff`), the data row
+    count, the time column (index, seconds per unit; ``None`` without one) and the rate [Hz]."""
+
+    path: Path
+    info: Mapping[str, Any]
+    rows: int
+    time_column: int | None
+    time_unit: float
+    fs_hz: float
+
+
+class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", ".dat"),
+                 description="delimited text: comma, tab, semicolon or whitespace", writable=True,
+                 single_rate=True):
     """Delimited text (``.csv``, ``.txt``, ``.tsv``, ``.dat``), one row per sample."""
 
-    name: ClassVar[str] = "csv"
-    extensions: ClassVar[tuple[str, ...]] = (".csv", ".txt", ".tsv", ".dat")
-    description: ClassVar[str] = "delimited text: comma, tab, semicolon or whitespace"
-    writable: ClassVar[bool] = True
-    single_rate: ClassVar[bool] = True
-
-    def can_read(self, path: Path) -> bool:
-        """True for text whose first lines split into columns (a header allowed)."""
+    def _probe(self, path: Path) -> bool:
+        # text whose first lines split into columns (a header allowed)
         try:
-            return sniff(Path(path))["n_cols"] >= 1
+            return sniff(path)["n_cols"] >= 1
         except Exception:  # a probe never raises
             return False
 
@@ -372,7 +399,7 @@ class TextReader(FormatReader):
 
     # ------------------------------------------------------------------ header
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         """Dialect, channels, row count and time base.
 
         The row count comes from counting newlines (no parsing); the time base from the first
@@ -381,7 +408,6 @@ class TextReader(FormatReader):
         :meth:`iter_chunks` streams (``aetool ingest`` fails before writing anything), so
         ingesting costs one parse of the file, not two.
         """
-        path = Path(path)
         if not path.is_file():
             raise FormatError(f"{path}: no such file")
         info = sniff(path)
@@ -389,7 +415,7 @@ class TextReader(FormatReader):
             names = _unique(info["header"])
         else:
             names = [str(i) for i in range(info["n_cols"])]
-        time_opts = dict((options or {}).get("time") or {})
+        time_opts = dict(options.get("time") or {})
         fs_given = time_opts.get("fs_hz")
         if fs_given is not None and (
             isinstance(fs_given, bool) or not isinstance(fs_given, int | float) or not fs_given > 0
@@ -406,7 +432,7 @@ class TextReader(FormatReader):
             n -= 1
             last = last[: last.rfind(b"\n") + 1]
             warnings.warn(f"{path}: the last line has no line end (file cut short?): its partial row "
-                          f"(line {info['skip'] + n + 1}) is dropped", stacklevel=2)
+                          f"(line {info['skip'] + n + 1}) is dropped", stacklevel=3)
         t0 = 0.0
         if t_idx is not None:
             head = self._read_rows(path, info, [t_idx], 0, min(n, HEAD_ROWS))[0]
@@ -424,7 +450,7 @@ class TextReader(FormatReader):
                         f"{path}: time goes backwards or stands still: first row {t0:.9g} s, "
                         f"last row (line {info['skip'] + n}) {t_last:.9g} s"
                     )
-                fs = rate_from_step((t_last - t0) / (n - 1))
+                fs = base.rate_from_step((t_last - t0) / (n - 1))
                 if fs_given is not None and abs(fs - fs_given) > 0.01 * fs_given:
                     raise FormatError(
                         f"{path}: the time column gives {fs:.9g} Hz but [time] fs_hz = {fs_given}: "
@@ -432,7 +458,8 @@ class TextReader(FormatReader):
                     )
             _TimeCheck(path, info["skip"], t_unit, 1.0 / fs).feed(0, head)
         else:
-            fs = float(fs_given)  # _time_column guarantees it is there
+            assert fs_given is not None  # _time_column raised without one
+            fs = float(fs_given)
         meta = info["meta"]
         meta_ch = meta.get("channels") if isinstance(meta.get("channels"), dict) else {}
         channels = []
@@ -468,16 +495,8 @@ class TextReader(FormatReader):
             "header_row": info["header"] is not None,
             "time_column": "" if t_idx is None else names[t_idx],
         }
-        private = {"text": info, "rows": n, "time": (t_idx, t_unit, t0, fs)}
-        return SourceHeader(
-            path=path,
-            format=self.name,
-            channels=tuple(channels),
-            start_time=start_time,
-            reader_version=self.version(),
-            attrs=attrs,
-            private=private,
-        )
+        private = _Layout(path, info, n, t_idx, t_unit, fs)
+        return self._source_header(path, channels, start_time, attrs, private)
 
     # ------------------------------------------------------------------ samples
 
@@ -500,68 +519,53 @@ class TextReader(FormatReader):
             )
         return block
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        """Rows ``start:stop`` of one column (line ends are counted to ``start``, not parsed)."""
-        ch = header.channel(name)
-        info = header.private["text"]
-        stop = min(stop, header.private["rows"])
-        if stop <= start:
-            return np.empty(0, dtype=np.float64)
-        t_idx, t_unit, _, fs = header.private["time"]
-        cols = sorted({ch.index} | ({t_idx} if t_idx is not None else set()))
-        block = self._read_rows(header.path, info, cols, start, stop)
-        if t_idx is not None:
-            _TimeCheck(header.path, info["skip"], t_unit, 1.0 / fs).feed(
-                start, block[cols.index(t_idx)]
-            )
-        return np.ascontiguousarray(block[cols.index(ch.index)])
+    def _open(self, header: SourceHeader) -> AbstractContextManager[_Layout]:
+        return nullcontext(header.private)  # nothing stays open: each pass opens the file itself
 
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        """All wanted channels of each block together; the time column is checked as it
-        streams (a gap or step → :class:`FormatError` naming the line and the times)."""
-        info = header.private["text"]
-        names = self.wanted(header, names)
-        wanted = [header.channel(n) for n in names]
-        if not wanted:
-            return
-        t_idx, t_unit, _, fs = header.private["time"]
-        cols = sorted({c.index for c in wanted} | ({t_idx} if t_idx is not None else set()))
+    def _interleaved(self, header: SourceHeader) -> bool:
+        return True
+
+    def _check(self, lay: _Layout) -> _TimeCheck | None:
+        if lay.time_column is None:
+            return None
+        return _TimeCheck(lay.path, lay.info["skip"], lay.time_unit, 1.0 / lay.fs_hz)
+
+    def _read(self, state: _Layout, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        # rows start:stop of one column (line ends are counted to start, not parsed), with the
+        # time column checked over them
+        t_idx, index = state.time_column, int(channel.index or 0)
+        cols = sorted({index} | ({t_idx} if t_idx is not None else set()))
+        block = self._read_rows(state.path, state.info, cols, start, stop)
+        check = self._check(state)
+        if check is not None and t_idx is not None:
+            check.feed(start, block[cols.index(t_idx)])
+        return block[cols.index(index)]
+
+    def _frames(
+        self, state: _Layout, columns: Sequence[int], chunk_samples: int
+    ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
+        # all wanted columns of each parsed block together; the time column is checked as it
+        # streams (a gap or step: FormatError naming the line and the times)
+        t_idx = state.time_column
+        cols = sorted(set(columns) | ({t_idx} if t_idx is not None else set()))
         pos = {c: i for i, c in enumerate(cols)}
-        check = (
-            _TimeCheck(header.path, info["skip"], t_unit, 1.0 / fs) if t_idx is not None else None
-        )
+        check = self._check(state)
         total = 0
-        for row, block in self._stream(header.path, info, cols, header.private["rows"]):
-            if check is not None:
+        for row, block in self._stream(state.path, state.info, cols, state.rows):
+            if check is not None and t_idx is not None:
                 check.feed(row, block[pos[t_idx]])
-            for lo in range(0, block.shape[1], chunk_samples):
-                hi = min(lo + chunk_samples, block.shape[1])
-                for ch in wanted:
-                    yield Chunk(ch.name, row + lo, block[pos[ch.index], lo:hi])
+            yield row, {c: block[pos[c]] for c in columns}
             total = row + block.shape[1]
-        if total != header.private["rows"]:
+        if total != state.rows:
             raise FormatError(
-                f"{header.path}: {total} data rows, but {header.private['rows']} lines were "
+                f"{state.path}: {total} data rows, but {state.rows} lines were "
                 "counted (the file changed since its header was read)"
             )
 
     # ------------------------------------------------------------------ writing
 
-    def write(
-        self,
-        path: Path,
-        signals: Sequence[Signal],
-        start_time: datetime | None = None,
-        *,
-        delimiter: str = ",",
-        header: bool = True,
-        time_column: bool = True,
-    ) -> list[Path]:
+    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
+              delimiter: str = ",", header: bool = True, time_column: bool = True) -> list[Path]:
         """Write ``signals`` as delimited text, one row per sample.
 
         Values are written with Python's shortest round-trip repr (floats read back exactly;
@@ -570,20 +574,31 @@ class TextReader(FormatReader):
 
         Parameters
         ----------
-        delimiter
+        path : Path
+            The text file to write (UTF-8, ``\\n`` line ends).
+        signals : sequence of Signal
+            Sharing one sample rate [Hz] and length; names must be unique and not ``time_s``.
+        start_time : datetime or None
+            Kept in the ``# aetool:`` preamble line.
+        delimiter : str
             ``","``, ``"\\t"``, ``";"`` or ``" "``.
-        header
+        header : bool
             Write the header row (channel names); without it, columns are read back as
             ``"0"``, ``"1"``, … and the time needs ``[time] source = 0`` (or ``fs_hz``).
-        time_column
-            Write the ``time_s`` column (else reading back needs ``[time] fs_hz``).
+        time_column : bool
+            Write the ``time_s`` column [s] (else reading back needs ``[time] fs_hz``).
+
+        Returns
+        -------
+        list of Path
+            ``[path]``.
         """
         import pandas as pd
 
         path = Path(path)
         if delimiter not in (",", "\t", ";", " "):
             raise ValueError(f"csv: delimiter {delimiter!r}: expected ',', tab, ';' or ' '")
-        n, fs = single_rate_shape("csv", signals)
+        n, fs = base.single_rate_shape("csv", signals)
         names = [s.name for s in signals]
         if len(set(names)) != len(names) or (time_column and "time_s" in names):
             raise ValueError(f"csv: channel names must be unique and not 'time_s': {names}")
@@ -635,10 +650,10 @@ class _TimeCheck:
         # the failure, described from the plain arrays
         t = t * self.unit if self.unit != 1.0 else t
         if self.last is not None:
-            prev, cur, base = np.concatenate(([self.last], t[:-1])), t, row
+            before, cur, first = np.concatenate(([self.last], t[:-1])), t, row
         else:
-            prev, cur, base = t[:-1], t[1:], row + 1  # base: row of cur[0]
-        d = cur - prev
+            before, cur, first = t[:-1], t[1:], row + 1  # first: row of cur[0]
+        d = cur - before
         ok = np.abs(d - self.step) <= JITTER * self.step
         if not np.isfinite(t).all():
             i = int(np.argmax(~np.isfinite(t)))
@@ -653,7 +668,7 @@ class _TimeCheck:
         else:
             what = f"non-uniform time column (step differs from {self.step:.6g} s by more than {JITTER:.0%})"
         raise FormatError(
-            f"{self.path}: {what} at line {self.skip + base + i + 1}: {prev[i]:.9g} s → "
+            f"{self.path}: {what} at line {self.skip + first + i + 1}: {before[i]:.9g} s → "
             f"{cur[i]:.9g} s; aetool needs uniform sampling"
         )
 

@@ -27,24 +27,17 @@ import re
 import sqlite3
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta, timezone
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    check_file,
-    rate_from_step,
-    require,
-)
+from aetool.formats import base
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
 
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _SIBLING = {".pridb": ".tradb", ".tradb": ".pridb"}
@@ -57,11 +50,6 @@ _BATCH = 256
 MAX_GAP_S = 10.0
 #: samples per transient record the writer uses (Vallen's continuous mode writes short records)
 WRITE_RECORD_SAMPLES = 65536
-
-
-def _oneline(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text[:200]}"
 
 
 def _is_sqlite(path: Path) -> bool:
@@ -79,16 +67,16 @@ def _check_size(path: Path) -> None:
     """
     with open(path, "rb") as fh:
         head = fh.read(100)
-    require(path, len(head) == 100, "truncated Vallen database (incomplete SQLite header)")
+    base.require(path, len(head) == 100, "truncated Vallen database (incomplete SQLite header)")
     page = int.from_bytes(head[16:18], "big")
     page = 65536 if page == 1 else page
     pages = int.from_bytes(head[28:32], "big")
     valid = head[24:28] == head[92:96]  # the page count is only kept when these agree
     size = path.stat().st_size
-    require(path, page >= 512 and size % page == 0,
+    base.require(path, page >= 512 and size % page == 0,
             f"truncated or corrupt Vallen database ({size} bytes, page size {page})")
     if valid and pages:
-        require(path, size >= pages * page,
+        base.require(path, size >= pages * page,
                 f"truncated Vallen database ({size} bytes, header says {pages * page})")
 
 
@@ -96,17 +84,17 @@ def _pair(path: Path) -> tuple[Path, Path | None]:
     """``(tradb, pridb or None)`` for a given path of either kind."""
     path = Path(path)
     suffix = path.suffix.lower()
-    require(path, suffix in _SIBLING, "expected a .pridb or .tradb file")
-    check_file(path, _is_sqlite(path), "not a Vallen database (not an SQLite file)")
+    base.require(path, suffix in _SIBLING, "expected a .pridb or .tradb file")
+    base.check_file(path, _is_sqlite(path), "not a Vallen database (not an SQLite file)")
     _check_size(path)
     sibling = path.with_suffix(_SIBLING[suffix])
     if suffix == ".pridb":
-        require(path, sibling.is_file(), f"missing sibling {sibling.name} (the AE waveforms)")
+        base.require(path, sibling.is_file(), f"missing sibling {sibling.name} (the AE waveforms)")
         return _pair(sibling)[0], path
     if not sibling.is_file():
         return path, None
-    require(sibling, sibling.stat().st_size > 0, "file is empty")
-    require(sibling, _is_sqlite(sibling), "not a Vallen database (not an SQLite file)")
+    base.require(sibling, sibling.stat().st_size > 0, "file is empty")
+    base.require(sibling, _is_sqlite(sibling), "not a Vallen database (not an SQLite file)")
     _check_size(sibling)
     return path, sibling
 
@@ -117,17 +105,51 @@ def _connect(path: Path) -> sqlite3.Connection:
     return con
 
 
-class VallenReader(FormatReader):
+@dataclass(frozen=True, eq=False)
+class _Transient:
+    """A tradb channel: Vallen channel number and, per record in TRAI order, its TRAI, first
+    sample (from the channel's start), sample count and head samples dropped as overlap;
+    ``gaps`` are the zero-filled ``(start, stop)`` sample ranges between records."""
+
+    chan: int
+    trai: np.ndarray
+    start: np.ndarray
+    count: np.ndarray
+    skip: np.ndarray
+    gaps: tuple[tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
+class _Parametric:
+    """A pridb parametric input: its ``ae_data`` column (``"PA0"``, ...)."""
+
+    column: str
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The two databases and where each channel of the header comes from."""
+
+    tradb: Path
+    pridb: Path | None
+    channels: Mapping[str, _Transient | _Parametric]
+
+
+@dataclass(frozen=True)
+class _Open:
+    """The tradb opened by vallenae and a read-only connection to the pridb (if any)."""
+
+    layout: _Layout
+    tra: Any
+    pri: sqlite3.Connection | None
+
+
+class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
+                   description="Vallen AMSY pridb/tradb (SQLite), via vallenae",
+                   requires=("vallenae",), writable=True):
     """Reader and writer of Vallen ``.pridb``/``.tradb`` pairs."""
 
-    name: ClassVar[str] = "vallen"
-    extensions: ClassVar[tuple[str, ...]] = (".pridb", ".tradb")
-    description: ClassVar[str] = "Vallen AMSY pridb/tradb (SQLite), via vallenae"
-    requires: ClassVar[tuple[str, ...]] = ("vallenae",)
-    writable: ClassVar[bool] = True
-
-    def can_read(self, path: Path) -> bool:
-        path = Path(path)
+    def _probe(self, path: Path) -> bool:
         if path.suffix.lower() not in _SIBLING or not _is_sqlite(path):
             return False
         try:
@@ -139,16 +161,14 @@ class VallenReader(FormatReader):
 
     # -- header -----------------------------------------------------------------------------
 
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         tradb, pridb = _pair(path)
-        current = tradb
-        try:
+        with base.library_errors(tradb, "corrupt Vallen database"):  # sqlite3.DatabaseError, KeyError, ...
             channels, private, attrs = self._tradb_channels(tradb)
-            files = [str(tradb)]
-            start_time = None
-            if pridb is not None:
-                current = pridb
+        files = [str(tradb)]
+        start_time = None
+        if pridb is not None:
+            with base.library_errors(pridb, "corrupt Vallen database"):
                 files.insert(0, str(pridb))
                 start_time, zone_note = self._start_time(pridb)
                 if zone_note:
@@ -156,22 +176,14 @@ class VallenReader(FormatReader):
                 par, par_private = self._parametric(pridb, len(channels))
                 channels.extend(par)
                 private.update(par_private)
-            else:
-                attrs["warning"] = f"no sibling {tradb.with_suffix('.pridb').name}: no start time, no parametric inputs"
-        except FormatError:
-            raise
-        except Exception as exc:  # sqlite3.DatabaseError, KeyError, ValueError, ...
-            raise FormatError(f"{current}: corrupt Vallen database ({_oneline(exc)})") from exc
-        require(path, bool(channels), "no AE records or parametric data in the Vallen databases")
+        else:
+            attrs["warning"] = f"no sibling {tradb.with_suffix('.pridb').name}: no start time, no parametric inputs"
+        base.require(path, bool(channels), "no AE records or parametric data in the Vallen databases")
         attrs["files"] = files
-        private["tradb"] = tradb
-        private["pridb"] = pridb
-        return SourceHeader(
-            path=path, format=self.name, channels=tuple(channels), start_time=start_time,
-            reader_version=self.version(), attrs=attrs, private=private,
-        )
+        return self._source_header(path, channels, start_time, attrs,
+                                   _Layout(tradb, pridb, private))
 
-    def _tradb_channels(self, tradb: Path) -> tuple[list[SourceChannel], dict[str, Any], dict[str, Any]]:
+    def _tradb_channels(self, tradb: Path) -> tuple[list[SourceChannel], dict[str, _Transient | _Parametric], dict[str, Any]]:
         from vallenae.io import TraDatabase
 
         with warnings.catch_warnings():
@@ -189,28 +201,28 @@ class VallenReader(FormatReader):
         finally:
             db.close()
         timebase = int(info.get("TimeBase", 0) or 0)
-        require(tradb, timebase > 0, f"TimeBase {timebase} in tr_globalinfo is not a tick rate")
+        base.require(tradb, timebase > 0, f"TimeBase {timebase} in tr_globalinfo is not a tick rate")
         attrs: dict[str, Any] = {"tradb_timebase": timebase}
         per: dict[int, list[tuple]] = {}
         for row in rows:
             per.setdefault(int(row[5]), []).append(row)
         channels: list[SourceChannel] = []
-        private: dict[str, Any] = {}
+        private: dict[str, _Transient | _Parametric] = {}
         for chan in sorted(per):
             recs = per[chan]
             name = f"ch{chan}"
             rates = {int(r[3]) for r in recs}
-            require(tradb, len(rates) == 1 and min(rates) > 0,
+            base.require(tradb, len(rates) == 1 and min(rates) > 0,
                     f"channel {name}: records with sample rates {sorted(rates)} Hz")
             fs = rates.pop()
             factors = {r[4] for r in recs}
-            require(tradb, len(factors) == 1 and None not in factors,
+            base.require(tradb, len(factors) == 1 and None not in factors,
                     f"channel {name}: records with different or missing TR_mV {sorted(map(str, factors))}")
             tr_mv = float(factors.pop())
             trai = np.array([int(r[0]) for r in recs], dtype=np.int64)
             start = np.array([round(float(r[1]) * fs) for r in recs], dtype=np.int64)
             count = np.array([int(r[2]) for r in recs], dtype=np.int64)
-            require(tradb, bool(np.all(count >= 0)), f"channel {name}: negative record length")
+            base.require(tradb, bool(np.all(count >= 0)), f"channel {name}: negative record length")
             if np.any(np.diff(start) < 0):
                 raise FormatError(f"{tradb}: channel {name}: records not in time order by TRAI")
             first = int(start[0])
@@ -250,10 +262,7 @@ class VallenReader(FormatReader):
                 unit="V", scale=tr_mv * 1e-3, offset=0.0, index=len(channels),
                 attrs={**ch_attrs, "role_hint": "ae"},  # an AE system's transient channels are AE
             ))
-            private[name] = {
-                "kind": "tra", "chan": chan, "trai": trai, "start": start - first,
-                "count": count, "skip": skip, "gaps": tuple(gaps),
-            }
+            private[name] = _Transient(chan, trai, start - first, count, skip, tuple(gaps))
         return channels, private, attrs
 
     def _start_time(self, pridb: Path) -> tuple[datetime | None, str]:
@@ -285,7 +294,7 @@ class VallenReader(FormatReader):
                 return wall.replace(tzinfo=tz).astimezone(UTC), ""
         return None, "no date-time marker"
 
-    def _parametric(self, pridb: Path, first_index: int) -> tuple[list[SourceChannel], dict[str, Any]]:
+    def _parametric(self, pridb: Path, first_index: int) -> tuple[list[SourceChannel], dict[str, _Parametric]]:
         with _connect(pridb) as con:
             columns = [r[1] for r in con.execute("PRAGMA table_info(ae_data)")]
             pa = [c for c in columns if re.fullmatch(r"PA\d+", c)]
@@ -310,49 +319,73 @@ class VallenReader(FormatReader):
         t = times / timebase
         d = np.diff(t)
         step = float(np.median(d))
-        require(pridb, step > 0, f"parametric time stamps do not increase (median step {step} s)")
+        base.require(pridb, step > 0, f"parametric time stamps do not increase (median step {step} s)")
         jitter = float(max(d.max() - step, step - d.min()))
         attrs: dict[str, Any] = {"time_jitter_max_s": jitter}
         if jitter > 0.01 * step:
             attrs["warning"] = (f"parametric time stamps not uniform (steps deviate up to "
                                 f"{jitter:.3g} s from the median {step:.6g} s); not resampled")
-        channels, private = [], {}
+        channels: list[SourceChannel] = []
+        private: dict[str, _Parametric] = {}
         for col in pa:
             fac = factors[col]
-            require(pridb, len(fac) == 1, f"parametric {col}: several {col}_mV factors {sorted(map(str, fac))}")
+            base.require(pridb, len(fac) == 1, f"parametric {col}: several {col}_mV factors {sorted(map(str, fac))}")
             mv = fac.pop()
             scale, unit = (float(mv) * 1e-3, "V") if mv is not None else (1.0, "")
             channels.append(SourceChannel(
-                name=col, dtype="float64", n_samples=int(t.size), fs_hz=rate_from_step(step),
+                name=col, dtype="float64", n_samples=int(t.size), fs_hz=base.rate_from_step(step),
                 t0_s=float(t[0]), unit=unit, scale=scale, index=first_index + len(channels),
                 timebase="parametric", attrs={**attrs, "source": "pridb parametric"},
             ))
-            private[col] = {"kind": "par", "column": col}
+            private[col] = _Parametric(col)
         return channels, private
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _check(self, header: SourceHeader, name: str, start: int, stop: int) -> dict[str, Any]:
-        self.check_range(header, name, start, stop)
-        return header.private[name]
+    @contextmanager
+    def _open(self, header: SourceHeader) -> Iterator[_Open]:
+        from vallenae.io import TraDatabase
 
-    def _read_tra(self, db: Any, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        p = self._check(header, name, start, stop)
+        layout: _Layout = header.private
+        with base.library_errors(layout.tradb, "cannot open"):
+            tra = TraDatabase(str(layout.tradb), mode="ro")
+        try:
+            with base.library_errors(layout.pridb or layout.tradb, "cannot open"):
+                pri = _connect(layout.pridb) if layout.pridb is not None else None
+            try:
+                yield _Open(layout, tra, pri)
+            finally:
+                if pri is not None:
+                    pri.close()
+        finally:
+            tra.close()
+
+    def _gaps(self, header: SourceHeader, channel: SourceChannel) -> tuple[tuple[int, int], ...]:
+        src = header.private.channels[channel.name]
+        return src.gaps if isinstance(src, _Transient) else ()
+
+    def _read(self, state: _Open, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        src = state.layout.channels[channel.name]
+        if isinstance(src, _Parametric):
+            return self._read_par(state, src, channel.name, start, stop)
+        return self._read_tra(state, src, channel.name, start, stop)
+
+    def _read_tra(self, state: _Open, p: _Transient, name: str, start: int, stop: int) -> np.ndarray:
+        """Samples ``start:stop``: zeros, overwritten by the records that cover them, which are
+        decoded in batches of :data:`_BATCH`, one record at a time."""
         out = np.zeros(stop - start, dtype=np.int16)
-        if stop == start:
-            return out
-        rs, cnt, skip = p["start"], p["count"], p["skip"]
+        rs, cnt, skip = p.start, p.count, p.skip
         lo = int(np.searchsorted(rs + cnt, start, side="right"))
         hi = int(np.searchsorted(rs, stop, side="left"))
-        tra_path = header.private["tradb"]
+        tra_path = state.layout.tradb
         for b in range(lo, hi, _BATCH):
-            wanted = p["trai"][b:min(hi, b + _BATCH)].tolist()
+            wanted = p.trai[b:min(hi, b + _BATCH)].tolist()
             index = {t: i for i, t in zip(range(b, b + len(wanted)), wanted)}
             got = 0
-            try:
-                for rec in db.iread(trai=wanted, raw=True):
+            with base.library_errors(tra_path, f"cannot decode channel {name!r}"):
+                for rec in state.tra.iread(trai=wanted, raw=True):
                     i = index.get(int(rec.trai))
-                    if i is None or int(rec.channel) != p["chan"]:
+                    if i is None or int(rec.channel) != p.chan:
                         continue
                     data = np.asarray(rec.data)
                     if data.size != cnt[i]:
@@ -365,69 +398,22 @@ class VallenReader(FormatReader):
                     a, e = max(r0, start), min(int(rs[i] + cnt[i]), stop)
                     if e > a:
                         out[a - start:e - start] = data[a - int(rs[i]):e - int(rs[i])]
-            except FormatError:
-                raise
-            except Exception as exc:
-                raise FormatError(f"{tra_path}: cannot decode channel {name!r} ({_oneline(exc)})") from exc
             if got != len(wanted):
                 raise FormatError(f"{tra_path}: channel {name!r}: records missing from the file")
         return out
 
-    def _read_par(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        p = self._check(header, name, start, stop)
-        pridb = header.private["pridb"]
-        try:
-            with _connect(pridb) as con:
-                rows = con.execute(
-                    f'SELECT "{p["column"]}" FROM ae_data WHERE SetType == 1 ORDER BY SetID '
-                    "LIMIT ? OFFSET ?", (stop - start, start)).fetchall()
-        except sqlite3.Error as exc:
-            raise FormatError(f"{pridb}: cannot read {name!r} ({_oneline(exc)})") from exc
+    def _read_par(self, state: _Open, p: _Parametric, name: str, start: int, stop: int) -> np.ndarray:
+        pridb = state.layout.pridb
+        if state.pri is None or pridb is None:
+            raise FormatError(f"{state.layout.tradb}: {name!r}: no pridb to read it from")
+        with base.library_errors(pridb, f"cannot read {name!r}"):
+            rows = state.pri.execute(
+                f'SELECT "{p.column}" FROM ae_data WHERE SetType == 1 ORDER BY SetID '
+                "LIMIT ? OFFSET ?", (stop - start, start)).fetchall()
         data = np.array([np.nan if r[0] is None else r[0] for r in rows], dtype=np.float64)
         if data.size != stop - start:
             raise FormatError(f"{pridb}: {name!r}: {data.size} rows for {start}:{stop}")
         return data
-
-    def _open_tradb(self, header: SourceHeader) -> Any:
-        from vallenae.io import TraDatabase
-
-        path = header.private["tradb"]
-        try:
-            return TraDatabase(str(path), mode="ro")
-        except Exception as exc:
-            raise FormatError(f"{path}: cannot open ({_oneline(exc)})") from exc
-
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        header.channel(name)
-        if header.private[name]["kind"] == "par":
-            return self._read_par(header, name, start, stop)
-        db = self._open_tradb(header)
-        try:
-            return self._read_tra(db, header, name, start, stop)
-        finally:
-            db.close()
-
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        wanted = self.wanted(header, names)
-        db = self._open_tradb(header)
-        try:
-            for name in wanted:
-                p = header.private[name]
-                n = header.channel(name).n_samples
-                for a in range(0, n, chunk_samples):
-                    b = min(a + chunk_samples, n)
-                    if p["kind"] == "par":
-                        yield Chunk(name, a, self._read_par(header, name, a, b))
-                        continue
-                    gaps = tuple((max(g0, a), min(g1, b)) for g0, g1 in p["gaps"] if g0 < b and g1 > a)
-                    yield Chunk(name, a, self._read_tra(db, header, name, a, b), gaps)
-        finally:
-            db.close()
 
     # -- writer -----------------------------------------------------------------------------
 
@@ -436,15 +422,28 @@ class VallenReader(FormatReader):
     ) -> list[Path]:
         """Write int16 AE ``signals`` as a new pridb/tradb pair with vallenae.
 
-        Each signal becomes Vallen channel 1, 2, ... (read back as ``ch1``, ``ch2``, ...) in
-        gap-free records of :data:`WRITE_RECORD_SAMPLES` samples (raw int16, ``TR_mV =
-        scale*1e3``; the offset must be 0), TRAI in time order over all channels. The pridb
-        gets the Resume / date-time / TimeZone (UTC) markers; the sub-second part of
-        ``start_time`` goes into the record times, since Vallen's date marker has 1 s
-        resolution. Parametric inputs are not written (vallenae's fresh pridb has no PA
-        columns or ``PA<i>_mV`` factors).
+        Parametric inputs are not written (vallenae's fresh pridb has no PA columns or
+        ``PA<i>_mV`` factors).
+
+        Parameters
+        ----------
+        path : Path
+            Either name of the pair (``x.pridb`` or ``x.tradb``); both are (re)created.
+        signals : sequence of Signal
+            int16 ADC codes with ``offset`` 0, ``scale`` in V per LSB and an integer rate [Hz].
+            Each becomes Vallen channel 1, 2, ... (read back as ``ch1``, ``ch2``, ...) in
+            gap-free records of :data:`WRITE_RECORD_SAMPLES` samples (``TR_mV = scale*1e3``),
+            TRAI in time order over all channels.
+        start_time : datetime or None
+            The pridb's date-time marker (1 s resolution; the sub-second part goes into the
+            record times), with Resume and TimeZone (UTC) markers.
+
+        Returns
+        -------
+        list of Path
+            The pridb and the tradb.
         """
-        from vallenae.io import MarkerRecord, PriDatabase, TraDatabase, TraRecord
+        from vallenae.io import MarkerRecord, PriDatabase, SetType, TraDatabase, TraRecord
 
         path = Path(path)
         if path.suffix.lower() not in _SIBLING:
@@ -494,10 +493,10 @@ class VallenReader(FormatReader):
                 for k, sig in enumerate(signals, start=1):
                     con.execute('INSERT INTO ae_params (ID, SetupID, Chan, "ADC_µV") VALUES (?,?,?,?)',
                                 (k, 1, k, sig.scale * 1e6))
-            pri.write_marker(MarkerRecord(time=0.0, set_type=4, data="Resume", number=1))
+            pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.LABEL, data="Resume", number=1))
             if wall is not None:
-                pri.write_marker(MarkerRecord(time=0.0, set_type=5,
-                                              data=wall.strftime("%Y-%m-%d %H:%M:%S")))
-                pri.write_marker(MarkerRecord(time=0.0, set_type=4,
-                                              data="TimeZone: +00:00 (UTC)", number=2))
+                pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.DATETIME,
+                                           data=wall.strftime("%Y-%m-%d %H:%M:%S")))
+                pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.LABEL,
+                                           data="TimeZone: +00:00 (UTC)", number=2))
         return [pri_path, tra_path]

@@ -24,23 +24,17 @@ from __future__ import annotations
 import json
 import struct
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
 from aetool.errors import FormatError
-from aetool.formats.base import (
-    DEFAULT_CHUNK_SAMPLES,
-    Chunk,
-    FormatReader,
-    Signal,
-    SourceChannel,
-    SourceHeader,
-    read_block,
-    single_rate_shape,
-)
+from aetool.formats import base
+from aetool.formats.base import FormatReader, Signal, SourceChannel, SourceHeader
 
 WAVE_FORMAT_PCM = 0x0001
 WAVE_FORMAT_IEEE_FLOAT = 0x0003
@@ -59,7 +53,19 @@ def _fail(path: Path, message: str) -> FormatError:
 
 
 def parse_wav(path: Path) -> dict[str, Any]:
-    """Walk the RIFF/RF64 chunk list of ``path``; returns the format and the data location.
+    """Walk the RIFF/RF64 chunk list of ``path`` (chunk headers only, never the samples).
+
+    Parameters
+    ----------
+    path : Path
+        The WAVE file.
+
+    Returns
+    -------
+    dict
+        The ``fmt `` fields (``channels``, ``fs_hz`` [Hz], ``bits``, ``width`` [bytes per
+        sample], ``block_align`` [bytes per frame], ``disk`` dtype, ``float``), the ``data``
+        chunk's byte ``offset`` and ``nbytes``, ``frames``, ``rf64`` and the ``aetl`` ``meta``.
 
     Raises
     ------
@@ -220,25 +226,29 @@ def _int24(frames: np.ndarray) -> np.ndarray:
     return out
 
 
-class WavReader(FormatReader):
+@dataclass(frozen=True)
+class _Data:
+    """Where the ``data`` chunk is and how its frames are stored: byte offset, frame count,
+    channels, bytes per sample (3 for packed 24-bit) and on-disk dtype."""
+
+    offset: int
+    frames: int
+    channels: int
+    width: int
+    disk: np.dtype
+
+
+class WavReader(FormatReader, name="wav", extensions=(".wav",),
+                description="WAVE PCM/float, RIFF and RF64", writable=True, single_rate=True,
+                reuses_buffer=True):
     """WAVE (``.wav``), RIFF or RF64, integer PCM or IEEE float, any channel count."""
 
-    name: ClassVar[str] = "wav"
-    extensions: ClassVar[tuple[str, ...]] = (".wav",)
-    description: ClassVar[str] = "WAVE PCM/float, RIFF and RF64"
-    writable: ClassVar[bool] = True
-    single_rate: ClassVar[bool] = True
+    def _probe(self, path: Path) -> bool:
+        with open(path, "rb") as fh:
+            head = fh.read(12)
+        return head[:4] in (b"RIFF", b"RF64", b"BW64") and head[8:12] == b"WAVE"
 
-    def can_read(self, path: Path) -> bool:
-        try:
-            with open(path, "rb") as fh:
-                head = fh.read(12)
-            return head[:4] in (b"RIFF", b"RF64", b"BW64") and head[8:12] == b"WAVE"
-        except OSError:
-            return False
-
-    def read_header(self, path: Path, options: Mapping[str, Any] | None = None) -> SourceHeader:
-        path = Path(path)
+    def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         if not path.is_file():
             raise FormatError(f"{path}: no such file")
         try:
@@ -284,85 +294,67 @@ class WavReader(FormatReader):
             "wav_format": "float" if info["float"] else "pcm",
             "wav_bits": bits,
         }
-        return SourceHeader(
-            path=path,
-            format=self.name,
-            channels=channels,
-            start_time=start_time,
-            reader_version=self.version(),
-            attrs=attrs,
-            private={"wav": info},
-        )
+        return self._source_header(path, channels, start_time, attrs,
+                                   _Data(info["offset"], info["frames"], n_ch, info["width"], np.dtype(info["disk"])))
 
-    def _frames(
-        self, header: SourceHeader, start: int, stop: int, fh: Any = None, out: np.ndarray | None = None
-    ) -> np.ndarray:
+    def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
+        return base.opened(header, base.open_binary(header.path))
+
+    def _interleaved(self, header: SourceHeader) -> bool:
+        return True
+
+    def _block(self, state: base.Opened, start: int, stop: int, out: np.ndarray | None = None) -> np.ndarray:
         """Frames ``start:stop`` as an (n, channels) array of the raw dtype.
 
         Plain block reads rather than a memory map, so resident memory stays bounded by the
         block size however large the file (see :func:`aetool.formats.base.read_block`).
         """
-        info = header.private["wav"]
-        c, width = info["channels"], info["width"]
-        if fh is None:
-            with open(header.path, "rb") as own:
-                return self._frames(header, start, stop, own, out)
-        offset = info["offset"] + start * c * width
-        if width == 3:
-            raw = read_block(fh, header.path, offset, np.dtype(np.uint8), (stop - start) * c * 3, out)
-            return _int24(raw.reshape(-1, c, 3))
-        raw = read_block(fh, header.path, offset, np.dtype(info["disk"]), (stop - start) * c, out)
-        frames = raw.reshape(-1, c)
-        target = _raw_dtype(info)
-        return frames if frames.dtype == target else frames.astype(target)
+        d: _Data = state.layout
+        offset = d.offset + start * d.channels * d.width
+        if d.width == 3:
+            raw = base.read_block(state.handle, state.path, offset, np.dtype(np.uint8), (stop - start) * d.channels * 3, out)
+            return _int24(raw.reshape(-1, d.channels, 3))
+        frames = base.read_block(state.handle, state.path, offset, d.disk, (stop - start) * d.channels, out)
+        return frames.reshape(-1, d.channels)
 
-    def read_range(self, header: SourceHeader, name: str, start: int, stop: int) -> np.ndarray:
-        ch = header.channel(name)
-        return np.ascontiguousarray(self._frames(header, start, stop)[:, ch.index])
+    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+        return self._block(state, start, stop)[:, int(channel.index or 0)]
 
-    def iter_chunks(
-        self,
-        header: SourceHeader,
-        names: Sequence[str] | None = None,
-        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
-    ) -> Iterator[Chunk]:
-        info = header.private["wav"]
-        names = self.wanted(header, names)
-        wanted = [header.channel(n) for n in names]
-        step = max(1, min(chunk_samples, BLOCK_BYTES // info["block_align"]))
-        buffer: np.ndarray | None = None  # read_block reuses it for every block
-        with open(header.path, "rb") as fh:
-            for start in range(0, info["frames"], step):
-                stop = min(start + step, info["frames"])
-                if buffer is None:
-                    width = 1 if info["width"] == 3 else 0
-                    buffer = np.empty(step * info["channels"] * (3 if width else 1),
-                                      dtype=np.uint8 if width else np.dtype(info["disk"]))
-                block = self._frames(header, start, stop, fh, buffer)  # one sequential read of all channels
-                for ch in wanted:
-                    # a copy, never a view: the block lives in the reused read buffer
-                    yield Chunk(ch.name, start, np.array(block[:, ch.index], order="C", copy=True))
+    def _frames(
+        self, state: base.Opened, columns: Sequence[int], chunk_samples: int
+    ) -> Iterator[tuple[int, Mapping[int, np.ndarray]]]:
+        d: _Data = state.layout
+        step = max(1, min(chunk_samples, BLOCK_BYTES // (d.channels * d.width)))
+        # one sequential read of all channels per block, into one reused buffer
+        buffer = np.empty(step * d.channels * (3 if d.width == 3 else 1), dtype=np.uint8 if d.width == 3 else d.disk)
+        for start in range(0, d.frames, step):
+            block = self._block(state, start, min(start + step, d.frames), buffer)
+            yield start, {c: block[:, c] for c in columns}
 
-    def write(
-        self,
-        path: Path,
-        signals: Sequence[Signal],
-        start_time: datetime | None = None,
-        *,
-        bits: int | None = None,
-        rf64: bool = False,
-    ) -> list[Path]:
+    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
+              bits: int | None = None, rf64: bool = False) -> list[Path]:
         """Write ``signals`` (one rate, one length) as a WAVE file.
 
         Parameters
         ----------
-        bits
+        path : Path
+            The ``.wav`` file to write.
+        signals : sequence of Signal
+            Sharing one whole-number sample rate [Hz] and length; names go to the ``aetl`` chunk.
+        start_time : datetime or None
+            Kept in the ``aetl`` chunk as ISO 8601 text.
+        bits : int or None
             Sample format: 16/24/32 for integer PCM, taken from the data's dtype when ``None``
             (int16 → 16, int32 → 32, float32 → 32-bit float, float64 → 64-bit float). ``24``
             stores int32 data that fits in 24 bits as packed 3-byte samples.
-        rf64
+        rf64 : bool
             Write an RF64 file (``ds64`` chunk) even when the data is below 4 GiB; RF64 is
             chosen anyway when it is needed.
+
+        Returns
+        -------
+        list of Path
+            ``[path]``.
 
         Raises
         ------
@@ -371,7 +363,7 @@ class WavReader(FormatReader):
             out of range.
         """
         path = Path(path)
-        n, fs = single_rate_shape("wav", signals)
+        n, fs = base.single_rate_shape("wav", signals)
         if fs != int(fs) or not 0 < fs <= _U32_MAX:
             raise ValueError(
                 f"wav: sample rate {fs} Hz must be a whole number of Hz (WAVE stores an integer)"
