@@ -25,8 +25,12 @@ from aetool.errors import InputError
 class ArrayLike(Protocol):
     """What a channel's samples can be: ``numpy.ndarray``, ``numpy.memmap``, ``h5py.Dataset``."""
 
-    shape: tuple[int, ...]
-    dtype: np.dtype
+    # read-only properties: an ndarray's shape and dtype are not plain attributes to mypy
+    @property
+    def shape(self) -> tuple[int, ...]: ...
+
+    @property
+    def dtype(self) -> np.dtype: ...
 
     def __getitem__(self, key: Any) -> Any: ...
 
