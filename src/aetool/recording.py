@@ -27,10 +27,14 @@ class ArrayLike(Protocol):
 
     # read-only properties: an ndarray's shape and dtype are not plain attributes to mypy
     @property
-    def shape(self) -> tuple[int, ...]: ...
+    def shape(self) -> tuple[int, ...]:
+        """Number of samples (one axis), as numpy gives it."""
+        ...
 
     @property
-    def dtype(self) -> np.dtype: ...
+    def dtype(self) -> np.dtype:
+        """Sample type as stored (e.g. int16 counts before scaling)."""
+        ...
 
     def __getitem__(self, key: Any) -> Any: ...
 
