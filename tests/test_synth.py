@@ -419,16 +419,26 @@ def test_replace_keeps_validation():
         replace(SynthConfig(), cycles=-3)
 
 
-@pytest.mark.parametrize("fs_hz", [200e3, 500e3])
+@pytest.mark.parametrize("fs_hz", [200e3, 500e3, 2e6])
 def test_low_sample_rates_keep_the_ae_band_under_nyquist(fs_hz):
-    """Below 1 MS/s the 100–400 kHz AE content cannot be represented: it moves under Nyquist."""
+    """Below 1 MS/s the 100–400 kHz AE content cannot be represented: it moves under Nyquist.
+
+    The bursts' tones lie in [lo, hi] with hi = min(390 kHz, 0.45 fs) and lo = min(130 kHz,
+    0.45 hi): the Welch spectrum must peak there and hold > 90 % of the power above 20 kHz in
+    that band (an aliased or mis-scaled carrier puts it elsewhere)."""
     from scipy import signal as sps
 
     result = synthesize(SynthConfig(rpm=1800.0, torque_Nm=40.0, cycles=2, seed=5, fs_hz=fs_hz), single_rate=True)
     ae = result.signal("AE").data.astype(float)
     f, pxx = sps.welch(ae, fs=fs_hz, nperseg=4096)
-    assert f[np.argmax(pxx[f > 20e3]) + np.count_nonzero(f <= 20e3)] < 0.5 * fs_hz
-    assert np.isfinite(ae).all() and ae.std() > 0
+    hi = min(390e3, 0.45 * fs_hz)
+    lo = min(130e3, 0.45 * hi)
+    above = f > 20e3
+    f_peak = f[above][np.argmax(pxx[above])]
+    assert 0.9 * lo <= f_peak <= 1.02 * hi
+    in_band = pxx[(f >= 0.9 * lo) & (f <= 1.02 * hi)].sum() / pxx[above].sum()
+    assert in_band > 0.9
+    assert np.isfinite(ae).all()
 
 
 # ---------------------------------------------------------------- bench impairments

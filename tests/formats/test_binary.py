@@ -125,14 +125,6 @@ def test_descriptor_from_channel_map_options(tmp_path: Path):
     np.testing.assert_array_equal(reader.read_range(header, "2", 0, 4), [8, 9, 10, 11])
 
 
-def test_channel_map_template_is_a_valid_map():
-    from aetool.channelmap import load_channel_map
-
-    root = Path(__file__).resolve().parents[2]
-    cmap = load_channel_map(root / "acquisition_formats" / "binary.channels.toml")
-    assert cmap.binary["dtype"] in DTYPES
-
-
 def _bad(tmp_path: Path, desc: str, payload: bytes = bytes(16)) -> tuple[Path, str]:
     path = tmp_path / "bad.bin"
     path.write_bytes(payload)

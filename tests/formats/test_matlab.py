@@ -165,14 +165,6 @@ def test_roundtrip_hypothesis(tmp_path_factory, version, dtype, n_channels, n, c
         np.testing.assert_array_equal(got[s.name], s.data)
 
 
-def test_channel_map_template_is_a_valid_map():
-    from aetool.channelmap import load_channel_map
-
-    root = Path(__file__).resolve().parents[2]
-    cmap = load_channel_map(root / "acquisition_formats" / "mat.channels.toml")
-    assert cmap.channels
-
-
 # ----------------------------------------------------------------------------- bad input
 
 

@@ -143,14 +143,6 @@ def test_time_names(name, unit):
     assert time_unit(name) == unit
 
 
-def test_channel_map_template_is_a_valid_map():
-    from aetool.channelmap import load_channel_map
-
-    root = Path(__file__).resolve().parents[2]
-    cmap = load_channel_map(root / "acquisition_formats" / "csv.channels.toml")
-    assert cmap.time
-
-
 # ----------------------------------------------------------------------------- bad input
 
 

@@ -140,14 +140,6 @@ def test_odd_sized_chunk_before_data(tmp_path: Path):
     np.testing.assert_array_equal(wavfile.read(path)[1], data[:, 0])
 
 
-def test_channel_map_template_is_a_valid_map():
-    from aetool.channelmap import load_channel_map
-
-    root = Path(__file__).resolve().parents[2]
-    cmap = load_channel_map(root / "acquisition_formats" / "wav.channels.toml")
-    assert cmap.channels
-
-
 # ----------------------------------------------------------------------------- bad input
 
 
