@@ -151,3 +151,30 @@ def test_peak_far_from_tdc_is_a_warning():
     assert any("after TDC" in w and "tdc_offset_deg" in w for w in out.warnings)
     ok = analyse_cycles(BINS, fired(BINS)[None, :], "Pa", settings=CombustionSettings(peg="none"))
     assert ok.warnings == ()
+
+
+@pytest.mark.parametrize(
+    "table",
+    [{"bore_mm": -1.0}, {"stroke_mm": float("nan")}, {"compression_ratio": 0.5}, {"bore_mm": "x"}],
+)
+def test_engine_table_is_judged_as_channel_maps_and_case_files_judge_it(table):
+    """The recording's [engine] attributes (from its channel map) are read by the same keys:
+    what the channel map refuses, the combustion geometry refuses with the same words."""
+    import tomllib
+
+    from aetool.channelmap import parse_channel_map
+    from aetool.errors import InputError
+
+    key, value = next(iter(table.items()))
+    text = f"[engine]\n{key} = {value!r}\n".replace("nan", "nan").replace("'", '"')
+    with pytest.raises(InputError) as from_map:
+        parse_channel_map(text)
+    with pytest.raises(InputError) as from_attrs:
+        EngineGeometry.from_table(tomllib.loads(text)["engine"])
+    assert str(from_map.value).removeprefix("channel map: ") == str(from_attrs.value)
+
+
+def test_engine_table_keeps_defaults_and_ignores_the_operating_point():
+    geom = EngineGeometry.from_table({"bore_mm": 120.0, "rpm": 1800.0, "torque_Nm": 40.0})
+    assert geom.bore_m == pytest.approx(0.120)
+    assert geom.stroke_m == GEOM.stroke_m and geom.compression_ratio == GEOM.compression_ratio

@@ -25,12 +25,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aetool.config import OMIT, Key, Table, check_keys
 from aetool.engine.kinematics import displacement
 from aetool.errors import InputError
 
@@ -38,6 +39,18 @@ from aetool.errors import InputError
 PRESSURE_UNITS = {"pa": 1.0, "kpa": 1e3, "mpa": 1e6, "bar": 1e5, "mbar": 1e2, "psi": 6894.757293168}
 #: a peak pressure outside this window after TDC (°) on fired cycles points at a wrong TDC
 PLAUSIBLE_PEAK_DEG = (-3.0, 25.0)
+
+
+def _geometry_keys() -> tuple[Key, ...]:
+    """The case file's ``[engine]`` geometry keys, filling this module's ``*_m`` fields;
+    left-out keys keep the QCH1125 defaults."""
+    from aetool.lubrication.case import ENGINE_GEOMETRY_KEYS
+
+    return tuple(
+        replace(k, attr=f"{k.field}_m" if k.label == "mm" else k.field, default=OMIT)
+        for k in ENGINE_GEOMETRY_KEYS
+        if k.name != "rpm"
+    )
 
 
 @dataclass(frozen=True)
@@ -50,15 +63,12 @@ class EngineGeometry:
     compression_ratio: float = 18.0
 
     def __post_init__(self) -> None:
-        for key in ("bore_m", "stroke_m", "conrod_m"):
-            value = getattr(self, key)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise InputError(f"engine {key} = {value!r}: expected a length > 0 m")
-        if not (math.isfinite(self.compression_ratio) and self.compression_ratio > 1):
-            raise InputError(f"engine compression_ratio = {self.compression_ratio!r}: expected > 1")
+        # the same keys, ranges and messages as the [engine] table of case files and channel maps
+        check_keys(self, "engine", _geometry_keys())
         if not self.conrod_m > self.stroke_m / 2:
             raise InputError(
-                f"engine conrod_m = {self.conrod_m}: expected > crank radius {self.stroke_m / 2} m"
+                f"[engine] conrod_mm = {self.conrod_m * 1e3:g}: expected > the crank radius "
+                f"{self.stroke_m / 2 * 1e3:g} mm"
             )
 
     @classmethod
@@ -68,22 +78,16 @@ class EngineGeometry:
         Parameters
         ----------
         table : mapping or None
-            ``bore_mm``, ``stroke_mm``, ``conrod_mm`` [mm] and ``compression_ratio`` [−];
-            other keys are ignored. None gives the defaults.
+            ``bore_mm``, ``stroke_mm``, ``conrod_mm`` [mm] and ``compression_ratio`` [−],
+            checked as in a case file; other keys are ignored. None gives the defaults.
 
         Returns
         -------
         EngineGeometry
             Lengths converted to m, checked (> 0, con-rod longer than the crank radius).
         """
-        table = dict(table or {})
-        kw: dict[str, float] = {}
-        for key in ("bore", "stroke", "conrod"):
-            if f"{key}_mm" in table:
-                kw[f"{key}_m"] = float(table[f"{key}_mm"]) * 1e-3
-        if "compression_ratio" in table:
-            kw["compression_ratio"] = float(table["compression_ratio"])
-        return cls(**kw)
+        # read with the shared loader; the table's other keys (rpm, torque, ...) are not ours
+        return cls(**Table(dict(table or {}), "engine").read(_geometry_keys()))
 
     @property
     def displacement_m3(self) -> float:
