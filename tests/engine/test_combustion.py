@@ -166,7 +166,7 @@ def test_engine_table_is_judged_as_channel_maps_and_case_files_judge_it(table):
     from aetool.errors import InputError
 
     key, value = next(iter(table.items()))
-    text = f"[engine]\n{key} = {value!r}\n".replace("nan", "nan").replace("'", '"')
+    text = f"[engine]\n{key} = {value!r}\n".replace("'", '"')
     with pytest.raises(InputError) as from_map:
         parse_channel_map(text)
     with pytest.raises(InputError) as from_attrs:
