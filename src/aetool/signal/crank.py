@@ -523,8 +523,7 @@ def _tooth_edges(enc: Channel, cfg: CrankSettings, diag: dict[str, Any]) -> tupl
         mids = 0.5 * (times[1:] + times[:-1])
         limit = width_deg / pitch * _local_period(times, pol, mids)
         before = times.size
-        # remove_glitches compares per edge, so an array of limits works (annotated float)
-        times, pol = remove_glitches(times, pol, limit)  # type: ignore[arg-type]
+        times, pol = remove_glitches(times, pol, limit)
         times, pol = _drop_narrow_pulses(times, pol)
         diag["glitch_edges_removed"] = int(before - times.size)
     diag["min_pulse_deg"] = width_deg
@@ -1138,8 +1137,8 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
     times, pol, th = detect_edges(enc, threshold, chunk_samples, hysteresis, tracking=True)
     if times.size > 2:
         mids = 0.5 * (times[1:] + times[:-1])
-        # a limit per edge (remove_glitches compares elementwise; it is annotated float)
-        times, pol = remove_glitches(times, pol, 0.2 * _local_period(times, pol, mids))  # type: ignore[arg-type]
+        # a limit per interval between edges: the local pitch follows the speed
+        times, pol = remove_glitches(times, pol, 0.2 * _local_period(times, pol, mids))
     rising = times[pol == 1]
     if rising.size < 20:
         raise InputError(f"encoder channel {enc.name!r}: {rising.size} rising edges; too few to check the wheel "

@@ -398,7 +398,7 @@ def pulse_edges_in(channel: Channel, t_from_s: float, t_to_s: float, mask: list[
     return times, pol
 
 
-def remove_glitches(times: np.ndarray, polarity: np.ndarray, min_pulse_s: float) -> tuple[np.ndarray, np.ndarray]:
+def remove_glitches(times: np.ndarray, polarity: np.ndarray, min_pulse_s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drop both edges of every pulse (or dropout) shorter than ``min_pulse_s``.
 
     A spike (EMI, a single bad sample) that crosses both thresholds makes a rising and a
