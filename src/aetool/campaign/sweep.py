@@ -27,6 +27,7 @@ from aetool.campaign.point import (
 )
 from aetool.campaign.spec import Sweep, load_sweep
 from aetool.progress import progress
+from aetool.progress import status as status_line
 
 # called on the client after each point: (point_id, rows, client or None)
 PointCallback = Callable[[str, list[dict[str, Any]], Any], None]
@@ -252,13 +253,7 @@ def _execute(
             todo.append(task)
     ledger.write()
 
-    bar = progress(
-        total=len(sw.points),
-        desc=f"sweep {sw.name}",
-        unit="point",
-        enabled=show_progress,
-        initial=len(result.kept),
-    )
+    bar: Any = None
 
     def done(task: PointTask, outcome: list[dict[str, Any]] | BaseException) -> None:
         pid = task.point.point_id
@@ -275,10 +270,27 @@ def _execute(
             rows[pid] = outcome
             result.ran.append(pid)
             ledger.mark(pid, "done")
-        bar.update(1)
+        if bar is not None:
+            bar.update(1)
         if on_point is not None:
             on_point(pid, rows[pid], client)
 
+    first: list[PointTask] = []
+    if client is None and todo:
+        # in this process the first point also compiles the solver's kernels on a cold numba
+        # cache (about a minute): it runs before the bar starts, so that the bar's rate and
+        # ETA are those of the points and not of the compiler
+        status_line(f"sweep {sw.name}: first point (compiles the kernels on a first run) ...",
+                    show_progress)
+        first, todo = todo[:1], todo[1:]
+        _run_local(first, done)
+    bar = progress(
+        total=len(sw.points),
+        desc=f"sweep {sw.name}",
+        unit="point",
+        enabled=show_progress,
+        initial=len(result.kept) + len(first),
+    )
     try:
         if client is None:
             _run_local(todo, done)
