@@ -348,10 +348,13 @@ def _run_options(where: str, table: dict[str, Any], base: Case) -> RunOptions:
         step = float(step)
     nodes = table.get("nodes")
     if nodes is not None:
+        from aetool.lubrication.case import NUMERICS_KEYS
+
+        key = next(k for k in NUMERICS_KEYS if k.name == "nodes")  # the case file's own rule
         try:
-            base.with_numerics(nodes=nodes)  # the case's own check of a node count
-        except InputError as exc:
-            raise InputError(str(exc).replace("numerics.nodes", f"{where}.nodes")) from None
+            nodes = key.check(nodes)
+        except ValueError as exc:
+            raise InputError(f"{where}.nodes = {nodes!r}: {exc}") from None
     strips = table.get("strips")
     if strips is not None and (
         isinstance(strips, bool) or not isinstance(strips, int) or strips < 2 or strips % 2
