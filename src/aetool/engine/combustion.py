@@ -536,7 +536,8 @@ class CombustionResult:
         more = ax3.get_legend_handles_labels()
         ax2.legend(lines[0] + more[0], lines[1] + more[1], loc="center right", fontsize="small",
                    title=self.method, title_fontsize="small")
-        fig.tight_layout()
+        if fig.get_layout_engine() is None:  # a caller's figure without a layout engine
+            fig.tight_layout()
         return fig
 
 

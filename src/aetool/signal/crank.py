@@ -346,7 +346,8 @@ class CrankAngle:
         ax.set_ylabel("speed [rev/min]")
         ax.set_title(f"crank speed, mean {self.rpm_mean:.1f} rpm, {self.n_cycles} cycles")
         ax.legend(loc="best")
-        fig.tight_layout()
+        if fig.get_layout_engine() is None:  # a caller's figure without a layout engine
+            fig.tight_layout()
         return fig
 
     def _repr_html_(self) -> str:
