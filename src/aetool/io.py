@@ -8,10 +8,14 @@ the GIL), so hashing costs no extra wall time on a two-core machine.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import os
 import queue
 import threading
+import uuid
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
@@ -427,6 +431,40 @@ def _plan_nbytes(plan: _Plan) -> int:
     return raw + raw // 100
 
 
+def channel_maps(
+    paths: Sequence[Path],
+    channel_map: str | Path | ChannelMap | Sequence[str | Path | ChannelMap | None] | None,
+) -> list[ChannelMap | None]:
+    """One parsed channel map (or ``None``) per input, as :func:`ingest` takes them.
+
+    Parameters
+    ----------
+    paths : sequence of pathlib.Path
+        The inputs.
+    channel_map : str, pathlib.Path, ChannelMap, sequence of those, or None
+        One map for every input, or a list with one per input.
+
+    Returns
+    -------
+    list of ChannelMap or None
+        The maps, parsed, in input order.
+
+    Raises
+    ------
+    InputError
+        A list whose length is not the number of inputs, or a map that cannot be loaded.
+    """
+    if isinstance(channel_map, (list, tuple)):
+        if len(channel_map) != len(paths):
+            raise InputError(
+                f"{len(channel_map)} channel maps for {len(paths)} inputs; expected one per input"
+            )
+        return [_as_channel_map(m) for m in channel_map]
+    if isinstance(channel_map, str | Path | ChannelMap) or channel_map is None:
+        return [_as_channel_map(channel_map)] * len(paths)
+    raise InputError(f"channel map {channel_map!r}: expected a TOML path, a parsed map or one per input")
+
+
 def ingest(
     inputs: Iterable[str | Path],
     store_path: str | Path,
@@ -477,16 +515,7 @@ def ingest(
     store_path = Path(store_path)
     compression_options(compression, np.dtype("int16"))  # validate the name before any work
     paths = [Path(p) for p in inputs]
-    if isinstance(channel_map, (list, tuple)):
-        if len(channel_map) != len(paths):
-            raise InputError(
-                f"{len(channel_map)} channel maps for {len(paths)} inputs; expected one per input"
-            )
-        cmaps = [_as_channel_map(m) for m in channel_map]
-    elif isinstance(channel_map, str | Path | ChannelMap) or channel_map is None:
-        cmaps = [_as_channel_map(channel_map)] * len(paths)
-    else:
-        raise InputError(f"channel map {channel_map!r}: expected a TOML path, a parsed map or one per input")
+    cmaps = channel_maps(paths, channel_map)
     plans = _plan(paths, fmt, cmaps, rec_id)
     try:
         # read, decide and write under one lock: ids read before it could be gone or taken by
@@ -567,6 +596,197 @@ def _write_all(
         result["sha256"] = sha
         results.append(result)
     return results, unchanged
+
+
+# ------------------------------------------------------------- batch ingest: staged recordings
+# A batch ingest (aetool.campaign.batch) converts each input on a worker into a staged file of
+# its own, and the one writer of the store copies the staged recordings into a transaction: a
+# worker never writes the store, and a staged file is complete (renamed into place) or absent.
+
+
+@dataclass(frozen=True)
+class CheckedInput:
+    """An input whose header, channels and sizes were checked before a batch starts.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The input as given.
+    rec_id : str
+        Its recording id.
+    files : tuple of pathlib.Path
+        Every file of the source, in the order their bytes are hashed.
+    nbytes : int
+        Raw bytes of its samples (plus the compression bound), bytes.
+    map_sha256 : str
+        sha256 of the channel map it is ingested with (``""``: none).
+    """
+
+    path: Path
+    rec_id: str
+    files: tuple[Path, ...]
+    nbytes: int
+    map_sha256: str
+
+
+def check_inputs(
+    paths: Sequence[Path], fmt: str | None, cmaps: Sequence[ChannelMap | None], rec_id: str | None
+) -> list[CheckedInput]:
+    """Check every input as :func:`ingest` does before it writes anything (no samples read).
+
+    Parameters
+    ----------
+    paths : sequence of pathlib.Path
+        The inputs.
+    fmt : str or None
+        Format name; detected when ``None``.
+    cmaps : sequence of ChannelMap or None
+        One channel map (or ``None``) per input.
+    rec_id : str or None
+        Recording id (one input only).
+
+    Returns
+    -------
+    list of CheckedInput
+        One per input, in order.
+
+    Raises
+    ------
+    InputError
+        An unreadable header, a bad channel, an impossible size or a repeated recording id.
+    """
+    plans = _plan(paths, fmt, cmaps, rec_id)
+    for plan in plans:  # the hash is the task's work; only the header was needed here
+        plan.hasher.cancel()
+    return [
+        CheckedInput(p.path, p.rec_id, tuple(source_files(p.header)), _plan_nbytes(p), map_sha256(p.cmap))
+        for p in plans
+    ]
+
+
+def existing_recordings(store_path: str | Path) -> dict[str, dict[str, Any]]:
+    """What a store holds, as a re-ingest compares it (call it under the store's lock).
+
+    Parameters
+    ----------
+    store_path : str or pathlib.Path
+        The store (absent: empty).
+
+    Returns
+    -------
+    dict
+        Recording id to ``{"sha256", "source", "map_sha256"}`` of the source it holds.
+    """
+    return _existing(Path(store_path))
+
+
+class _StageWriter(StoreWriter):
+    """A recording written into a staged file's ``/recording`` group instead of a store."""
+
+    def __init__(self, f: h5py.File):
+        self.file = f
+
+    def ids(self) -> list[str]:
+        return []
+
+    def generation(self, rec_id: str) -> int | None:
+        return None
+
+    def new_recording(self, rec_id: str, need_bytes: int = 0) -> h5py.Group:
+        return self.file.create_group("recording")
+
+
+def stage_recording(
+    path: str | Path,
+    staged: str | Path,
+    fmt: str | None = None,
+    channel_map: ChannelMap | None = None,
+    rec_id: str | None = None,
+    compression: str = DEFAULT_COMPRESSION,
+    chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
+) -> dict[str, Any]:
+    """Read and convert one input into a staged HDF5 file, as :func:`ingest` would store it.
+
+    The file holds ``/recording`` with the channels and attributes the store's recording group
+    gets (all but its generation, which the store's writer gives); it is written under a
+    temporary name and renamed to ``staged`` when complete, so a task that dies leaves no
+    ``staged`` file, and one run again replaces it whole.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The acquisition file.
+    staged : str or pathlib.Path
+        Where the staged file goes (its folder must exist).
+    fmt : str or None
+        Format name; detected when ``None``.
+    channel_map : ChannelMap or None
+        The input's parsed channel map.
+    rec_id : str or None
+        Recording id; default the file's stem.
+    compression : str
+        Dataset compression (see :func:`ingest`).
+    chunk_samples : int
+        Samples per channel read and written at a time, samples.
+
+    Returns
+    -------
+    dict
+        The ingest record of the recording (``id``, ``source``, ``format``, ``sha256``,
+        ``channels``, ``warnings``) plus ``reader_warnings`` (the readers' warnings, one line
+        each) and ``nbytes`` (its raw sample bytes).
+    """
+    staged = Path(staged)
+    plan = _plan([Path(path)], fmt, [channel_map], rec_id)[0]
+    tmp = staged.with_name(f".{staged.name}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UserWarning)
+            with h5py.File(tmp, "w") as f, progress(enabled=False) as bar:
+                result, group = _write_recording(
+                    _StageWriter(f), plan, None, plan.cmap, compression, chunk_samples, bar
+                )
+                sha = plan.hasher.value()
+                group.attrs["source_sha256"] = sha  # set after the others, as ingest does
+                result["sha256"] = sha
+        os.replace(tmp, staged)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    finally:
+        plan.hasher.cancel()
+    result["reader_warnings"] = [" ".join(str(w.message).split()) for w in caught]
+    result["nbytes"] = _plan_nbytes(plan)
+    return result
+
+
+def adopt_staged(w: StoreWriter, rec_id: str, staged: str | Path, need_bytes: int = 0) -> None:
+    """Copy a staged recording (:func:`stage_recording`) into an open store transaction.
+
+    The channels are copied as HDF5 objects (same chunks, compression, bytes and attributes)
+    and the recording's attributes with their exact HDF5 types; the store's writer gives the
+    recording its generation.
+
+    Parameters
+    ----------
+    w : StoreWriter
+        The open transaction.
+    rec_id : str
+        Recording id (replaces one of that id when the transaction ends).
+    staged : str or pathlib.Path
+        The staged file.
+    need_bytes : int
+        Bytes of samples it holds, reserved before the copy, bytes.
+    """
+    g = w.new_recording(rec_id, need_bytes)
+    with h5py.File(staged, "r") as f:
+        src = f["recording"]
+        f.copy(src["channels"], g, name="channels")
+        for key in src.attrs:
+            if key in g.attrs:
+                del g.attrs[key]
+            g.attrs.create(key, src.attrs[key], dtype=src.attrs.get_id(key).dtype)
 
 
 class LazySourceArray:

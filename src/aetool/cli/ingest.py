@@ -7,6 +7,7 @@ import math
 import sys
 import warnings
 
+from aetool.campaign.options import add_cluster_arguments
 from aetool.cli._common import add_json_flag, print_json
 from aetool.store import (
     COMPRESSIONS,
@@ -69,6 +70,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"layout of a new store (default {NEW_STORE_LAYOUT}; linked: an index plus one file per "
                    "recording, so a write costs the same however much the store holds; an existing store keeps its own)")
     add_wait_flag(p, DEFAULT_WAIT_S)
+    add_cluster_arguments(
+        p,
+        "read and convert each input in its own task (this process alone writes the store, in "
+        "batches)",
+        resume_help="complete an interrupted ingest: inputs already in the store under the same "
+        "id with the same sha256 are kept, not read again (default: off; they are then reported "
+        "as unchanged)",
+    )
     add_json_flag(p)
     p.set_defaults(run=run)
 
@@ -84,18 +93,28 @@ def run(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 (bad input raises :class:`aetool.errors.InputError`, exit 2).
+        0; 2 when inputs of a batch failed (the others are committed); other bad input
+        raises :class:`aetool.errors.InputError` (exit 2, nothing written).
     """
     from aetool.channelmap import beside
     from aetool.io import ingest
 
     # without --channels, each input takes the map beside it (<stem>.channels.toml), if any
     channel_map = args.channels or [beside(p) for p in args.inputs]
+    batch = args.resume or args.scheduler is not None or (args.workers or 1) > 1
     with warnings.catch_warnings(record=True) as caught:  # readers' warnings: one line each
         warnings.simplefilter("always", UserWarning)
-        result = ingest(args.inputs, args.output, fmt=args.format, channel_map=channel_map,
-                        rec_id=args.rec_id, force=args.force, compression=args.compression,
-                        wait_s=args.wait, layout=args.layout)
+        if batch:
+            from aetool.campaign.batch import ingest_batch
+
+            result = ingest_batch(args.inputs, args.output, fmt=args.format, channel_map=channel_map,
+                                  rec_id=args.rec_id, force=args.force, compression=args.compression,
+                                  wait_s=args.wait, layout=args.layout, workers=args.workers,
+                                  scheduler=args.scheduler, resume=args.resume)
+        else:
+            result = ingest(args.inputs, args.output, fmt=args.format, channel_map=channel_map,
+                            rec_id=args.rec_id, force=args.force, compression=args.compression,
+                            wait_s=args.wait, layout=args.layout)
     for w in caught:
         print(f"aetool: warning: {' '.join(str(w.message).split())}", file=sys.stderr)
     for rec in result["recordings"]:
@@ -104,10 +123,20 @@ def run(args: argparse.Namespace) -> int:
     for item in result["unchanged"]:
         print(f"aetool: {item['source']} is already in {args.output} as {item['id']!r} "
               "(same sha256): nothing to do", file=sys.stderr)
+    for item in result.get("kept", []):
+        print(f"aetool: {item['source']} kept: already ingested as {item['id']!r} (same sha256)",
+              file=sys.stderr)
     if args.json:
         print_json(result)
     else:
         for rec in result["recordings"]:
             chans = ", ".join(f"{c['name']}({c['role']})" for c in rec["channels"])
             print(f"{rec['id']}: {rec['format']} {rec['source']} -> {args.output} [{chans}]")
+    failed = result.get("failed", {})
+    for source, message in failed.items():
+        print(f"aetool: {source}: {message}", file=sys.stderr)
+    if failed:
+        print(f"aetool: {len(failed)} input(s) not ingested; the others are in {args.output} "
+              "(run again with --resume once fixed)", file=sys.stderr)
+        return 2
     return 0

@@ -14,6 +14,7 @@ import argparse
 import sys
 import warnings
 
+from aetool.campaign.options import add_cluster_arguments
 from aetool.cli._common import add_json_flag, print_json
 from aetool.cli.ingest import add_wait_flag
 from aetool.errors import InputError
@@ -47,6 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="crank-angle window, deg 0-720 (repeatable; replaces the config's "
                         "[events] windows; default 350 370 and 375 385)")
     add_wait_flag(p, DEFAULT_WAIT_S)
+    add_cluster_arguments(p, "process each recording in its own task (this process writes the products)")
     add_json_flag(p)
     p.set_defaults(run=run)
 
@@ -110,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         results = process_store(args.store, [args.rec_id] if args.rec_id else None, config,
-                                progress=True, windows=args.window, wait_s=args.wait)
+                                progress=True, windows=args.window, wait_s=args.wait,
+                                workers=args.workers, scheduler=args.scheduler)
     for w in caught:
         print(f"aetool: warning: {w.message}", file=sys.stderr)
     records = [r.summary() for r in results]

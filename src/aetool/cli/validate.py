@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from aetool.campaign.options import add_cluster_arguments
 from aetool.cli._common import add_json_flag, print_json
 
 
@@ -47,6 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--report", metavar="DIR", help="also write the HTML report to DIR/index.html (default: no report)")
     add_force_arg(p)
+    add_cluster_arguments(p, "score each (recording, run) pair in its own task")
     add_json_flag(p)
     p.set_defaults(run=run)
 
@@ -143,16 +145,34 @@ def run(args: argparse.Namespace) -> int:
     threshold = DEFAULT_FAIL_UNDER if args.fail_under is None else args.fail_under
     if args.report:
         check_report_dir(args.report, args.force)
-    result = validate_pairs(
-        args.store,
-        run_paths(args.runs),
-        rec_id=args.rec_id,
-        model=args.model,
-        windows=windows,
-        margin_deg=DEFAULT_MARGIN_DEG if args.margin is None else args.margin,
-        fail_under=threshold,
-        force=args.force,
-    )
+    margin_deg = DEFAULT_MARGIN_DEG if args.margin is None else args.margin
+    workers, scheduler = args.workers, args.scheduler
+    if scheduler is not None or (workers or 1) > 1:
+        from aetool.campaign.batch import validate_batch
+
+        result = validate_batch(
+            args.store,
+            run_paths(args.runs),
+            rec_id=args.rec_id,
+            model=args.model,
+            windows=windows,
+            margin_deg=margin_deg,
+            fail_under=threshold,
+            force=args.force,
+            workers=workers,
+            scheduler=scheduler,
+        )
+    else:
+        result = validate_pairs(
+            args.store,
+            run_paths(args.runs),
+            rec_id=args.rec_id,
+            model=args.model,
+            windows=windows,
+            margin_deg=margin_deg,
+            fail_under=threshold,
+            force=args.force,
+        )
     payload = result.to_json()
     if args.report:
         payload["report"] = str(write_report(result, args.report, force=args.force))

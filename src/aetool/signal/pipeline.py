@@ -828,6 +828,10 @@ def process_store(
     progress: bool = True,
     windows: Sequence[Sequence[float]] | None = None,
     wait_s: float | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    retries: int = 2,
 ) -> list[ProcessResult]:
     """Run the pipeline on recordings of a store and write ``/recordings/<id>/processed``.
 
@@ -854,6 +858,17 @@ def process_store(
         Event windows overriding the configuration's, deg.
     wait_s : float or None
         Longest wait for another writer's lock, s.
+    workers : int or None
+        ``N > 1``: each recording processed by a task on a local cluster of N single-threaded
+        worker processes (:func:`aetool.campaign.cluster.client_for`); ``None`` or 1: in this
+        process. The workers only read the store; this process writes the products.
+    scheduler : str or None
+        Address of an existing dask.distributed scheduler to process the recordings on (the
+        store must be on a file system its workers share).
+    client : distributed.Client or None
+        An already connected client to use instead of ``workers`` / ``scheduler``.
+    retries : int
+        Times the scheduler retries a recording whose task raised.
 
     Returns
     -------
@@ -869,18 +884,33 @@ def process_store(
     )
 
     cfg = (config or PipelineConfig()).with_windows(windows)
-    results = []
+    results: list[ProcessResult] = []
     read_generation: dict[str, int] = {}
-    with open_store(store_path) as store:
-        for rec_id in (list(rec_ids) if rec_ids else store.ids):
-            check_name(rec_id, "--id")
-            read_generation[rec_id] = store.generation(rec_id)
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                result = run(store.recording(rec_id), cfg, progress=progress)
-            for w in caught:
-                warnings.warn(f"{rec_id}: {w.message}", stacklevel=2)
-            results.append(result)
+    batch = client is not None or scheduler is not None or (workers is not None and workers > 1)
+    if batch:
+        from aetool.campaign.batch import batch_client, process_batch
+        from aetool.campaign.cluster import check_request
+
+        if client is None:
+            check_request(workers, scheduler)
+        with open_store(store_path) as store:
+            ids = list(rec_ids) if rec_ids else store.ids
+            for rec_id in ids:
+                check_name(rec_id, "--id")
+                store.generation(rec_id)  # an unknown id: refused before a cluster starts
+        with batch_client(client, workers, scheduler) as c:
+            results, read_generation = process_batch(store_path, ids, cfg, c, retries, progress)
+    else:
+        with open_store(store_path) as store:
+            for rec_id in (list(rec_ids) if rec_ids else store.ids):
+                check_name(rec_id, "--id")
+                read_generation[rec_id] = store.generation(rec_id)
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    result = run(store.recording(rec_id), cfg, progress=progress)
+                for w in caught:
+                    warnings.warn(f"{rec_id}: {w.message}", stacklevel=2)
+                results.append(result)
     trees = [result.to_tree() for result in results]
     need = sum(tree_nbytes(tree) for tree in trees)  # space reserved before anything is written
     with transaction(store_path, DEFAULT_WAIT_S if wait_s is None else wait_s, need_bytes=need) as writer:
