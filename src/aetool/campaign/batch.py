@@ -30,8 +30,9 @@ from aetool.campaign.cluster import check_request, client_for
 from aetool.errors import InputError, StoreError
 from aetool.progress import progress
 
-#: a finished recording is committed at once when the last commit is this old, else with the
-#: next one: a commit of a single-file store copies the store, so not one per recording
+#: a finished recording is committed at once when the last commit is this old (the first one
+#: always), else with the next one: a commit of a single-file store copies the whole store, so
+#: not one commit per recording
 COMMIT_INTERVAL_S = 1.0
 
 # called on the client after each task: (tasks done, client or None)
@@ -435,7 +436,7 @@ def _ingest_tasks(
     """Run the stage tasks and commit their recordings in input order, in batches."""
     ready: dict[int, dict[str, Any] | None] = {}  # task number -> staged record (None: failed)
     next_n = 0  # the first task number not committed yet
-    last_commit = time.monotonic()
+    last_commit = float("-inf")  # the first finished recording is committed at once
 
     def commit_ready() -> None:
         # the finished prefix of the input order: a recording waits for the ones before it
