@@ -525,7 +525,7 @@ def _commit(
 # ----------------------------------------------------------------------------------- process
 
 
-def process_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, list[str]]:
+def process_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, list[str], Any]:
     """One process task: run the pipeline on one recording, reading the store (on a worker).
 
     Parameters
@@ -541,7 +541,9 @@ def process_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, l
     -------
     tuple
         The :class:`aetool.signal.pipeline.ProcessResult`, the recording's generation as it
-        was read, and the warnings raised while processing (one line each).
+        was read, the warnings raised while processing (one line each), and the products as
+        the store writes them (``result.to_tree()``: its statistics are work for the worker,
+        not for the one writer).
     """
     from aetool.signal.pipeline import run
     from aetool.store import open_store
@@ -551,7 +553,8 @@ def process_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, l
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             result = run(store.recording(rec_id), config, progress=False)
-    return result, generation, [str(w.message) for w in caught]
+        tree = result.to_tree()
+    return result, generation, [str(w.message) for w in caught], tree
 
 
 def process_batch(
@@ -562,7 +565,7 @@ def process_batch(
     retries: int = 2,
     show_progress: bool = True,
     on_task: TaskCallback | None = None,
-) -> tuple[list[Any], dict[str, int]]:
+) -> tuple[list[Any], dict[str, int], list[Any]]:
     """Process recordings of a store, one task each; the products come back to this process.
 
     Parameters
@@ -585,7 +588,8 @@ def process_batch(
     Returns
     -------
     tuple
-        The ProcessResults in ``rec_ids`` order, and each recording's generation as read.
+        The ProcessResults in ``rec_ids`` order, each recording's generation as read, and
+        their product trees (what ``write_processed`` takes), in the same order.
 
     Raises
     ------
@@ -602,14 +606,15 @@ def process_batch(
     for i in range(len(rec_ids)):
         if isinstance(outcomes[i], BaseException):
             raise outcomes[i]
-    results, generations = [], {}
+    results, generations, trees = [], {}, []
     for i, rid in enumerate(rec_ids):
-        result, generation, messages = outcomes[i]
+        result, generation, messages, tree = outcomes[i]
         for message in messages:
             warnings.warn(f"{rid}: {message}", stacklevel=2)
         results.append(result)
         generations[rid] = generation
-    return results, generations
+        trees.append(tree)
+    return results, generations, trees
 
 
 # ---------------------------------------------------------------------------------- validate

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import warnings
 from collections.abc import Iterator
 from typing import Any
 
@@ -116,14 +117,17 @@ def client_for(
         finally:
             client.close()
         return
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        env=WORKER_ENV,
-        silence_logs=logging.WARNING,
-    )
+    with warnings.catch_warnings():
+        # the scheduler's HTTP port moves on when another cluster holds 8787: nothing to report
+        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            env=WORKER_ENV,
+            silence_logs=logging.WARNING,
+        )
     try:
         with Client(cluster) as client:
             yield client

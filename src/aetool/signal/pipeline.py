@@ -899,7 +899,7 @@ def process_store(
                 check_name(rec_id, "--id")
                 store.generation(rec_id)  # an unknown id: refused before a cluster starts
         with batch_client(client, workers, scheduler) as c:
-            results, read_generation = process_batch(store_path, ids, cfg, c, retries, progress)
+            results, read_generation, trees = process_batch(store_path, ids, cfg, c, retries, progress)
     else:
         with open_store(store_path) as store:
             for rec_id in (list(rec_ids) if rec_ids else store.ids):
@@ -911,7 +911,7 @@ def process_store(
                 for w in caught:
                     warnings.warn(f"{rec_id}: {w.message}", stacklevel=2)
                 results.append(result)
-    trees = [result.to_tree() for result in results]
+        trees = [result.to_tree() for result in results]
     need = sum(tree_nbytes(tree) for tree in trees)  # space reserved before anything is written
     with transaction(store_path, DEFAULT_WAIT_S if wait_s is None else wait_s, need_bytes=need) as writer:
         for result in results:

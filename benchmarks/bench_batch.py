@@ -1,0 +1,194 @@
+"""Batch benchmark: ingest + process of simulated recordings in this process versus 2 workers.
+
+Run: ``python benchmarks/bench_batch.py [--recordings 8] [--cycles 4] [--repeat 2]``.
+Prints
+
+- the serial batch (``aetool.io.ingest`` then ``process_store``, in this process, kernels
+  loaded beforehand) and the same batch on a local dask cluster of 2 single-threaded workers
+  (``ingest_batch`` and ``process_store(client=...)``; the cluster started and warmed up
+  beforehand), wall-clock, alternated ``--repeat`` times so that a change in the machine's
+  load hits both, and the speed-up of the best runs; whether the stores are identical;
+- the CPU time each side used (this process; each worker; the client's own share in the
+  batch, which copies the staged recordings into the store and writes the products) and the
+  speed-up that CPU time allows, serial CPU / (busiest worker's CPU + the client's): what an
+  otherwise idle machine would show, less the scheduling overhead;
+- the cluster's start-up and warm-up time;
+- the scheduler's overhead per task: N trivial tasks mapped and gathered (throughput), and
+  sequential submit-and-wait round trips (latency).
+
+The recordings are ``aetool synth`` CSV files (1 MHz AE, 60-2 wheel with ±10 % tooth
+modulation and a glitch pulse per revolution, 20 rpm/s ramp) at four operating points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+POINTS = ((1800, 40), (1800, 10), (1000, 40), (1000, 10))
+
+
+def _identity(x: int) -> int:
+    return x
+
+
+def _cpu_s() -> float:
+    """CPU time (user + system) this process has used [s]."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _warm(store: str) -> float:
+    """Import aetool and load the kernels in this process (a worker): process one recording
+    of ``store`` without writing [s]."""
+    t = time.perf_counter()
+    from aetool.signal.pipeline import PipelineConfig, run
+    from aetool.store import open_store
+
+    with open_store(store) as s:
+        run(s.recording(s.ids[0]), PipelineConfig(), progress=False)
+    return time.perf_counter() - t
+
+
+def _cli(*argv: object) -> None:
+    from aetool.cli import main
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = main([str(a) for a in argv])
+    if code != 0:
+        raise SystemExit(f"aetool {' '.join(map(str, argv))}: exit {code}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--recordings", type=int, default=8)
+    ap.add_argument("--cycles", type=int, default=4)
+    ap.add_argument("--repeat", type=int, default=2, help="alternated serial/parallel runs")
+    ap.add_argument("--tasks", type=int, default=400, help="trivial tasks for the overhead")
+    args = ap.parse_args()
+    os.environ.setdefault("AETOOL_PROGRESS", "0")
+    sys.path.insert(0, str(ROOT / "tests" / "campaign"))
+
+    from batch_support import same_stores
+
+    from aetool.campaign import client_for
+    from aetool.campaign.batch import ingest_batch
+    from aetool.io import ingest
+    from aetool.signal.pipeline import process_store
+
+    print(
+        f"{args.recordings} recordings of {args.cycles} cycles at 1 MHz; load average before: "
+        f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        inputs = []
+        for i in range(args.recordings):
+            rpm, torque = POINTS[i % len(POINTS)]
+            path = root / f"rec{i}.csv"
+            _cli(
+                "synth",
+                "-o",
+                path,
+                "--cycles",
+                args.cycles,
+                "--seed",
+                i,
+                "--rpm",
+                rpm,
+                "--torque",
+                torque,
+                "--tooth-modulation",
+                "0.1",
+                "--glitches-per-rev",
+                "1",
+                "--ramp",
+                "20",
+            )
+            inputs.append(path)
+        maps = [p.with_suffix(".channels.toml") for p in inputs]
+        mb = sum(p.stat().st_size for p in inputs) / 1e6
+        print(f"inputs: {mb:.1f} MB of CSV")
+        warm = root / "warm.h5"
+        ingest(inputs[:1], warm, channel_map=maps[:1])
+        _warm(str(warm))
+
+        t = time.perf_counter()
+        with client_for(workers=2) as client:
+            client.wait_for_workers(2)
+            t_up = time.perf_counter() - t
+            client.run(_warm, str(warm))
+            t_ready = time.perf_counter() - t
+
+            serial_s, par_s, serial_cpu, worker_cpu, client_cpu = [], [], [], [], []
+            same = True
+            for i in range(args.repeat):
+                s_store, p_store = root / f"serial{i}.h5", root / f"par{i}.h5"
+                c0, t = _cpu_s(), time.perf_counter()
+                ingest(inputs, s_store, channel_map=maps)
+                process_store(s_store, progress=False)
+                serial_s.append(time.perf_counter() - t)
+                serial_cpu.append(_cpu_s() - c0)
+
+                before = client.run(_cpu_s)
+                c0, t = _cpu_s(), time.perf_counter()
+                ingest_batch(inputs, p_store, channel_map=maps, client=client, show_progress=False)
+                process_store(p_store, progress=False, client=client)
+                par_s.append(time.perf_counter() - t)
+                client_cpu.append(_cpu_s() - c0)
+                after = client.run(_cpu_s)
+                worker_cpu.append([after[w] - before[w] for w in sorted(before)])
+                same &= same_stores(s_store, p_store) is None
+                print(
+                    f"run {i + 1}: serial {serial_s[-1]:6.2f} s (CPU {serial_cpu[-1]:.2f} s), "
+                    f"2 workers {par_s[-1]:6.2f} s (CPU workers "
+                    f"{', '.join(f'{c:.2f}' for c in worker_cpu[-1])} s, client "
+                    f"{client_cpu[-1]:.2f} s) -> {serial_s[-1] / par_s[-1]:.2f}x; "
+                    f"load {os.getloadavg()[0]:.2f}"
+                )
+
+            client.gather(client.map(_identity, range(20), pure=False))  # warm the path
+            t = time.perf_counter()
+            client.gather(client.map(_identity, range(args.tasks), pure=False))
+            t_map = time.perf_counter() - t
+            n_rt = 50
+            t = time.perf_counter()
+            for i in range(n_rt):
+                client.submit(_identity, i, pure=False).result()
+            t_rt = time.perf_counter() - t
+
+    best_serial, best_par = min(serial_s), min(par_s)
+    cpu_limit = min(
+        s / (max(w) + c) for s, w, c in zip(serial_cpu, worker_cpu, client_cpu, strict=True)
+    )
+    print(
+        f"best serial {best_serial:.2f} s, best 2 workers {best_par:.2f} s -> speed-up "
+        f"{best_serial / best_par:.2f}x (target >= 1.7x); stores identical: {same}"
+    )
+    print(
+        "speed-up the CPU time allows (serial CPU / (busiest worker CPU + client CPU)): "
+        f"{cpu_limit:.2f}x"
+    )
+    print(
+        f"cluster start {t_up:.2f} s + worker warm-up (import, cached JIT) "
+        f"{t_ready - t_up:.2f} s; speed-up including them {best_serial / (best_par + t_ready):.2f}x"
+    )
+    print(
+        f"scheduler overhead: {args.tasks} trivial tasks mapped+gathered in {t_map:.3f} s "
+        f"= {t_map / args.tasks * 1e3:.2f} ms/task; submit-and-wait round trip "
+        f"{t_rt / n_rt * 1e3:.2f} ms/task"
+    )
+    print(f"load average after: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
