@@ -205,3 +205,45 @@ def test_bad_worker_count_and_both_options_are_refused(recordings, tmp_path):
     )
     assert code == 2 and "exclude each other" in err
     assert not (tmp_path / "s.h5").exists()
+
+
+def test_an_input_that_fails_in_its_task_is_left_out_whole(recordings, client, tmp_path):
+    from aetool.campaign.batch import ingest_batch
+
+    inputs, serial = recordings
+    # a value that is no number half-way through: the header reads, the task fails (retried)
+    data = inputs[1].read_bytes()
+    cut = data.index(b"\n", len(data) // 2) + 1
+    bad = tmp_path / "bad.csv"
+    bad.write_bytes(data[:cut] + b"0.5,abc,1,2,3\n" + data[cut:])
+    shutil.copy(inputs[1].with_suffix(".channels.toml"), tmp_path / "bad.channels.toml")
+    batch = [inputs[0], bad, inputs[2]]
+    store = tmp_path / "partial.h5"
+    res = ingest_batch(batch, store, channel_map=_maps(batch), client=client, show_progress=False)
+    assert list(res["failed"]) == [str(bad)]
+    assert "bad.csv" in res["failed"][str(bad)] and "abc" in res["failed"][str(bad)]
+    assert [r["id"] for r in res["recordings"]] == [inputs[0].stem, inputs[2].stem]
+    with h5py.File(store, "r") as f, h5py.File(serial, "r") as ref:
+        assert sorted(f["recordings"]) == [inputs[0].stem, inputs[2].stem]  # nothing of bad
+        for rid in f["recordings"]:
+            a, b = f["recordings"][rid], ref["recordings"][rid]
+            assert a.attrs["source_sha256"] == b.attrs["source_sha256"]
+            for name in a["channels"]:
+                assert a["channels"][name][()].tobytes() == b["channels"][name][()].tobytes()
+    assert not list(tmp_path.glob(".partial.h5.staging*"))
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_cli_batch_ingest_exits_2_naming_the_failed_input(recordings, tmp_path):
+    inputs, _ = recordings
+    bad = tmp_path / "bad.csv"
+    data = inputs[0].read_bytes()
+    cut = data.index(b"\n", len(data) // 2) + 1
+    bad.write_bytes(data[:cut] + b"0.5,abc,1,2,3\n" + data[cut:])
+    store = tmp_path / "s.h5"
+    # --resume alone runs the batch in this process (tasks one after the other)
+    code, out, err = cli("ingest", inputs[1], bad, "-o", store, "--resume", "--json")
+    assert code == 2
+    res = json.loads(out)
+    assert [r["id"] for r in res["recordings"]] == [inputs[1].stem]
+    assert f"aetool: {bad}:" in err and "--resume" in err

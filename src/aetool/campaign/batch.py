@@ -35,6 +35,9 @@ from aetool.progress import progress
 #: not one commit per recording
 COMMIT_INTERVAL_S = 1.0
 
+#: ... or when it is this many times as old as the last commit took, if that is longer
+COMMIT_SPACING = 4.0
+
 # called on the client after each task: (tasks done, client or None)
 TaskCallback = Callable[[int, Any], None]
 
@@ -437,21 +440,26 @@ def _ingest_tasks(
     ready: dict[int, dict[str, Any] | None] = {}  # task number -> staged record (None: failed)
     next_n = 0  # the first task number not committed yet
     last_commit = float("-inf")  # the first finished recording is committed at once
+    # a commit that took long (a big single-file store is copied whole) waits longer for the
+    # next one, so that committing stays a small part of the batch
+    interval = COMMIT_INTERVAL_S
 
     def commit_ready() -> None:
         # the finished prefix of the input order: a recording waits for the ones before it
-        nonlocal next_n, last_commit
+        nonlocal next_n, last_commit, interval
         batch: list[tuple[int, dict[str, Any]]] = []
         while next_n in ready:
             staged = ready.pop(next_n)
             if staged is not None:
                 batch.append((next_n, staged))
             next_n += 1
+        t = time.monotonic()
         if batch:
             _commit(
                 batch, arguments, checked, todo, store, wait_s, layout, force, known_sha, result
             )
         last_commit = time.monotonic()
+        interval = max(COMMIT_INTERVAL_S, COMMIT_SPACING * (last_commit - t))
 
     with progress(total=len(arguments), desc="ingest", unit="file", enabled=show_progress) as bar:
         for n, outcome in run_tasks(client, stage_task, arguments, "ingest", retries, on_task):
@@ -463,7 +471,7 @@ def _ingest_tasks(
                 for line in outcome.pop("reader_warnings", []):
                     warnings.warn(line, UserWarning, stacklevel=2)
                 ready[n] = outcome
-            if next_n in ready and time.monotonic() - last_commit >= COMMIT_INTERVAL_S:
+            if next_n in ready and time.monotonic() - last_commit >= interval:
                 commit_ready()
         commit_ready()
 
@@ -723,6 +731,7 @@ def validate_batch(
 
 __all__ = [
     "COMMIT_INTERVAL_S",
+    "COMMIT_SPACING",
     "batch_client",
     "ingest_batch",
     "process_batch",
