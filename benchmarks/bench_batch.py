@@ -73,6 +73,12 @@ def main() -> int:
     ap.add_argument("--cycles", type=int, default=4)
     ap.add_argument("--repeat", type=int, default=2, help="alternated serial/parallel runs")
     ap.add_argument("--tasks", type=int, default=400, help="trivial tasks for the overhead")
+    ap.add_argument(
+        "--layout",
+        choices=("single-file", "linked"),
+        default=None,
+        help="layout of the stores written (default: a new store's default)",
+    )
     args = ap.parse_args()
     os.environ.setdefault("AETOOL_PROGRESS", "0")
     sys.path.insert(0, str(ROOT / "tests" / "campaign"))
@@ -85,7 +91,8 @@ def main() -> int:
     from aetool.signal.pipeline import process_store
 
     print(
-        f"{args.recordings} recordings of {args.cycles} cycles at 1 MHz; load average before: "
+        f"{args.recordings} recordings of {args.cycles} cycles at 1 MHz, layout "
+        f"{args.layout or 'default'}; load average before: "
         f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
     )
     with tempfile.TemporaryDirectory() as tmp:
@@ -133,14 +140,21 @@ def main() -> int:
             for i in range(args.repeat):
                 s_store, p_store = root / f"serial{i}.h5", root / f"par{i}.h5"
                 c0, t = _cpu_s(), time.perf_counter()
-                ingest(inputs, s_store, channel_map=maps)
+                ingest(inputs, s_store, channel_map=maps, layout=args.layout)
                 process_store(s_store, progress=False)
                 serial_s.append(time.perf_counter() - t)
                 serial_cpu.append(_cpu_s() - c0)
 
                 before = client.run(_cpu_s)
                 c0, t = _cpu_s(), time.perf_counter()
-                ingest_batch(inputs, p_store, channel_map=maps, client=client, show_progress=False)
+                ingest_batch(
+                    inputs,
+                    p_store,
+                    channel_map=maps,
+                    client=client,
+                    show_progress=False,
+                    layout=args.layout,
+                )
                 process_store(p_store, progress=False, client=client)
                 par_s.append(time.perf_counter() - t)
                 client_cpu.append(_cpu_s() - c0)
