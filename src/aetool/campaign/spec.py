@@ -351,7 +351,9 @@ def _run_options(where: str, table: dict[str, Any], base: Case) -> RunOptions:
         try:
             base.with_numerics(nodes=nodes)  # the case's own check of a node count
         except InputError as exc:
-            raise InputError(str(exc).replace("numerics.nodes", f"{where}.nodes")) from None
+            # the case loader names its own table ("[numerics] nodes"); the key is the sweep's
+            text = str(exc).replace("[numerics] nodes", f"{where}.nodes")
+            raise InputError(text.replace("numerics.nodes", f"{where}.nodes")) from None
     strips = table.get("strips")
     if strips is not None and (
         isinstance(strips, bool) or not isinstance(strips, int) or strips < 2 or strips % 2
