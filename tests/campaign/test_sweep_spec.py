@@ -165,6 +165,6 @@ def test_a_key_the_base_file_leaves_to_its_default_can_be_varied(tmp_path):
     assert a.case.numerics.nodes == 61 and b.case.numerics.nodes == 201  # the loader's default
     assert b.params["numerics.nodes"] is None and b.case.engine.rpm == 1200
     with pytest.raises(
-        InputError, match=r"unknown parameter key 'numerics\.nodez'.*not a known key"
+        InputError, match=r"unknown parameter key 'numerics\.nodez'.*unknown key 'nodez'"
     ):
         load_sweep(make_sweep(tmp_path, body.replace("nodes", "nodez")))
