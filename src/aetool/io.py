@@ -38,6 +38,7 @@ from aetool.store import (
     DEFAULT_COMPRESSION,
     DEFAULT_WAIT_S,
     StoreWriter,
+    adopt_recording_part,
     check_store,
     chunk_length,
     compression_options,
@@ -762,11 +763,13 @@ def stage_recording(
 
 
 def adopt_staged(w: StoreWriter, rec_id: str, staged: str | Path, need_bytes: int = 0) -> None:
-    """Copy a staged recording (:func:`stage_recording`) into an open store transaction.
+    """Put a staged recording (:func:`stage_recording`) into an open store transaction.
 
-    The channels are copied as HDF5 objects (same chunks, compression, bytes and attributes)
-    and the recording's attributes with their exact HDF5 types; the store's writer gives the
-    recording its generation.
+    A linked store takes the staged file itself as the recording's part file
+    (:func:`aetool.store.adopt_recording_part`: moved, not copied). Into a single-file store
+    the channels are copied as HDF5 objects (same chunks, compression, bytes and attributes)
+    and the recording's attributes with their exact HDF5 types. Either way the store's writer
+    gives the recording its generation.
 
     Parameters
     ----------
@@ -779,6 +782,8 @@ def adopt_staged(w: StoreWriter, rec_id: str, staged: str | Path, need_bytes: in
     need_bytes : int
         Bytes of samples it holds, reserved before the copy, bytes.
     """
+    if adopt_recording_part(w, rec_id, staged):  # a linked store takes the file as its part
+        return
     g = w.new_recording(rec_id, need_bytes)
     with h5py.File(staged, "r") as f:
         src = f["recording"]

@@ -1904,3 +1904,62 @@ def pack(path: str | Path, out: str | Path) -> dict[str, Any]:
                 tmp.unlink()
         return {"store": str(path), "output": str(out), "layout": "single-file", "recordings": len(s),
                 "bytes": out.stat().st_size}
+
+
+def adopt_recording_part(w: StoreWriter, rec_id: str, staged: str | Path) -> bool:
+    """Hand a finished file over to a linked store's transaction as a recording's part file.
+
+    A batch ingest's workers write each recording into a file of its own (``/recording`` with
+    its ``channels`` and attributes, see :func:`aetool.io.stage_recording`); in a linked store
+    that file can become the recording's part as it is: it is moved (renamed, not copied) to
+    the transaction's temporary name, given the part's attributes and the recording's
+    generation, and renamed into the parts folder at commit like any part this transaction
+    wrote. A single-file store, or a file on another file system, is left to the caller to
+    copy.
+
+    Parameters
+    ----------
+    w : StoreWriter
+        The open transaction.
+    rec_id : str
+        Recording id (replaces one of that id when the transaction ends).
+    staged : str or pathlib.Path
+        The finished file; on success it is no longer at this path.
+
+    Returns
+    -------
+    bool
+        True when the file was taken over, False when nothing was done (not a linked store,
+        or the file cannot be renamed beside the store) and the recording must be copied.
+    """
+    if not isinstance(w, _LinkedWriter):
+        return False
+    check_name(rec_id, "recording id")
+    tmp = _temporary(w.target)
+    try:
+        os.rename(staged, tmp)  # beside the store: one file system, else copied by the caller
+    except OSError:
+        return False
+    try:
+        part = h5py.File(tmp, "a")
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    recs = w._recs()
+    if rec_id in recs:
+        del recs[rec_id]  # its parts are removed once the new index is durable
+    generation = next_generation(w.index)
+    entry = recs.create_group(rec_id)
+    entry.attrs[GENERATION_ATTR] = generation
+    name = _part_name(rec_id, "rec", generation)
+    w.pending[name] = (tmp, part, _WriteBehind(tmp))
+    if w.st is not None:
+        _keep_ownership(tmp, w.st)
+    part.attrs["aetool_part"] = "recording"
+    part.attrs["recording_id"] = rec_id
+    part.attrs[GENERATION_ATTR] = generation
+    part.attrs["aetool_version"] = __version__
+    part["recording"].attrs[GENERATION_ATTR] = generation
+    w._link(entry, "channels", name)
+    return True

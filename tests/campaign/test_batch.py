@@ -92,6 +92,24 @@ def test_linked_store_from_workers_matches(recordings, client, tmp_path):
     assert same_stores(serial, store) is None
     # one part per recording and per product, nothing else left
     assert len(list((tmp_path / "linked.h5.d").iterdir())) == 2 * N_RECORDINGS
+    # the workers' files became the recordings' parts: the part attributes an in-process
+    # linked ingest gives them
+    from aetool.io import ingest
+
+    ref = tmp_path / "ref.h5"
+    ingest(inputs, ref, channel_map=_maps(inputs), layout="linked")
+
+    def parts(folder):
+        out = {}
+        for p in folder.glob("*.rec.*.h5"):
+            with h5py.File(p, "r") as f:
+                attrs = {k: str(f.attrs[k]) for k in f.attrs if k != "aetool_version"}
+                attrs["recording.generation"] = str(f["recording"].attrs["generation"])
+                out[attrs["recording_id"]] = attrs
+        return out
+
+    assert parts(tmp_path / "linked.h5.d") == parts(tmp_path / "ref.h5.d")
+    assert len(parts(tmp_path / "ref.h5.d")) == N_RECORDINGS
 
 
 def test_a_killed_worker_loses_and_duplicates_nothing(recordings, client, tmp_path):
