@@ -191,6 +191,10 @@ def main() -> int:
         "speed-up the CPU time allows (serial CPU / (busiest worker CPU + client CPU)): "
         f"{cpu_limit:.2f}x"
     )
+    # the in-process run is not one thread: the hash thread of the ingest, numba's and the
+    # BLAS pools; this is how many cores it kept busy on average
+    cores = [c / s for c, s in zip(serial_cpu, serial_s, strict=True)]
+    print(f"cores the serial run used (its CPU / wall): {min(cores):.2f}-{max(cores):.2f}")
     print(
         f"cluster start {t_up:.2f} s + worker warm-up (import, cached JIT) "
         f"{t_ready - t_up:.2f} s; speed-up including them {best_serial / (best_par + t_ready):.2f}x"
