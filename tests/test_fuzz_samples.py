@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from aetool.io import ingest
-from aetool.store import open_store
-from support import SAMPLES, file_digest
+from aetool.store import is_linked, open_store
+from support import SAMPLES, copy_store, store_digest
 
 SAMPLE_FILES = sorted(p for p in SAMPLES.glob("qch1125_*") if p.suffix in {".wav", ".bin", ".csv", ".tdms", ".mf4", ".mat"})
 
@@ -51,6 +51,15 @@ def base_store(tmp_path_factory):
     store = folder / "base.h5"
     cmap = src.with_name(src.stem + ".channels.toml")
     ingest([src], store, channel_map=cmap if cmap.exists() else None, rec_id="good")
+    assert is_linked(store)  # the default layout, which a user's new store has
+    # a copy (index with its parts folder) must take a write: a damaged ingest refused below
+    # is refused for the damage, not because the copy is no usable store
+    other = next((p for p in SAMPLE_FILES if p.name != src.name), src)
+    other_map = other.with_name(other.stem + ".channels.toml")
+    probe = copy_store(store, tmp_path_factory.mktemp("probe"))
+    ingest([other], probe, channel_map=other_map if other_map.exists() else None, rec_id="again", force=True)
+    with open_store(probe) as s:
+        assert set(s.ids) == {"good", "again"}
     return store
 
 
@@ -80,14 +89,15 @@ def test_damaged_sample_gives_clean_error_or_correct_read(sample, base_store, tm
             raw[pos] ^= data.draw(st.integers(1, 255), label="mask")
     assert bytes(raw) != sample.read_bytes()  # the damage always changes the file
     damaged.write_bytes(bytes(raw))
-    store = folder / "store.h5"
-    shutil.copy(base_store, store)
-    before = file_digest(store)
+    store = copy_store(base_store, folder)  # the index with its parts folder
+    before = store_digest(store)
     code, _, err = run_cli("ingest", damaged, "-o", store, "--id", "damaged")
     assert code in (0, 2), err
     if code == 2:
         assert err.startswith("aetool: ") and err.count("\n") == 1, err
-        assert file_digest(store) == before
+        assert not err.startswith(f"aetool: {store}:"), err  # refused for the input, not the store
+        assert store_digest(store) == before  # index and every part as they were
+        assert not [p.name for p in folder.iterdir() if p.name.endswith(".tmp")]
         return
     reference = reference_read(damaged)
     with open_store(store) as s:

@@ -453,10 +453,11 @@ LINKED = "linked"
 LINKED_SCHEMA = 2
 #: store layouts: one file, or an index plus one part file per recording and product
 LAYOUTS = ("single-file", LINKED)
-#: the layout a new store is created in. Single file for now: a linked store is two things (the
-#: index and its folder), and code that copies a store as one file (tests among it) must copy
-#: both first; ``--layout linked`` (or ``aetool store upgrade``) gives the linked layout
-NEW_STORE_LAYOUT = "single-file"
+#: the layout a new store is created in: linked, whose writes cost the same however much the
+#: store holds (a single-file store copies itself on every write). It is two things, the index
+#: and its folder, copied together; ``aetool store pack`` makes one file of it for sharing, and
+#: ``--layout single-file`` creates a single-file store
+NEW_STORE_LAYOUT = LINKED
 #: the folder of a linked store's part files: ``<store name>.d`` beside the index
 PARTS_SUFFIX = ".d"
 #: part file names: ``<id slug>.<kind>.g<generation>.<16 hex>.h5``; unique, never reused, so a
@@ -556,6 +557,37 @@ def index_links(f: h5py.File, folder_name: str) -> dict[str, dict[str, str]]:
             )
         found.setdefault(parts[1], {})[parts[2]] = name
     return found
+
+
+def missing_part(folder: Path, part: str, rec_id: str) -> str | None:
+    """Why a part file a linked store's index names is not in the store's own parts folder.
+
+    Checked before a link is followed: HDF5 looks for a relative external file beside the
+    index first but then in the current folder, so an index copied without its folder, opened
+    from the original store's folder, would otherwise read the original's parts.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The store's parts folder (:func:`parts_folder` of the index).
+    part : str
+        The part file's name, as the index's link gives it.
+    rec_id : str
+        The recording the link belongs to, for the message.
+
+    Returns
+    -------
+    str or None
+        What is missing, for a one-line message; ``None`` when the part file is there.
+    """
+    if not folder.is_dir():
+        return (
+            f"its parts folder {folder.name}/ is missing beside it (a linked store is the index and "
+            "that folder: copy or move both, or make one file of it with 'aetool store pack')"
+        )
+    if not (folder / part).is_file():
+        return f"part file {folder.name}/{part} of recording {rec_id!r} is missing"
+    return None
 
 
 def _part_links(part: h5py.File, rec_id: str) -> list[tuple[str, str]]:
@@ -739,6 +771,9 @@ class _LinkedWriter(StoreWriter):
         for rec_id, parts in links.items():
             for part in parts.values():
                 names.add(part)
+                problem = missing_part(self.folder, part, rec_id)
+                if problem:
+                    raise StoreError(f"{self.path}: {problem}; the store is not written")
                 with contextlib.suppress(OSError):
                     if known.get(part) == _part_stat(self.folder / part):
                         continue  # as written: opening it again would only cost time
@@ -1399,11 +1434,18 @@ class Store:
         link = g.get(what, getlink=True)
         if not isinstance(link, h5py.ExternalLink):
             return g.get(what)
+        folder = parts_folder(store_target(self.path))
+        name = link.filename.partition("/")[2]  # index_links checked the folder and the name
+        problem = missing_part(folder, name, rid)
+        if problem:
+            raise StoreError(f"{self.path}: {problem}; the store cannot be read")
         try:
             item = g[what]
         except (KeyError, OSError, RuntimeError, ValueError) as exc:
             raise self._bad(f"/recordings/{rid}/{what}: its part file {link.filename}",
                             f"cannot be opened ({_one_line(exc)[:120]})") from None
+        if Path(item.file.filename).resolve() != (folder / name).resolve():
+            raise self._bad(f"/recordings/{rid}/{what}", f"resolved to {item.file.filename}, not to its own part file")
         inner = _part_links(item.file, rid)
         if inner:
             where, kind = inner[0]

@@ -112,12 +112,13 @@ def make_recording(rpm: float = 1800.0, cycles: float = 6.2, fs: float = 1e6, te
 
 
 def write_store(path: Path, recordings) -> Path:
-    """Write in-memory recordings into an aetool store (schema 1 layout)."""
+    """Write in-memory recordings into an aetool store (in the default layout for a new one)."""
     from aetool.store import transaction
 
-    with transaction(path) as f:
+    with transaction(path) as writer:
         for rec in recordings:
-            g = f["recordings"].create_group(rec.id)
+            need = sum(np.asarray(ch.data).nbytes for ch in rec.channels.values())
+            g = writer.new_recording(rec.id, need_bytes=need)  # the writer decides where it goes
             g.attrs["crank"] = json.dumps(dict(rec.crank))
             if rec.rpm is not None:
                 g.attrs["rpm"] = rec.rpm

@@ -510,3 +510,89 @@ def test_pack_then_upgrade_of_an_ingested_store_round_trips(tmp_path):
     moved = copy_store(single, tmp_path / "moved")  # the pair copied together still reads
     with open_store(moved) as s:
         assert s.ids == ["a", "b"]
+
+
+# --------------------------------------------------------------------------- the default layout
+
+
+def test_a_new_store_is_linked_by_default(tmp_path, monkeypatch, run_cli):
+    from aetool import store as store_module
+
+    monkeypatch.undo()  # the module's own default, not this file's fixture
+    assert store_module.NEW_STORE_LAYOUT == "linked"
+    write_source(tmp_path / "a.bin", seed=1)
+    write_source(tmp_path / "b.bin", seed=2)
+    code, _, err = run_cli("ingest", tmp_path / "a.bin", "-o", tmp_path / "cli.h5")  # no --layout
+    assert code == 0, err
+    ingest([tmp_path / "a.bin"], tmp_path / "api.h5")
+    for store in (tmp_path / "cli.h5", tmp_path / "api.h5"):
+        assert is_linked(store) and len(parts_of(store)) == 1
+        with h5py.File(store, "r") as f:
+            assert f.attrs["aetool_store_schema"] == 2
+    # a write costs the same however much the store holds: it never opens for writing, changes or
+    # replaces a part already there (same inode, mtime and bytes), and adds only its own part
+    store = tmp_path / "api.h5"
+    (old,) = parts_of(store)
+    before = (old.stat().st_ino, old.stat().st_mtime_ns, old.read_bytes())
+    opened_for_writing: list[Path] = []
+    real = h5py.File
+
+    def watching_open(name, mode="r", *args, **kwargs):
+        if mode != "r":
+            opened_for_writing.append(Path(name).resolve())
+        return real(name, mode, *args, **kwargs)
+
+    monkeypatch.setattr(h5py, "File", watching_open)
+    ingest([tmp_path / "b.bin"], store)
+    monkeypatch.undo()
+    assert old.resolve() not in opened_for_writing and opened_for_writing  # the new files were
+    assert (old.stat().st_ino, old.stat().st_mtime_ns, old.read_bytes()) == before
+    assert [p for p in parts_of(store) if p != old] and len(parts_of(store)) == 2
+
+
+def test_single_file_layout_on_request_and_old_stores_keep_theirs(tmp_path, monkeypatch, run_cli):
+    monkeypatch.undo()
+    write_source(tmp_path / "a.bin", seed=1)
+    write_source(tmp_path / "b.bin", seed=2)
+    store = tmp_path / "one.h5"
+    code, _, err = run_cli("ingest", tmp_path / "a.bin", "-o", store, "--layout", "single-file")
+    assert code == 0, err
+    assert not is_linked(store) and not parts_of(store)
+    ingest([tmp_path / "b.bin"], store)  # the default names a NEW store's layout only
+    assert not is_linked(store) and not parts_of(store)
+    with open_store(store) as s:
+        assert s.ids == ["a", "b"]
+
+
+def test_an_index_copied_without_its_folder_is_a_one_line_error(tmp_path, monkeypatch, run_cli):
+    write_source(tmp_path / "a.bin", seed=1)
+    write_source(tmp_path / "b.bin", seed=2)
+    store = tmp_path / "s.h5"
+    ingest([tmp_path / "a.bin"], store)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    alone = elsewhere / "s.h5"
+    shutil.copyfile(store, alone)  # what `cp s.h5 elsewhere/` does
+    before = alone.read_bytes()
+    # also from the original's folder: HDF5 would find s.h5.d/ relative to the working folder
+    # there and silently read the original's parts
+    for cwd in (elsewhere, tmp_path):
+        monkeypatch.chdir(cwd)
+        for command in (("info", alone), ("process", alone), ("ingest", tmp_path / "b.bin", "-o", alone)):
+            code, out, err = run_cli(*command)
+            assert code == 2 and out == "" and err.count("\n") == 1, (command, err)
+            assert err.startswith(f"aetool: {alone}: its parts folder s.h5.d/ is missing beside it"), err
+            assert "aetool store pack" in err
+    assert alone.read_bytes() == before
+    assert sorted(p.name for p in elsewhere.iterdir()) == [".s.h5.lock", "s.h5"]  # no folder made
+    # its folder present but one part missing: the message names the part
+    (elsewhere / "s.h5.d").mkdir()
+    code, _, err = run_cli("info", alone)
+    assert code == 2 and f"part file s.h5.d/{parts_of(store)[0].name} of recording 'a' is missing" in err, err
+    # copied with its folder, it reads and takes writes
+    (tmp_path / "whole").mkdir()
+    copy = copy_store(store, tmp_path / "whole")
+    ingest([tmp_path / "b.bin"], copy)
+    with open_store(copy) as s:
+        assert s.ids == ["a", "b"]
+        assert Path(s._channels["a"].file.filename).parent == (tmp_path / "whole" / "s.h5.d")

@@ -16,7 +16,7 @@ from aetool.errors import InputError
 from aetool.formats.base import Signal
 from aetool.formats.registry import get_reader
 from aetool.names import check_name, is_valid_name
-from support import file_digest
+from support import store_digest
 
 #: text hypothesis draws names from: everything TOML can carry (no lone surrogates), with the
 #: dangerous characters made likely
@@ -65,10 +65,10 @@ def store(tmp_path, run_cli):
 )
 def test_bad_ids_are_refused_and_the_store_kept(store, tmp_path, run_cli, bad):
     write_source(tmp_path / "c.bin", seed=3)
-    before = file_digest(store)
+    before = store_digest(store)
     code, _, err = run_cli("ingest", tmp_path / "c.bin", "-o", store, "--id", bad)
     assert code == 2 and err.startswith("aetool: --id ") and err.count("\n") == 1, err
-    assert file_digest(store) == before
+    assert store_digest(store) == before
     code, out, _ = run_cli("info", store, "--json")
     assert code == 0 and [r["id"] for r in json.loads(out)["recordings"]] == ["a", "b"]
 
@@ -91,11 +91,11 @@ def test_bad_channel_map_key_is_refused_naming_the_key(store, tmp_path, run_cli,
     write_source(tmp_path / "c.bin", seed=3)
     cmap = tmp_path / "map.toml"
     cmap.write_text(f'[channels.{key}]\nsource = "AE"\n')
-    before = file_digest(store)
+    before = store_digest(store)
     code, _, err = run_cli("ingest", tmp_path / "c.bin", "-o", store, "--channels", cmap)
     assert code == 2 and err.count("\n") == 1, err
     assert "[channels" in err
-    assert file_digest(store) == before
+    assert store_digest(store) == before
     assert run_cli("info", store)[0] == 0
 
 
@@ -135,14 +135,14 @@ def test_any_id_is_refused_or_stored_under_exactly_that_name(store, tmp_path, ru
     src = tmp_path / "c.bin"
     if not src.exists():
         write_source(src, seed=3)
-    before = file_digest(store)
+    before = store_digest(store)
     code, _, err = run_cli("ingest", src, "-o", store, "--id", name, "--force")
     assert code in (0, 2), err
     code_info, out, err_info = run_cli("info", store, "--json")
     assert code_info == 0, err_info
     ids = [r["id"] for r in json.loads(out)["recordings"]]
     if code == 2:
-        assert err.count("\n") == 1 and file_digest(store) == before
+        assert err.count("\n") == 1 and store_digest(store) == before
         assert ids == ["a", "b"]
     else:
         assert is_valid_name(name)

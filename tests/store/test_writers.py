@@ -20,7 +20,7 @@ from aetool.formats.base import Signal
 from aetool.formats.registry import get_reader
 from aetool.io import ingest
 from aetool.store import locked, open_store
-from support import file_digest
+from support import file_digest, store_digest
 
 HERE = Path(__file__).parent
 
@@ -84,7 +84,7 @@ def test_lock_wait_names_the_holder_and_gives_up(tmp_path, run_cli):
     write_source(tmp_path / "a.bin")
     store = tmp_path / "s.h5"
     assert run_cli("ingest", tmp_path / "a.bin", "-o", store)[0] == 0
-    before = file_digest(store)
+    before = store_digest(store)
     write_source(tmp_path / "b.bin", seed=2)
     with locked(store):
         t0 = time.monotonic()
@@ -96,7 +96,7 @@ def test_lock_wait_names_the_holder_and_gives_up(tmp_path, run_cli):
     assert f"pid {os.getpid()}" in lines[0] and "waiting up to 0.5 s" in lines[0]
     assert lines[-1].startswith("aetool: ") and f"locked by pid {os.getpid()}" in lines[-1]
     assert "--wait" in lines[-1] and 0.5 <= elapsed < 30
-    assert file_digest(store) == before
+    assert store_digest(store) == before
 
 
 def test_wait_flag_rejects_nonsense(tmp_path, run_cli):
@@ -132,8 +132,8 @@ def test_process_refuses_products_of_a_recording_ingested_again(tmp_path, monkey
         try:
             pipeline.process_store(store, progress=False)
         finally:
-            after_reingest = file_digest(store)
-    assert file_digest(store) == after_reingest
+            after_reingest = store_digest(store)
+    assert store_digest(store) == after_reingest
     with open_store(store) as s:
         assert s.processed("r") == {}
         assert s.recording("r").source_sha256 not in ("", sha_a)  # b's recording, untouched
@@ -200,10 +200,11 @@ def test_hard_linked_store_is_refused(tmp_path, run_cli, layout):
     store = tmp_path / "s.h5"
     ingest([tmp_path / "a.bin"], store)
     os.link(store, tmp_path / "other-name.h5")
-    before = file_digest(store)
+    before = store_digest(store)
     code, _, err = run_cli("ingest", tmp_path / "b.bin", "-o", store)
     assert code == 2 and "2 hard links" in err and err.count("\n") == 1
-    assert file_digest(store) == before == file_digest(tmp_path / "other-name.h5")
+    assert store_digest(store) == before
+    assert file_digest(store) == file_digest(tmp_path / "other-name.h5")  # the other name too
 
 
 @pytest.mark.parametrize("kind", ["external", "soft", "dangling"])
@@ -222,10 +223,11 @@ def test_store_with_hdf5_links_is_refused_for_writing(tmp_path, run_cli, kind, l
             g["extra"] = h5py.SoftLink("/recordings/a/channels/AE")
         else:
             g["extra"] = h5py.SoftLink("/nowhere")
-    before = file_digest(store)
+        del g  # in a linked store g holds the part file open (and unflushed) past the with
+    before = store_digest(store)
     code, _, err = run_cli("ingest", tmp_path / "b.bin", "-o", store)
     assert code == 2 and "/recordings/a/channels/extra" in err and err.count("\n") == 1, err
-    assert file_digest(store) == before
+    assert store_digest(store) == before
     for command in (("info", store), ("process", store)):
         code, _, err = run_cli(*command)
         assert code == 2 and "/recordings/a/channels/extra" in err and err.count("\n") == 1, err
@@ -253,13 +255,13 @@ def test_simulate_and_ingest_never_replace_each_others_files(tmp_path, run_cli):
     write_source(tmp_path / "a.bin")
     store = tmp_path / "bench.h5"
     ingest([tmp_path / "a.bin"], store)
-    store_digest = file_digest(store)
+    digest = store_digest(store)
     with pytest.raises(InputError, match="is an aetool recording store"):
         check_target(store, force=True)
     case = Path(__file__).parents[2] / "simulations" / "qch1125_1800rpm_40Nm.toml"
     code, _, err = run_cli("simulate", case, "-o", store, "--force")
     assert (
-        code == 2 and "is an aetool recording store" in err and file_digest(store) == store_digest
+        code == 2 and "is an aetool recording store" in err and store_digest(store) == digest
     )
     run = tmp_path / "run.h5"
     with h5py.File(run, "w") as f:

@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from valdata import make_recording, simulate_run
 
+from support import copy_store, store_digest
+
 
 @pytest.fixture(scope="module")
 def two_points(tmp_path_factory, run_1800_40):
@@ -112,10 +114,10 @@ def test_recording_not_processed(run_1800_40, run_cli, tmp_path):
     files = write_recording(synthesize(cycles=2, seed=1), tmp_path / "raw.wav", "wav")
     store = tmp_path / "raw.h5"
     ingest([files[0]], store, channel_map=files[1], rec_id="raw")
-    before = store.read_bytes()
+    before = store_digest(store)  # the index and its part files
     msg = _bad(run_cli, "validate", store, run_1800_40, "--report", tmp_path / "rep")
     assert "'raw'" in msg and "aetool process" in msg and str(store) in msg
-    assert store.read_bytes() == before and not (tmp_path / "rep").exists()
+    assert store_digest(store) == before and not (tmp_path / "rep").exists()
 
 
 def test_unknown_model_group(run_1800_40, recordings, run_cli):
@@ -162,7 +164,8 @@ def test_model_preference_and_liner_side_asperity_force(
 def test_several_operating_points_and_the_load_trend(two_points, run_cli):
     store, runs, truths = two_points
     files = sorted(runs.glob("*.h5"))
-    shutil.copy(store, runs / "bench_copy.h5")  # a folder of runs may hold other HDF5 files too
+    # a folder of runs may hold other HDF5 files too: a store (index and parts folder)
+    copy_store(store, runs)
     for argv in ([*files], [runs]):  # the runs repeated, or their folder
         code, out, err = run_cli("validate", store, *argv, "--json")
         assert code == 0, err
@@ -214,8 +217,7 @@ def test_only_the_paired_recordings_must_be_processed(two_points, run_1800_40, r
     from aetool.io import ingest
     from aetool.synth import synthesize, write_recording
 
-    store = tmp_path / "mixed.h5"
-    shutil.copy(two_points[0], store)
+    store = copy_store(two_points[0], tmp_path)  # the index with its parts folder
     files = write_recording(
         synthesize(rpm=1000, torque_Nm=40, cycles=2, seed=2), tmp_path / "raw.wav", "wav"
     )
