@@ -15,6 +15,7 @@ from aetool._version import __version__
 _PUBLIC = {
     "read": "aetool.io:read",
     "open_store": "aetool.store:open_store",
+    "campaign_index": "aetool.inventory:campaign_index",
     "ingest": "aetool.io:ingest",
     "Recording": "aetool.recording:Recording",
     "Channel": "aetool.recording:Channel",
