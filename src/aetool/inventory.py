@@ -186,7 +186,7 @@ def sweep_rows(folder: str | Path) -> list[dict[str, Any]]:
     Parameters
     ----------
     folder : str or pathlib.Path
-        The sweep's output folder (``aetool sweep --out``).
+        The sweep's output folder (``aetool simulate --sweep ... -o OUTDIR``).
 
     Returns
     -------
