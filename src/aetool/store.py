@@ -550,6 +550,14 @@ def index_links(f: h5py.File, folder_name: str) -> dict[str, dict[str, str]]:
             assert isinstance(link, h5py.ExternalLink)
             folder, _, name = link.filename.partition("/")
             ok = folder == folder_name and _PART_RE.fullmatch(name) is not None
+            if not ok and folder.endswith(PARTS_SUFFIX) and "/" not in name and _PART_RE.fullmatch(name):
+                # the parts folder is named after the index: this index was renamed (or copied
+                # under another name), and its folder would be shared with the original
+                raise StoreError(
+                    f"{f.filename}: {where} links into {folder}/, the parts folder of a store named "
+                    f"{folder[: -len(PARTS_SUFFIX)]!r} (this index was renamed: give it that name back, beside "
+                    f"that folder, or 'aetool store pack' the original into one file)"
+                )
         if not ok:
             raise StoreError(
                 f"{f.filename}: {where} is a {kind}; a store links only to its own part files "

@@ -596,3 +596,21 @@ def test_an_index_copied_without_its_folder_is_a_one_line_error(tmp_path, monkey
     with open_store(copy) as s:
         assert s.ids == ["a", "b"]
         assert Path(s._channels["a"].file.filename).parent == (tmp_path / "whole" / "s.h5.d")
+
+
+def test_a_renamed_index_is_one_line_naming_the_name_its_links_expect(tmp_path, run_cli):
+    write_source(tmp_path / "a.bin", seed=1)
+    store = tmp_path / "s.h5"
+    ingest([tmp_path / "a.bin"], store)
+    renamed = store.rename(tmp_path / "t.h5")
+    before = (store_digest(renamed), [p.read_bytes() for p in parts_of(store)])  # s.h5.d/ beside it
+    for command in (("info", renamed), ("ingest", tmp_path / "a.bin", "-o", renamed, "--id", "b")):
+        code, _, err = run_cli(*command)
+        assert code == 2 and err.count("\n") == 1 and "store named 's.h5'" in err and "renamed" in err, err
+    assert (store_digest(renamed), [p.read_bytes() for p in parts_of(store)]) == before
+    # packed under the new name and upgraded, it is a store of its own
+    renamed.rename(store)
+    assert pack(store, tmp_path / "u.h5")["recordings"] == 1
+    upgrade(tmp_path / "u.h5")
+    with open_store(tmp_path / "u.h5") as s:
+        assert s.ids == ["a"] and s.linked
