@@ -109,7 +109,7 @@ def store_rows(path: str | Path) -> list[dict[str, Any]]:
         [1/min] (mean speed the crank angle gave), the event columns and ``engine.<key>`` for
         the rest of the channel map's ``[engine]`` table.
     """
-    from aetool.store import GENERATION_ATTR, _decode_attr, describe, open_store
+    from aetool.store import GENERATION_ATTR, _decode_attr, describe, open_store, read_tree
 
     rows = []
     with open_store(path) as store:
@@ -131,9 +131,15 @@ def store_rows(path: str | Path) -> list[dict[str, Any]]:
                     value = store._processed[rec_id].file.attrs.get(GENERATION_ATTR)
                     if store.linked and isinstance(value, int | np.integer):
                         proc_generation = int(value)
-                tree = store.processed(rec_id) if processed else {}
-                summary = tree.get("summary", {}) if isinstance(tree.get("summary"), dict) else {}
-                history = tree.get("history", [])
+                # only the summary group and the history: the products' arrays (spectrogram,
+                # angle-binned AE) are not read, so indexing a campaign stays quick
+                products = store._processed.get(rec_id)
+                summary = {}
+                history: Any = []
+                if products is not None:
+                    if isinstance(products.get("summary"), h5py.Group):
+                        summary = read_tree(products["summary"])
+                    history = _decode_attr(products.attrs.get("history", "[]"))
                 times = (
                     [h.get("time") for h in history if isinstance(h, dict)]
                     if isinstance(history, list)
