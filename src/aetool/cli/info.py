@@ -28,7 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("store", metavar="STORE.h5|FOLDER", help="a store, or a folder to search (read only)")
     p.add_argument("--parquet", metavar="OUT.parquet", default=None,
-                   help="also write the index (one row per recording) as Parquet, atomically")
+                   help="also write the index (one row per recording) as Parquet, atomically (default: none)")
     p.add_argument("--force", action="store_true", help="replace an existing --parquet file")
     add_json_flag(p)
     p.set_defaults(run=run)
