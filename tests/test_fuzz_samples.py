@@ -16,7 +16,11 @@ from aetool.io import ingest
 from aetool.store import is_linked, open_store
 from support import SAMPLES, copy_store, store_digest
 
-SAMPLE_FILES = sorted(p for p in SAMPLES.glob("qch1125_*") if p.suffix in {".wav", ".bin", ".csv", ".tdms", ".mf4", ".mat"})
+SAMPLE_FILES = sorted(
+    p
+    for p in SAMPLES.glob("qch1125_*")
+    if p.suffix in {".wav", ".bin", ".csv", ".tdms", ".mf4", ".mat"}
+)
 
 
 def reference_read(path: Path) -> dict[str, np.ndarray] | None:
@@ -32,8 +36,13 @@ def reference_read(path: Path) -> dict[str, np.ndarray] | None:
             import tomllib
 
             desc = tomllib.loads(path.with_name(path.name + ".toml").read_text())
-            raw = np.fromfile(path, dtype=np.dtype(desc["dtype"]).newbyteorder("<" if desc.get("byte_order", "little") == "little" else ">"),
-                              offset=desc.get("header_bytes", 0))
+            raw = np.fromfile(
+                path,
+                dtype=np.dtype(desc["dtype"]).newbyteorder(
+                    "<" if desc.get("byte_order", "little") == "little" else ">"
+                ),
+                offset=desc.get("header_bytes", 0),
+            )
             raw = raw.reshape(-1, desc["channels"])
             return {str(i): raw[:, i] for i in range(raw.shape[1])}
     except Exception:
@@ -57,7 +66,13 @@ def base_store(tmp_path_factory):
     other = next((p for p in SAMPLE_FILES if p.name != src.name), src)
     other_map = other.with_name(other.stem + ".channels.toml")
     probe = copy_store(store, tmp_path_factory.mktemp("probe"))
-    ingest([other], probe, channel_map=other_map if other_map.exists() else None, rec_id="again", force=True)
+    ingest(
+        [other],
+        probe,
+        channel_map=other_map if other_map.exists() else None,
+        rec_id="again",
+        force=True,
+    )
     with open_store(probe) as s:
         assert set(s.ids) == {"good", "again"}
     return store
@@ -72,9 +87,13 @@ def _copy_with_siblings(src: Path, folder: Path) -> Path:
 
 
 @pytest.mark.parametrize("sample", SAMPLE_FILES, ids=lambda p: p.name)
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(data=st.data())
-def test_damaged_sample_gives_clean_error_or_correct_read(sample, base_store, tmp_path_factory, run_cli, data):
+def test_damaged_sample_gives_clean_error_or_correct_read(
+    sample, base_store, tmp_path_factory, run_cli, data
+):
     folder = tmp_path_factory.mktemp("case")
     damaged = _copy_with_siblings(sample, folder)
     raw = bytearray(damaged.read_bytes())
@@ -85,7 +104,9 @@ def test_damaged_sample_gives_clean_error_or_correct_read(sample, base_store, tm
         # distinct positions, non-zero masks: two flips of one byte could cancel, leave the file
         # as it was and make the ingest a de-duplicated no-op instead of a test of damage
         position = st.integers(0, min(len(raw) - 1, 4096)) | st.integers(0, len(raw) - 1)
-        for pos in data.draw(st.lists(position, min_size=1, max_size=8, unique=True), label="positions"):
+        for pos in data.draw(
+            st.lists(position, min_size=1, max_size=8, unique=True), label="positions"
+        ):
             raw[pos] ^= data.draw(st.integers(1, 255), label="mask")
     assert bytes(raw) != sample.read_bytes()  # the damage always changes the file
     damaged.write_bytes(bytes(raw))

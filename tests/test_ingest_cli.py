@@ -20,7 +20,9 @@ def write_binary(path: Path, n: int = 10_000, nan_at: slice | None = None) -> di
     enc = np.where((np.arange(n) // 25) % 2 == 0, 0.0, 5.0).astype(np.float32)
     if nan_at is not None:
         ae[nan_at] = np.nan
-    get_reader("binary").write(path, [Signal("AE", ae, 1e5, unit="V"), Signal("Encoder", enc, 1e5, unit="V")])
+    get_reader("binary").write(
+        path, [Signal("AE", ae, 1e5, unit="V"), Signal("Encoder", enc, 1e5, unit="V")]
+    )
     return {"AE": ae, "Encoder": enc}
 
 
@@ -56,17 +58,21 @@ def test_channel_map_roles_scales_and_operating_point(tmp_path, run_cli):
     cmap = tmp_path / "map.toml"
     cmap.write_text(
         '[channels.ae]\nsource = "AE"\nunit = "mV"\nscale = 1000.0\n'
-        '[channels.encoder]\nsource = 1\n'
-        '[crank]\nteeth = 36\nmissing = 1\n[engine]\nrpm = 1800\ntorque_Nm = 40\n'
+        "[channels.encoder]\nsource = 1\n"
+        "[crank]\nteeth = 36\nmissing = 1\n[engine]\nrpm = 1800\ntorque_Nm = 40\n"
     )
-    assert run_cli("ingest", tmp_path / "rec.bin", "-o", tmp_path / "s.h5", "--channels", cmap)[0] == 0
+    assert (
+        run_cli("ingest", tmp_path / "rec.bin", "-o", tmp_path / "s.h5", "--channels", cmap)[0] == 0
+    )
     from aetool.store import open_store
 
     with open_store(tmp_path / "s.h5") as s:
         rec = s.recording()
         assert rec.rpm == 1800 and rec.torque_Nm == 40 and rec.crank["teeth"] == 36
         assert rec["ae"].unit == "mV"
-        np.testing.assert_allclose(rec["ae"].values(), data["AE"].astype(np.float64) * 1000, rtol=1e-6)
+        np.testing.assert_allclose(
+            rec["ae"].values(), data["AE"].astype(np.float64) * 1000, rtol=1e-6
+        )
         assert rec["encoder"].role == "encoder"
         assert "teeth = 36" in rec.channel_map
 
@@ -89,13 +95,16 @@ def test_map_naming_a_missing_channel(tmp_path, store_with_one, run_cli):
     assert file_digest(store_with_one) == before
 
 
-@pytest.mark.parametrize("bad_map, words", [
-    ("[channels.ae]\nunit = 'V'\n", "missing key 'source'"),
-    ("[crank]\nteeth = 60\nmissing = 70\n", "missing = 70"),
-    ("[crank]\nedge = 'both'\n", "edge"),
-    ("[chanels.ae]\nsource = 0\n", "unknown table [chanels]"),
-    ("this is = not toml =", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "bad_map, words",
+    [
+        ("[channels.ae]\nunit = 'V'\n", "missing key 'source'"),
+        ("[crank]\nteeth = 60\nmissing = 70\n", "missing = 70"),
+        ("[crank]\nedge = 'both'\n", "edge"),
+        ("[chanels.ae]\nsource = 0\n", "unknown table [chanels]"),
+        ("this is = not toml =", "not valid TOML"),
+    ],
+)
 def test_bad_channel_map(tmp_path, store_with_one, run_cli, bad_map, words):
     write_binary(tmp_path / "rec.bin")
     cmap = tmp_path / "map.toml"
@@ -106,7 +115,9 @@ def test_bad_channel_map(tmp_path, store_with_one, run_cli, bad_map, words):
     assert file_digest(store_with_one) == before
 
 
-@pytest.mark.parametrize("suffix", [".csv", ".wav", ".mat", ".tdms", ".mf4", ".pridb", ".bin", ".xyz"])
+@pytest.mark.parametrize(
+    "suffix", [".csv", ".wav", ".mat", ".tdms", ".mf4", ".pridb", ".bin", ".xyz"]
+)
 def test_empty_file(tmp_path, store_with_one, run_cli, suffix):
     empty = tmp_path / f"empty{suffix}"
     empty.write_bytes(b"")

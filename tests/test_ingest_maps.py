@@ -8,8 +8,21 @@ import h5py
 
 
 def _synth(run_cli, path, rpm):
-    code, _, err = run_cli("synth", "-o", path, "--format", "wav", "--rpm", rpm, "--cycles", "2",
-                           "--fs", "200000", "--seed", "1")
+    code, _, err = run_cli(
+        "synth",
+        "-o",
+        path,
+        "--format",
+        "wav",
+        "--rpm",
+        rpm,
+        "--cycles",
+        "2",
+        "--fs",
+        "200000",
+        "--seed",
+        "1",
+    )
     assert code == 0, err
 
 

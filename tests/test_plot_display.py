@@ -175,7 +175,9 @@ def test_channel_map_gain_key():
     cmap = parse_channel_map(text)
     assert [c.gain_dB for c in cmap.channels] == [34.0, None]
     assert gain_dB_of(text) == 34.0 and gain_dB_of("") is None
-    with pytest.raises(InputError, match=r"\[channels.ae\] gain_dB = 'high': expected a finite number"):
+    with pytest.raises(
+        InputError, match=r"\[channels.ae\] gain_dB = 'high': expected a finite number"
+    ):
         parse_channel_map('[channels.ae]\nsource = "AE"\ngain_dB = "high"\n')
     with pytest.raises(InputError, match=r"\[channels.ae\] gain_dB = 1e\+300"):
         parse_channel_map('[channels.ae]\nsource = "AE"\ngain_dB = 1e300\n')

@@ -16,8 +16,15 @@ from aetool.errors import InputError
 from aetool.synth import EventSpec, SynthConfig, synthesize, write_recording
 from aetool.synth.signals import burst_envelope, burst_envelope_peak
 
-QUIET = dict(noise_white_V=0.0, noise_pink_V=0.0, mains_V=0.0, slap_V=0.0, friction_V=0.0,
-             overrange_bursts=0, encoder_noise_V=0.0)
+QUIET = dict(
+    noise_white_V=0.0,
+    noise_pink_V=0.0,
+    mains_V=0.0,
+    slap_V=0.0,
+    friction_V=0.0,
+    overrange_bursts=0,
+    encoder_noise_V=0.0,
+)
 
 
 @pytest.fixture(scope="module")
@@ -158,10 +165,16 @@ def test_torque_sets_heat_release_through_indicated_work():
         from scipy.integrate import trapezoid
 
         th = np.linspace(0, 720, 72001)
-        vol = engine.PISTON_AREA_M2 * (engine.CRANK_RADIUS_M * (1 - np.cos(np.deg2rad(th)))
-                                       + engine.CONROD_M * (1 - np.sqrt(1 - (
-                                           engine.CRANK_RADIUS_M / engine.CONROD_M
-                                           * np.sin(np.deg2rad(th))) ** 2)))
+        vol = engine.PISTON_AREA_M2 * (
+            engine.CRANK_RADIUS_M * (1 - np.cos(np.deg2rad(th)))
+            + engine.CONROD_M
+            * (
+                1
+                - np.sqrt(
+                    1 - (engine.CRANK_RADIUS_M / engine.CONROD_M * np.sin(np.deg2rad(th))) ** 2
+                )
+            )
+        )
         work = trapezoid(trace(th), vol)
         expected = 4 * math.pi * (torque + engine.friction_torque_Nm(rpm))
         assert work == pytest.approx(expected, rel=0.01)
@@ -178,8 +191,9 @@ def test_burst_envelope_peak_is_where_the_formula_says():
 def test_event_envelope_peaks_at_true_angles(quiet):
     ae = quiet.signal("AE")
     x = physical(ae)
-    env = sps.hilbert(sps.sosfiltfilt(sps.butter(4, [90e3, 450e3], "bandpass", fs=ae.fs_hz,
-                                                 output="sos"), x))
+    env = sps.hilbert(
+        sps.sosfiltfilt(sps.butter(4, [90e3, 450e3], "bandpass", fs=ae.fs_hz, output="sos"), x)
+    )
     env = np.convolve(np.abs(env), np.ones(11) / 11, mode="same")  # removes the tone beat
     t = np.arange(x.size) / ae.fs_hz
     for ev in quiet.truth["events"]:
@@ -194,7 +208,9 @@ def test_event_envelope_peaks_at_true_angles(quiet):
         assert abs(errs.mean()) < 0.2, ev["name"]
         # the per-cycle truth scatters around the nominal angle by the configured jitter
         assert abs(ev["mean_deg"] - ev["nominal_deg"]) < 1.0
-        assert np.all(np.abs(np.array(ev["per_cycle_deg"]) - ev["nominal_deg"]) < 5 * ev["jitter_deg"])
+        assert np.all(
+            np.abs(np.array(ev["per_cycle_deg"]) - ev["nominal_deg"]) < 5 * ev["jitter_deg"]
+        )
         # envelope height is the truth amplitude (within the carrier's 10 % noise)
         for tp, amp in zip(ev["per_cycle_t_s"], ev["per_cycle_amplitude_V"]):
             i = round(tp * ae.fs_hz)
@@ -219,8 +235,9 @@ def test_noise_floor_hum_slap_and_friction(rec):
     fs = ae.fs_hz
     t = np.arange(x.size) / fs
     # mains: least-squares fit of the 50 Hz fundamental
-    basis = np.column_stack([np.sin(2 * np.pi * 50 * t), np.cos(2 * np.pi * 50 * t),
-                             np.ones_like(t)])
+    basis = np.column_stack(
+        [np.sin(2 * np.pi * 50 * t), np.cos(2 * np.pi * 50 * t), np.ones_like(t)]
+    )
     coef, *_ = np.linalg.lstsq(basis, x, rcond=None)
     assert math.hypot(coef[0], coef[1]) == pytest.approx(rec.config.mains_V, rel=0.3)
     # slap ringing: the low band's spectrum peaks at the liner modes (929–3129 Hz)
@@ -233,7 +250,7 @@ def test_noise_floor_hum_slap_and_friction(rec):
     hp = sps.sosfilt(sps.butter(4, [100e3, 400e3], "bandpass", fs=fs, output="sos"), x)
     theta = rec.true_angle_deg(t) % 360
     mid = (theta > 60) & (theta < 110)
-    tdc_side = ((theta > 300) & (theta < 340))
+    tdc_side = (theta > 300) & (theta < 340)
     assert np.std(hp[mid]) > 1.5 * np.std(hp[tdc_side])
 
 
@@ -274,9 +291,19 @@ def test_single_rate_and_memmap_give_the_same_ae(tmp_path):
 # ---------------------------------------------------------------- configuration
 @pytest.mark.parametrize(
     "field,value",
-    [("rpm", 20.0), ("torque_Nm", -1.0), ("cycles", 0), ("fs_hz", 1e3), ("wheel_missing", 58),
-     ("tdc_offset_deg", 360.0), ("start_angle_deg", 800.0), ("seed", -1),
-     ("ramp_rpm_per_s", -6000.0), ("flywheel_inertia_kgm2", 0.0), ("rpm", float("nan"))],
+    [
+        ("rpm", 20.0),
+        ("torque_Nm", -1.0),
+        ("cycles", 0),
+        ("fs_hz", 1e3),
+        ("wheel_missing", 58),
+        ("tdc_offset_deg", 360.0),
+        ("start_angle_deg", 800.0),
+        ("seed", -1),
+        ("ramp_rpm_per_s", -6000.0),
+        ("flywheel_inertia_kgm2", 0.0),
+        ("rpm", float("nan")),
+    ],
 )
 def test_bad_config_names_the_field(field, value):
     with pytest.raises(InputError, match=field):
@@ -339,8 +366,9 @@ def test_write_recording_round_trips_through_the_channel_map(tmp_path, fmt):
     header = reader.read_header(recording, cmap.reader_options)
     by_role = {rc.role: rc for rc in resolve(header, cmap)}
     rc = by_role["ae"]
-    chunk = next(c for c in reader.iter_chunks(header, [rc.source.name], chunk_samples=5000)
-                 if c.start == 0)
+    chunk = next(
+        c for c in reader.iter_chunks(header, [rc.source.name], chunk_samples=5000) if c.start == 0
+    )
     got = np.asarray(chunk.data, dtype=float) * rc.scale + rc.offset
     want = physical(r.signal("AE"))[: got.size]
     assert np.max(np.abs(got - want)) <= r.signal("AE").scale
@@ -350,8 +378,22 @@ def test_write_recording_round_trips_through_the_channel_map(tmp_path, fmt):
 
 def test_cli_writes_recording_map_and_truth(tmp_path, run_cli):
     out = tmp_path / "bench.wav"
-    code, stdout, _ = run_cli("synth", "-o", out, "--format", "wav", "--rpm", "1000",
-                              "--torque", "10", "--cycles", "1", "--seed", "4", "--json")
+    code, stdout, _ = run_cli(
+        "synth",
+        "-o",
+        out,
+        "--format",
+        "wav",
+        "--rpm",
+        "1000",
+        "--torque",
+        "10",
+        "--cycles",
+        "1",
+        "--seed",
+        "4",
+        "--json",
+    )
     assert code == 0
     payload = json.loads(stdout)
     assert payload["files"] == [str(out)]
@@ -364,8 +406,14 @@ def test_cli_writes_recording_map_and_truth(tmp_path, run_cli):
 
 @pytest.mark.parametrize(
     "argv",
-    [["--rpm", "-5"], ["--cycles", "0"], ["--missing", "58"], ["--fs", "10"], ["--teeth", "x"],
-     ["--format", "nosuch"]],
+    [
+        ["--rpm", "-5"],
+        ["--cycles", "0"],
+        ["--missing", "58"],
+        ["--fs", "10"],
+        ["--teeth", "x"],
+        ["--format", "nosuch"],
+    ],
 )
 def test_cli_bad_input_exit_2_and_nothing_written(tmp_path, run_cli, argv):
     code, _stdout, stderr = run_cli("synth", "-o", tmp_path / "x.wav", *argv)
@@ -407,10 +455,12 @@ def test_samples_script_reproduces_a_sample(samples_dir, tmp_path):
     def file_digest(path: Path) -> str:
         return hashlib.sha256(path.read_bytes()).hexdigest()
 
-
-    cfg = SynthConfig(rpm=1800.0, torque_Nm=40.0, cycles=4, seed=1128, start_angle_deg=600.0,
-                      tail_deg=30.0)
-    files = write_recording(synthesize(cfg, single_rate=True), tmp_path / "qch1125_1800rpm_40Nm.wav", "wav")
+    cfg = SynthConfig(
+        rpm=1800.0, torque_Nm=40.0, cycles=4, seed=1128, start_angle_deg=600.0, tail_deg=30.0
+    )
+    files = write_recording(
+        synthesize(cfg, single_rate=True), tmp_path / "qch1125_1800rpm_40Nm.wav", "wav"
+    )
     assert file_digest(files[0]) == file_digest(samples_dir / "qch1125_1800rpm_40Nm.wav")
 
 
@@ -428,7 +478,9 @@ def test_low_sample_rates_keep_the_ae_band_under_nyquist(fs_hz):
     that band (an aliased or mis-scaled carrier puts it elsewhere)."""
     from scipy import signal as sps
 
-    result = synthesize(SynthConfig(rpm=1800.0, torque_Nm=40.0, cycles=2, seed=5, fs_hz=fs_hz), single_rate=True)
+    result = synthesize(
+        SynthConfig(rpm=1800.0, torque_Nm=40.0, cycles=2, seed=5, fs_hz=fs_hz), single_rate=True
+    )
     ae = result.signal("AE").data.astype(float)
     f, pxx = sps.welch(ae, fs=fs_hz, nperseg=4096)
     hi = min(390e3, 0.45 * fs_hz)
@@ -472,27 +524,44 @@ def test_no_ae_and_pressure_in_volts():
     p = res.signal("Pressure")
     assert p.unit == "V"
     clean = synthesize(**IMPAIRED)
-    np.testing.assert_allclose(physical(p), 0.4 + 0.05 * physical(clean.signal("Pressure")), atol=1e-3)
+    np.testing.assert_allclose(
+        physical(p), 0.4 + 0.05 * physical(clean.signal("Pressure")), atol=1e-3
+    )
     assert res.truth["ae"] is False and res.truth["events"] == []
     cmap = tomllib.loads(res.channel_map_text)
     assert cmap["channels"]["pressure"]["unit"] == "bar"
-    assert cmap["channels"]["pressure"]["scale"] == pytest.approx(1.0 / 0.05)  # V → bar by the gain alone
+    assert cmap["channels"]["pressure"]["scale"] == pytest.approx(
+        1.0 / 0.05
+    )  # V → bar by the gain alone
 
 
 def test_weak_tooth_and_amplitude_modulation():
-    res = synthesize(**IMPAIRED, encoder_high_V=3.7, tooth_amplitude_modulation=0.1, weak_tooth=0,
-                     weak_tooth_amplitude=0.3)
+    res = synthesize(
+        **IMPAIRED,
+        encoder_high_V=3.7,
+        tooth_amplitude_modulation=0.1,
+        weak_tooth=0,
+        weak_tooth_amplitude=0.3,
+    )
     h, k = _tooth_heights(res, res.signal("Encoder"))
     strong = h[k != 0]
     assert strong.min() == pytest.approx(3.7 * 0.9, abs=0.05)
     assert strong.max() == pytest.approx(3.7 * 1.1, abs=0.05)
     assert np.all(h[k == 0] < 0.35 * 3.7 * 1.1)
-    assert res.truth["encoder"]["weak_tooth_edge_deg"] == pytest.approx(res.truth["wheel"]["first_tooth_edge_deg"])
+    assert res.truth["encoder"]["weak_tooth_edge_deg"] == pytest.approx(
+        res.truth["wheel"]["first_tooth_edge_deg"]
+    )
 
 
 def test_vr_pickup_amplitude_grows_with_speed_and_crosses_zero():
-    res = synthesize(**{**IMPAIRED, "cycles": 6}, encoder_sensor="vr", rpm=1000.0, ramp_rpm_per_s=3000.0,
-                     speed_fluctuation=0.0, encoder_high_V=2.0)  # stays inside the ±10 V input
+    res = synthesize(
+        **{**IMPAIRED, "cycles": 6},
+        encoder_sensor="vr",
+        rpm=1000.0,
+        ramp_rpm_per_s=3000.0,
+        speed_fluctuation=0.0,
+        encoder_high_V=2.0,
+    )  # stays inside the ±10 V input
     sig = res.signal("Encoder")
     v = physical(sig)
     assert v.min() < 0 < v.max()
@@ -521,13 +590,23 @@ def test_glitches_hum_and_reversed_polarity():
     hum = physical(base.signal("Encoder")) - physical(synthesize(**IMPAIRED).signal("Encoder"))
     assert np.ptp(hum) == pytest.approx(0.6, abs=0.01)
     inv = synthesize(**IMPAIRED, encoder_inverted=True)
-    np.testing.assert_allclose(physical(inv.signal("Encoder")),
-                               5.0 - physical(synthesize(**IMPAIRED).signal("Encoder")), atol=1e-3)
+    np.testing.assert_allclose(
+        physical(inv.signal("Encoder")),
+        5.0 - physical(synthesize(**IMPAIRED).signal("Encoder")),
+        atol=1e-3,
+    )
 
 
-@pytest.mark.parametrize("key,value", [("encoder_sensor", "magnetic"), ("weak_tooth", 58),
-                                       ("tooth_amplitude_modulation", 0.7), ("pressure_V_per_bar", 0.0),
-                                       ("ae", "no")])
+@pytest.mark.parametrize(
+    "key,value",
+    [
+        ("encoder_sensor", "magnetic"),
+        ("weak_tooth", 58),
+        ("tooth_amplitude_modulation", 0.7),
+        ("pressure_V_per_bar", 0.0),
+        ("ae", "no"),
+    ],
+)
 def test_impairment_settings_are_checked(key, value):
     with pytest.raises(InputError, match=rf"\[synth\] {key} = "):
         SynthConfig(**{key: value})

@@ -123,14 +123,20 @@ def _channel(table: Table, name: str) -> ChannelSpec:
     if not name.strip():
         raise InputError(f'{table.where}: [channels.""]: a channel needs a name')
     source = table.raw("source")
-    if not isinstance(source, str | int) or isinstance(source, bool) or (isinstance(source, int) and source < 0):
+    if (
+        not isinstance(source, str | int)
+        or isinstance(source, bool)
+        or (isinstance(source, int) and source < 0)
+    ):
         raise table.error("source", source, "expected a name or 0-based index")
     role = table.raw("role", name if name in ROLES else "other")
     if role not in (*ROLES, "other"):
         raise table.error("role", role, f"expected one of {[*ROLES, 'other']}")
     values = table.read(CHANNEL_KEYS)
     if values["scale"] == 0:
-        raise table.error("scale", table.raw("scale"), "expected a non-zero factor (value = raw * scale + offset)")
+        raise table.error(
+            "scale", table.raw("scale"), "expected a non-zero factor (value = raw * scale + offset)"
+        )
     table.done()
     return ChannelSpec(name=name, role=str(role), source=source, **values)
 
@@ -161,7 +167,9 @@ def parse_channel_map(text: str, path: Path | None = None) -> ChannelMap:
     channels = doc.raw("channels", {})
     if not isinstance(channels, dict):
         raise InputError(f"{where} channels = {channels!r}: expected tables [channels.<name>]")
-    specs = [_channel(Table(table, f"channels.{name}", where), name) for name, table in channels.items()]
+    specs = [
+        _channel(Table(table, f"channels.{name}", where), name) for name, table in channels.items()
+    ]
     crank = doc.table("crank", {}).build(Wheel, WHEEL_KEYS)
     time = doc.table("time", {})
     time.read(TIME_KEYS)  # checked; the table is kept as given for the readers

@@ -431,8 +431,11 @@ class Checked:
             :attr:`Key.attr` set to the field's name).
         """
         if not cls.KEYS:
-            cls.KEYS = tuple(replace(f.metadata["key"], attr=f.name) for f in fields(cls)  # type: ignore[arg-type]
-                             if "key" in f.metadata)
+            cls.KEYS = tuple(
+                replace(f.metadata["key"], attr=f.name)
+                for f in fields(cls)  # type: ignore[arg-type]
+                if "key" in f.metadata
+            )
         return cls.KEYS
 
     def __post_init__(self) -> None:
@@ -523,7 +526,9 @@ class Table:
         if key in self.data:
             return self.data[key]
         if default is REQUIRED:
-            raise InputError(f"{self._head()}[{self.name}]: missing key {key!r}; add it to the table")
+            raise InputError(
+                f"{self._head()}[{self.name}]: missing key {key!r}; add it to the table"
+            )
         return default
 
     def get(self, key: Key) -> Any:

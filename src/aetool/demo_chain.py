@@ -26,7 +26,11 @@ DEMO_STRIPS = 16  # circumferential strips of the improved models
 
 
 def _fmt(value: float | None, spec: str = ".2f") -> str:
-    return "–" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)
+    return (
+        "–"
+        if value is None or (isinstance(value, float) and math.isnan(value))
+        else format(value, spec)
+    )
 
 
 def _case_for(rpm: float | None, torque: float | None) -> Path | None:
@@ -71,11 +75,22 @@ def figure(process_result: Any, sim: Any, title: str) -> Any:
     if sim is not None:
         th = sim.crank_deg
         sel = (th >= lo) & (th <= hi)
-        ax_f.plot(th[sel], sim.friction_asperity[sel], color="tab:red", label="asperity friction (model)")
-        ax_f.plot(th[sel], sim.friction_viscous[sel], color="tab:orange", label="viscous friction (model)")
+        ax_f.plot(
+            th[sel], sim.friction_asperity[sel], color="tab:red", label="asperity friction (model)"
+        )
+        ax_f.plot(
+            th[sel], sim.friction_viscous[sel], color="tab:orange", label="viscous friction (model)"
+        )
         ax_f.set_ylabel("friction, liner side (N)")
         ax_h = ax_f.twinx()
-        ax_h.plot(th[sel], sim.hmin[sel] * 1e6, color="tab:blue", lw=1.0, ls="--", label="$h_{min}$ (model)")
+        ax_h.plot(
+            th[sel],
+            sim.hmin[sel] * 1e6,
+            color="tab:blue",
+            lw=1.0,
+            ls="--",
+            label="$h_{min}$ (model)",
+        )
         ax_h.set_ylabel("minimum film $h_{min}$ (µm)")
         lines = ax_f.get_lines() + ax_h.get_lines()
         ax_f.legend(lines, [ln.get_label() for ln in lines], loc="lower right", fontsize=8)
@@ -128,8 +143,13 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
         if case_path is not None:
             # all three models at a demo resolution (the improved ones on 16 strips); the
             # validation scores improved model 2, the original is drawn beside it
-            comp = simulate(load_case(case_path), model="all", show_progress=True,
-                            nodes=DEMO_NODES, strips=DEMO_STRIPS)
+            comp = simulate(
+                load_case(case_path),
+                model="all",
+                show_progress=True,
+                nodes=DEMO_NODES,
+                strips=DEMO_STRIPS,
+            )
             comp.to_hdf5(out / f"run_{result.recording_id}.h5", force=True)
             sim = comp["improved2"]
             simulated.extend({"case": str(case_path), **r.summary()} for r in comp)
@@ -141,7 +161,11 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
         rows.append((result, sim))
     report = out / "report.md"
     report.write_text(_report_text(rows, figures, store), encoding="utf-8")
-    payload: dict[str, Any] = {"report_md": str(report), "processed": [r.summary() for r in results], "simulated": simulated}
+    payload: dict[str, Any] = {
+        "report_md": str(report),
+        "processed": [r.summary() for r in results],
+        "simulated": simulated,
+    }
     runs = [out / f"run_{r.recording_id}.h5" for r, sim in rows if sim is not None]
     if runs:
         from aetool.validate.pairing import validate_pairs
@@ -149,9 +173,13 @@ def run_chain(store: Path, out: Path) -> dict[str, Any]:
 
         validation = validate_pairs(store, runs)
         # the demo's own folder: a rerun replaces its report
-        html_report = write_report(validation, out / "report", force=True,
-                                   title="aetool demo: validation report",
-                                   extra_figures=_wear_figures(rows))
+        html_report = write_report(
+            validation,
+            out / "report",
+            force=True,
+            title="aetool demo: validation report",
+            extra_figures=_wear_figures(rows),
+        )
         payload["report"] = str(html_report)
         payload["validation"] = validation.to_json()
     else:
@@ -179,8 +207,9 @@ def _wear_figures(rows: list[tuple[Any, Any]]) -> list[Any]:
         f"dashed line marks {marks[0]['position_mm']:.2f} mm and the crank angles at which each "
         f"ring passes it. {' '.join(str(n) for n in check['notes'])}"
     )
-    return [ReportFigure("Wear marks and ring positions", figure(case, marks), caption,
-                         section="wear")]
+    return [
+        ReportFigure("Wear marks and ring positions", figure(case, marks), caption, section="wear")
+    ]
 
 
 def _report_text(rows: list[tuple[Any, Any]], figures: list[Path], store: Path) -> str:
@@ -201,7 +230,9 @@ def _report_text(rows: list[tuple[Any, Any]], figures: list[Path], store: Path) 
         for event in result.events.events:
             if event.detected:
                 ci = event.peak_ci_deg or (float("nan"), float("nan"))
-                cells.append(f"{_fmt(event.peak_deg)}° ({_fmt(ci[0])}–{_fmt(ci[1])}°), SNR {_fmt(event.snr_db, '.1f')} dB")
+                cells.append(
+                    f"{_fmt(event.peak_deg)}° ({_fmt(ci[0])}–{_fmt(ci[1])}°), SNR {_fmt(event.snr_db, '.1f')} dB"
+                )
             else:
                 cells.append("not detected")
         while len(cells) < 2:
@@ -209,12 +240,16 @@ def _report_text(rows: list[tuple[Any, Any]], figures: list[Path], store: Path) 
         if sim is not None:
             i = int(np.argmin(sim.hmin))
             j = int(np.argmax(np.abs(sim.friction_asperity)))
-            model = (f"{sim.hmin[i] * 1e6:.2f} µm at {sim.crank_deg[i]:.1f}°",
-                     f"{abs(sim.friction_asperity[j]):.0f} N at {sim.crank_deg[j]:.1f}°")
+            model = (
+                f"{sim.hmin[i] * 1e6:.2f} µm at {sim.crank_deg[i]:.1f}°",
+                f"{abs(sim.friction_asperity[j]):.0f} N at {sim.crank_deg[j]:.1f}°",
+            )
         else:
             model = ("no case file", "–")
-        lines.append(f"| {result.recording_id} | {result.crank.rpm_mean:.1f} | {result.crank.n_cycles} | "
-                     f"{cells[0]} | {cells[1]} | {model[0]} | {model[1]} |")
+        lines.append(
+            f"| {result.recording_id} | {result.crank.rpm_mean:.1f} | {result.crank.n_cycles} | "
+            f"{cells[0]} | {cells[1]} | {model[0]} | {model[1]} |"
+        )
     lines += [
         "",
         "All three models put the asperity-friction peak a few degrees after combustion TDC, "

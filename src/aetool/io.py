@@ -192,7 +192,9 @@ def _plan(
             _check_sizes(path, header, resolved)
             this_id = _recording_id(path, rec_id)
             if this_id in ids:
-                raise InputError(f"{path}: recording id {this_id!r} given twice in one ingest; use --id")
+                raise InputError(
+                    f"{path}: recording id {this_id!r} given twice in one ingest; use --id"
+                )
             ids.add(this_id)
             plans.append(_Plan(path, reader, header, resolved, this_id, hashers[-1], cmap))
     except BaseException:
@@ -220,7 +222,9 @@ EXPANSION_SLACK_BYTES = 256 << 20
 def _check_sizes(path: Path, header: SourceHeader, resolved: Sequence[ResolvedChannel]) -> None:
     """Declared sizes against what the files can hold, before anything is allocated."""
     if len(resolved) > MAX_CHANNELS:
-        raise FormatError(f"{path}: declares {len(resolved)} channels (at most {MAX_CHANNELS}; damaged header?)")
+        raise FormatError(
+            f"{path}: declares {len(resolved)} channels (at most {MAX_CHANNELS}; damaged header?)"
+        )
     file_bytes = sum(p.stat().st_size for p in source_files(header) if p.is_file())
     declared = sum(int(rc.source.n_samples) * np.dtype(rc.source.dtype).itemsize for rc in resolved)
     limit = MAX_EXPANSION * file_bytes + EXPANSION_SLACK_BYTES
@@ -231,7 +235,9 @@ def _check_sizes(path: Path, header: SourceHeader, resolved: Sequence[ResolvedCh
         )
 
 
-def _check_channels(path: Path, resolved: Sequence[ResolvedChannel], cmap: ChannelMap | None) -> None:
+def _check_channels(
+    path: Path, resolved: Sequence[ResolvedChannel], cmap: ChannelMap | None
+) -> None:
     """Every stored channel name is a valid name and every rate one the store can keep, before
     anything is written."""
     mapped = {spec.name for spec in cmap.channels} if cmap is not None else set()
@@ -243,15 +249,23 @@ def _check_channels(path: Path, resolved: Sequence[ResolvedChannel], cmap: Chann
         try:
             np.dtype(rc.source.dtype)
         except TypeError:
-            raise FormatError(f"{path}: channel {rc.source.name!r}: unknown sample type {rc.source.dtype!r}") from None
+            raise FormatError(
+                f"{path}: channel {rc.source.name!r}: unknown sample type {rc.source.dtype!r}"
+            ) from None
         fs = rc.source.fs_hz
         if not (isinstance(fs, int | float | np.number) and np.isfinite(fs) and fs > 0):
-            raise FormatError(f"{path}: channel {rc.source.name!r}: sample rate {fs!r} Hz is not finite and > 0")
+            raise FormatError(
+                f"{path}: channel {rc.source.name!r}: sample rate {fs!r} Hz is not finite and > 0"
+            )
         if not (isinstance(rc.source.n_samples, int | np.integer) and rc.source.n_samples >= 0):
-            raise FormatError(f"{path}: channel {rc.source.name!r}: sample count {rc.source.n_samples!r} is not a count")
+            raise FormatError(
+                f"{path}: channel {rc.source.name!r}: sample count {rc.source.n_samples!r} is not a count"
+            )
         for key, value in (("scale", rc.scale), ("offset", rc.offset)):
             if not np.isfinite(value):
-                raise FormatError(f"{path}: channel {rc.source.name!r}: {key} {value!r} is not finite")
+                raise FormatError(
+                    f"{path}: channel {rc.source.name!r}: {key} {value!r} is not finite"
+                )
 
 
 def _existing(store_path: Path) -> dict[str, dict[str, Any]]:
@@ -261,7 +275,9 @@ def _existing(store_path: Path) -> dict[str, dict[str, Any]]:
     with h5py.File(store_path, "r") as f:
         recs = f.get("recordings", {})
         if not isinstance(recs, h5py.Group):
-            raise StoreError(f"{store_path}: /recordings is not a group; not a store this version can write")
+            raise StoreError(
+                f"{store_path}: /recordings is not a group; not a store this version can write"
+            )
         return {
             rid: {
                 "sha256": _text(g.attrs.get("source_sha256", "")),
@@ -463,7 +479,9 @@ def channel_maps(
         return [_as_channel_map(m) for m in channel_map]
     if isinstance(channel_map, str | Path | ChannelMap) or channel_map is None:
         return [_as_channel_map(channel_map)] * len(paths)
-    raise InputError(f"channel map {channel_map!r}: expected a TOML path, a parsed map or one per input")
+    raise InputError(
+        f"channel map {channel_map!r}: expected a TOML path, a parsed map or one per input"
+    )
 
 
 def ingest(
@@ -537,7 +555,9 @@ def ingest(
                                 "ingested with another channel map (or none); use --force to "
                                 "replace it with this map"
                             )
-                        unchanged.append({"id": plan.rec_id, "source": str(plan.path), "sha256": sha})
+                        unchanged.append(
+                            {"id": plan.rec_id, "source": str(plan.path), "sha256": sha}
+                        )
                         continue
                     raise StoreError(
                         f"{store_path}: recording {plan.rec_id!r} already holds another source "
@@ -548,15 +568,24 @@ def ingest(
             if todo:
                 # raw bytes: what an uncompressed write adds, and a bound for a compressed one
                 # (deflate grows incompressible data by well under 1 %)
-                total = sum(rc.source.n_samples * np.dtype(rc.source.dtype).itemsize for p in todo for rc in p.resolved)
+                total = sum(
+                    rc.source.n_samples * np.dtype(rc.source.dtype).itemsize
+                    for p in todo
+                    for rc in p.resolved
+                )
                 try:
                     with (
                         progress(total=total, desc="ingest", unit="B", unit_scale=True) as bar,
-                        transaction(store_path, wait_s, need_bytes=sum(_plan_nbytes(p) for p in todo),
-                                    layout=layout) as w,
+                        transaction(
+                            store_path,
+                            wait_s,
+                            need_bytes=sum(_plan_nbytes(p) for p in todo),
+                            layout=layout,
+                        ) as w,
                     ):
-                        results, more_unchanged = _write_all(w, todo, compression, chunk_samples, bar, by_sha,
-                                                             force)
+                        results, more_unchanged = _write_all(
+                            w, todo, compression, chunk_samples, bar, by_sha, force
+                        )
                         if not results:
                             raise _NothingToDo(more_unchanged)
                 except _NothingToDo as nothing:
@@ -660,7 +689,9 @@ def check_inputs(
     for plan in plans:  # the hash is the task's work; only the header was needed here
         plan.hasher.cancel()
     return [
-        CheckedInput(p.path, p.rec_id, tuple(source_files(p.header)), _plan_nbytes(p), map_sha256(p.cmap))
+        CheckedInput(
+            p.path, p.rec_id, tuple(source_files(p.header)), _plan_nbytes(p), map_sha256(p.cmap)
+        )
         for p in plans
     ]
 

@@ -35,7 +35,11 @@ def status(text: str, enabled: bool = True, end: str = "\n") -> None:
 
 
 def progress(
-    total: float | None = None, desc: str = "", unit: str = "it", enabled: bool = True, **kwargs: Any
+    total: float | None = None,
+    desc: str = "",
+    unit: str = "it",
+    enabled: bool = True,
+    **kwargs: Any,
 ) -> tqdm:
     """A tqdm bar on stderr that appears only if the work takes longer than one second.
 

@@ -138,7 +138,9 @@ class Channel:
             out += self.offset
         return out
 
-    def iter_values(self, chunk_samples: int = 1 << 22, overlap: int = 0) -> Iterator[tuple[int, np.ndarray]]:
+    def iter_values(
+        self, chunk_samples: int = 1 << 22, overlap: int = 0
+    ) -> Iterator[tuple[int, np.ndarray]]:
         """Stream the physical values in blocks.
 
         Parameters
@@ -207,14 +209,25 @@ class Channel:
         )
 
     def _repr_html_(self) -> str:
-        conv = (f"raw {self.raw_dtype} × {self.scale:g} + {self.offset:g} → {self.unit or 'unitless'}"
-                if (self.scale, self.offset) != (1.0, 0.0) else f"{self.raw_dtype} in {self.unit or 'no unit'}")
+        conv = (
+            f"raw {self.raw_dtype} × {self.scale:g} + {self.offset:g} → {self.unit or 'unitless'}"
+            if (self.scale, self.offset) != (1.0, 0.0)
+            else f"{self.raw_dtype} in {self.unit or 'no unit'}"
+        )
         rows = [
-            ("role", self.role), ("samples", f"{self.n_samples} at {self.fs_hz:g} Hz ({self.duration_s:.6g} s)"),
-            ("starts at", f"{self.t0_s:g} s"), ("values", conv),
+            ("role", self.role),
+            ("samples", f"{self.n_samples} at {self.fs_hz:g} Hz ({self.duration_s:.6g} s)"),
+            ("starts at", f"{self.t0_s:g} s"),
+            ("values", conv),
             ("source channel", self.source_name or self.name),
-            ("gaps (zero-filled)", f"{len(self.gaps)} ranges, {sum(b - a for a, b in self.gaps)} samples"),
-            ("invalid in source", f"{len(self.invalid)} ranges, {sum(b - a for a, b in self.invalid)} samples"),
+            (
+                "gaps (zero-filled)",
+                f"{len(self.gaps)} ranges, {sum(b - a for a, b in self.gaps)} samples",
+            ),
+            (
+                "invalid in source",
+                f"{len(self.invalid)} ranges, {sum(b - a for a, b in self.invalid)} samples",
+            ),
         ]
         if "gain_dB" in self.attrs:
             rows.append(("preamplifier gain", f"{self.attrs['gain_dB']} dB"))
@@ -317,8 +330,12 @@ class Recording:
         """
         return bool(self.by_role(role))
 
-    def with_channels(self, channels: Sequence[Channel] | Mapping[str, Channel], step: str | None = None,
-                      parameters: Mapping[str, Any] | None = None) -> Recording:
+    def with_channels(
+        self,
+        channels: Sequence[Channel] | Mapping[str, Channel],
+        step: str | None = None,
+        parameters: Mapping[str, Any] | None = None,
+    ) -> Recording:
         """A new recording with other channels (this one stays as it is).
 
         Parameters
@@ -433,7 +450,9 @@ class Recording:
         )
         op = ""
         if self.rpm is not None:
-            op = f" — {self.rpm:g} rpm" + (f", {self.torque_Nm:g} N·m" if self.torque_Nm is not None else "")
+            op = f" — {self.rpm:g} rpm" + (
+                f", {self.torque_Nm:g} N·m" if self.torque_Nm is not None else ""
+            )
         ingest = [h for h in self.history if h.get("step") == "ingest"]
         steps = [h for h in self.history if h.get("step") != "ingest"]
         got = ""
@@ -443,8 +462,13 @@ class Recording:
         if steps:
             items = "".join(
                 f"<li>{html.escape(str(h.get('step', '?')))}: "
-                + html.escape(", ".join(f"{k}={v}" for k, v in (h.get("parameters") or {}).items()
-                                        if k not in ("scipy", "numpy", "pywavelets")))
+                + html.escape(
+                    ", ".join(
+                        f"{k}={v}"
+                        for k, v in (h.get("parameters") or {}).items()
+                        if k not in ("scipy", "numpy", "pywavelets")
+                    )
+                )
                 + "</li>"
                 for h in steps
             )

@@ -33,7 +33,9 @@ def _find(env: str, repo_rel: str, share: str, pattern: str) -> Path:
     for folder in candidates:
         if folder.is_dir() and any(folder.glob(pattern)):
             return folder
-    raise InputError(f"bundled {share} not found (looked in {', '.join(map(str, candidates))}); set {env}")
+    raise InputError(
+        f"bundled {share} not found (looked in {', '.join(map(str, candidates))}); set {env}"
+    )
 
 
 def samples_dir() -> Path:

@@ -87,7 +87,9 @@ def compression_options(name: str, dtype: np.dtype) -> dict[str, Any]:
         try:
             import hdf5plugin
         except ModuleNotFoundError as exc:
-            raise StoreError("compression 'blosc' needs hdf5plugin: pip install 'aetool[compression]'") from exc
+            raise StoreError(
+                "compression 'blosc' needs hdf5plugin: pip install 'aetool[compression]'"
+            ) from exc
         return dict(hdf5plugin.Blosc(cname="lz4", clevel=5, shuffle=hdf5plugin.Blosc.SHUFFLE))
     raise StoreError(f"compression {name!r}: expected one of {', '.join(COMPRESSIONS)}")
 
@@ -122,7 +124,9 @@ def check_store(path: Path) -> None:
         The store file (in the linked layout: its index file).
     """
     if path.exists() and not path.is_file():
-        raise StoreError(f"{path}: not a regular file, so not an aetool store (refusing to touch it)")
+        raise StoreError(
+            f"{path}: not a regular file, so not an aetool store (refusing to touch it)"
+        )
     try:
         is_hdf5 = h5py.is_hdf5(path)
     except (OSError, ValueError):
@@ -135,9 +139,13 @@ def check_store(path: Path) -> None:
     except (OSError, RuntimeError, ValueError, KeyError) as exc:
         raise StoreError(f"{path}: HDF5 file cannot be opened ({_one_line(exc)})") from exc
     if schema is None:
-        raise StoreError(f"{path}: HDF5 file without '{SCHEMA_ATTR}': not an aetool store (refusing to touch it)")
+        raise StoreError(
+            f"{path}: HDF5 file without '{SCHEMA_ATTR}': not an aetool store (refusing to touch it)"
+        )
     if not (isinstance(schema, int | np.integer) and not isinstance(schema, bool | np.bool_)):
-        raise StoreError(f"{path}: '{SCHEMA_ATTR}' is {schema!r}, not a schema number: not an aetool store")
+        raise StoreError(
+            f"{path}: '{SCHEMA_ATTR}' is {schema!r}, not a schema number: not an aetool store"
+        )
     if int(schema) > SCHEMA_VERSION:
         raise StoreError(
             f"{path}: store schema {int(schema)} is newer than this aetool ({SCHEMA_VERSION}); upgrade aetool"
@@ -336,12 +344,19 @@ def locked(path: str | Path, wait_s: float = DEFAULT_WAIT_S) -> Iterator[None]:
                         "try again when it is done (or wait longer with --wait SECONDS)"
                     ) from None
                 if not said:
-                    print(f"aetool: {path} is locked by {_holder(lock_path)}; waiting up to {wait_s:g} s",
-                          file=sys.stderr, flush=True)
+                    print(
+                        f"aetool: {path} is locked by {_holder(lock_path)}; waiting up to {wait_s:g} s",
+                        file=sys.stderr,
+                        flush=True,
+                    )
                     said = True
                 time.sleep(_LOCK_POLL_S)
         with contextlib.suppress(OSError):  # who holds it, for the message of a waiting writer
-            info = {"pid": os.getpid(), "host": socket.gethostname(), "command": " ".join(sys.argv)[:200]}
+            info = {
+                "pid": os.getpid(),
+                "host": socket.gethostname(),
+                "command": " ".join(sys.argv)[:200],
+            }
             os.ftruncate(fd, 0)
             os.pwrite(fd, json.dumps(info).encode(), 0)
         with _held_guard:
@@ -404,7 +419,9 @@ def _check_writable_target(path: Path, target: Path) -> os.stat_result | None:
             raise StoreError(f"{path}: folder {target.parent} does not exist")
         return None
     if not target.is_file():
-        raise StoreError(f"{path}: not a regular file, so not an aetool store (refusing to touch it)")
+        raise StoreError(
+            f"{path}: not a regular file, so not an aetool store (refusing to touch it)"
+        )
     check_store(target)
     st = target.stat()
     if st.st_nlink > 1:
@@ -550,7 +567,12 @@ def index_links(f: h5py.File, folder_name: str) -> dict[str, dict[str, str]]:
             assert isinstance(link, h5py.ExternalLink)
             folder, _, name = link.filename.partition("/")
             ok = folder == folder_name and _PART_RE.fullmatch(name) is not None
-            if not ok and folder.endswith(PARTS_SUFFIX) and "/" not in name and _PART_RE.fullmatch(name):
+            if (
+                not ok
+                and folder.endswith(PARTS_SUFFIX)
+                and "/" not in name
+                and _PART_RE.fullmatch(name)
+            ):
                 # the parts folder is named after the index: this index was renamed (or copied
                 # under another name), and its folder would be shared with the original
                 raise StoreError(
@@ -772,7 +794,9 @@ class _LinkedWriter(StoreWriter):
         """The parts the current index refers to; its links and its parts' links checked."""
         recs = old.get("recordings")
         if recs is None or not isinstance(recs, h5py.Group):
-            raise StoreError(f"{self.path}: /recordings is not a group; not a store this version can write")
+            raise StoreError(
+                f"{self.path}: /recordings is not a group; not a store this version can write"
+            )
         links = index_links(old, self.folder.name)
         known = _part_stats(old)
         names: set[str] = set()
@@ -812,7 +836,9 @@ class _LinkedWriter(StoreWriter):
         recs = self._recs()
         return generation_of(recs[rec_id]) if rec_id in recs else None
 
-    def _new_part(self, rec_id: str, kind: str, generation: int, need_bytes: int) -> tuple[str, h5py.File]:
+    def _new_part(
+        self, rec_id: str, kind: str, generation: int, need_bytes: int
+    ) -> tuple[str, h5py.File]:
         name = _part_name(rec_id, kind, generation)
         tmp = _temporary(self.target)
         _reserve_new(tmp, need_bytes)
@@ -888,7 +914,11 @@ class _LinkedWriter(StoreWriter):
             del self.pending[name]
         if self.renamed:
             _fsync_path(self.folder)
-        referenced = {part for parts in index_links(self.index, self.folder.name).values() for part in parts.values()}
+        referenced = {
+            part
+            for parts in index_links(self.index, self.folder.name).values()
+            for part in parts.values()
+        }
         stats = {k: v for k, v in _part_stats(self.index).items() if k in referenced}
         for final in self.renamed:
             stats[final.name] = _part_stat(final)
@@ -1043,7 +1073,9 @@ def _raise_write_failure(path: Path, exc: BaseException) -> None:
     if isinstance(exc, OSError | RuntimeError) and not isinstance(exc, FileNotFoundError):
         # disk full, quota, I/O error (h5py raises RuntimeError where a flush fails):
         # say so in one line; the store is as it was
-        raise StoreError(f"{path}: write failed ({_write_failure(exc)}); the store is unchanged") from None
+        raise StoreError(
+            f"{path}: write failed ({_write_failure(exc)}); the store is unchanged"
+        ) from None
 
 
 def _single_file_transaction(
@@ -1075,7 +1107,9 @@ def _single_file_transaction(
             f.attrs["created"] = datetime.now(UTC).isoformat(timespec="seconds")
         f.attrs["aetool_version"] = __version__
         if "recordings" in f and not isinstance(f["recordings"], h5py.Group):
-            raise StoreError(f"{path}: /recordings is not a group; not a store this version can write")
+            raise StoreError(
+                f"{path}: /recordings is not a group; not a store this version can write"
+            )
         f.require_group("recordings")
         flusher = _WriteBehind(tmp)
         yield _SingleFileWriter(f)
@@ -1262,7 +1296,9 @@ def write_attrs(obj: h5py.HLObject, attrs: Mapping[str, Any]) -> None:
         key = key.replace("\x00", "\ufffd")
         if isinstance(value, str):
             value = value.replace("\x00", "\ufffd")
-        if isinstance(value, Mapping) or (isinstance(value, list | tuple) and not _homogeneous(value)):
+        if isinstance(value, Mapping) or (
+            isinstance(value, list | tuple) and not _homogeneous(value)
+        ):
             obj.attrs[key] = _json_attr(value)
         elif isinstance(value, datetime):
             obj.attrs[key] = value.isoformat()
@@ -1273,7 +1309,9 @@ def write_attrs(obj: h5py.HLObject, attrs: Mapping[str, Any]) -> None:
 
 
 def _homogeneous(values: Any) -> bool:
-    return len(values) > 0 and all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    return len(values) > 0 and all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in values
+    )
 
 
 def write_tree(parent: h5py.Group, name: str, tree: Mapping[str, Any]) -> h5py.Group:
@@ -1302,8 +1340,11 @@ def write_tree(parent: h5py.Group, name: str, tree: Mapping[str, Any]) -> h5py.G
     attrs = {}
     for key, value in tree.items():
         if isinstance(value, np.ndarray):
-            ds = group.create_dataset(key, data=value, **({"compression": "gzip", "compression_opts": 4}
-                                                           if value.size > 4096 else {}))
+            ds = group.create_dataset(
+                key,
+                data=value,
+                **({"compression": "gzip", "compression_opts": 4} if value.size > 4096 else {}),
+            )
             flush_dataset(ds)
         elif isinstance(value, Mapping):
             write_tree(group, key, value)
@@ -1433,7 +1474,9 @@ class Store:
                 if ds.dtype.kind not in "iuf":
                     raise self._bad(here, f"has dtype {ds.dtype}, not real numbers")
                 fs = ds.attrs.get("fs_hz")
-                if not isinstance(fs, int | float | np.integer | np.floating) or not (np.isfinite(fs) and fs > 0):
+                if not isinstance(fs, int | float | np.integer | np.floating) or not (
+                    np.isfinite(fs) and fs > 0
+                ):
                     raise self._bad(here, f"has fs_hz = {fs!r}, not a finite sample rate > 0 Hz")
         return ids
 
@@ -1450,10 +1493,15 @@ class Store:
         try:
             item = g[what]
         except (KeyError, OSError, RuntimeError, ValueError) as exc:
-            raise self._bad(f"/recordings/{rid}/{what}: its part file {link.filename}",
-                            f"cannot be opened ({_one_line(exc)[:120]})") from None
+            raise self._bad(
+                f"/recordings/{rid}/{what}: its part file {link.filename}",
+                f"cannot be opened ({_one_line(exc)[:120]})",
+            ) from None
         if Path(item.file.filename).resolve() != (folder / name).resolve():
-            raise self._bad(f"/recordings/{rid}/{what}", f"resolved to {item.file.filename}, not to its own part file")
+            raise self._bad(
+                f"/recordings/{rid}/{what}",
+                f"resolved to {item.file.filename}, not to its own part file",
+            )
         inner = _part_links(item.file, rid)
         if inner:
             where, kind = inner[0]
@@ -1489,7 +1537,9 @@ class Store:
 
     def _group(self, rec_id: str) -> h5py.Group:
         if rec_id not in self._ids:  # never a path lookup: a listed id is one link name
-            raise StoreError(f"{self.path}: no recording {rec_id!r} (recordings: {', '.join(self.ids) or 'none'})")
+            raise StoreError(
+                f"{self.path}: no recording {rec_id!r} (recordings: {', '.join(self.ids) or 'none'})"
+            )
         return self._file["recordings"][rec_id]
 
     def generation(self, rec_id: str) -> int:
@@ -1523,13 +1573,17 @@ class Store:
         """
         if rec_id is None:
             if len(self.ids) != 1:
-                raise StoreError(f"{self.path}: holds {len(self.ids)} recordings; name one with --id")
+                raise StoreError(
+                    f"{self.path}: holds {len(self.ids)} recordings; name one with --id"
+                )
             rec_id = self.ids[0]
         g = self._group(rec_id)
         try:
             return self._recording(rec_id, g)
         except (KeyError, ValueError, TypeError, OSError, RuntimeError) as exc:
-            raise StoreError(f"{self.path}: recording {rec_id!r}: damaged attributes ({_one_line(exc)})") from None
+            raise StoreError(
+                f"{self.path}: recording {rec_id!r}: damaged attributes ({_one_line(exc)})"
+            ) from None
 
     def _recording(self, rec_id: str, g: h5py.Group) -> Recording:
         channels = {}
@@ -1580,18 +1634,24 @@ class Store:
             d = describe(self, rec_id)
             g = self._group(rec_id)
             gain = gain_dB_of(_decode_attr(g.attrs.get("channel_map", "")) or "")
-            chans = ", ".join(f"{c['name']} ({c['role']}, {c['fs_hz']:.10g} Hz, {c['unit'] or 'no unit'})"
-                              for c in d["channels"])
+            chans = ", ".join(
+                f"{c['name']} ({c['role']}, {c['fs_hz']:.10g} Hz, {c['unit'] or 'no unit'})"
+                for c in d["channels"]
+            )
             op = "" if d["rpm"] is None else f", {d['rpm']:g} rpm"
-            parts.append(f"<h4>{html.escape(rec_id)}</h4>{html.escape(d['format'])} from "
-                         f"{html.escape(d['source'])}{html.escape(op)}<br>channels: {html.escape(chans)}")
+            parts.append(
+                f"<h4>{html.escape(rec_id)}</h4>{html.escape(d['format'])} from "
+                f"{html.escape(d['source'])}{html.escape(op)}<br>channels: {html.escape(chans)}"
+            )
             if gain is not None:
                 parts.append(f"<br>AE preamplifier gain {gain:g} dB")
             if not d["processed"]:
                 parts.append("<br>processed: nothing yet")
                 continue
             tree = self.processed(rec_id)
-            hist = " → ".join(str(h.get("step", "?")) for h in tree.get("history", []) if isinstance(h, dict))
+            hist = " → ".join(
+                str(h.get("step", "?")) for h in tree.get("history", []) if isinstance(h, dict)
+            )
             parts.append(f"<br>processed ({html.escape(hist or ', '.join(d['processed']))}):")
             unit = str(tree.get("ae_rms", {}).get("unit", ""))
             rows = []
@@ -1599,15 +1659,20 @@ class Store:
                 e = tree["events"][key]
                 w = np.asarray(e.get("window_deg", [np.nan, np.nan]), dtype=float).ravel()
                 snr = e.get("snr_db")
-                cells = [f"{w[0]:g}–{w[-1]:g}", "yes" if e.get("detected") else "no",
-                         f"{e['peak_deg']:.2f}" if e.get("peak_deg") is not None else "–",
-                         amplitude_text(e.get("amplitude"), unit, gain),
-                         "–" if snr is None else f"{float(snr):.1f}"]
+                cells = [
+                    f"{w[0]:g}–{w[-1]:g}",
+                    "yes" if e.get("detected") else "no",
+                    f"{e['peak_deg']:.2f}" if e.get("peak_deg") is not None else "–",
+                    amplitude_text(e.get("amplitude"), unit, gain),
+                    "–" if snr is None else f"{float(snr):.1f}",
+                ]
                 rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
             if rows:
-                parts.append("<table><tr><th>window [deg]</th><th>detected</th><th>peak [deg]</th>"
-                             f"<th>amplitude [{html.escape(unit or '-')}{', dB_AE' if gain is not None else ''}]</th>"
-                             "<th>SNR [dB]</th></tr>" + "".join(rows) + "</table>")
+                parts.append(
+                    "<table><tr><th>window [deg]</th><th>detected</th><th>peak [deg]</th>"
+                    f"<th>amplitude [{html.escape(unit or '-')}{', dB_AE' if gain is not None else ''}]</th>"
+                    "<th>SNR [dB]</th></tr>" + "".join(rows) + "</table>"
+                )
         return "".join(parts)
 
     def processed(self, rec_id: str) -> dict[str, Any]:
@@ -1642,7 +1707,9 @@ class Store:
 
 def _ranges(value: Any) -> tuple[tuple[int, int], ...]:
     decoded = _decode_attr(value)
-    if not isinstance(decoded, list) or not all(isinstance(r, list) and len(r) == 2 for r in decoded):
+    if not isinstance(decoded, list) or not all(
+        isinstance(r, list) and len(r) == 2 for r in decoded
+    ):
         raise ValueError(f"sample ranges {decoded!r} are not a list of [start, stop] pairs")
     return tuple((int(a), int(b)) for a, b in decoded)
 
@@ -1739,14 +1806,18 @@ def _storage_nbytes(group: h5py.Group) -> int:
     return total
 
 
-def _attrs_equal(a: h5py.AttributeManager, b: h5py.AttributeManager, skip: tuple[str, ...] = ()) -> str | None:
+def _attrs_equal(
+    a: h5py.AttributeManager, b: h5py.AttributeManager, skip: tuple[str, ...] = ()
+) -> str | None:
     keys_a = sorted(k for k in a if k not in skip)
     keys_b = sorted(k for k in b if k not in skip)
     if keys_a != keys_b:
         return f"attributes {keys_a} != {keys_b}"
     for key in keys_a:
         va, vb = a[key], b[key]
-        if a.get_id(key).dtype != b.get_id(key).dtype or not np.array_equal(np.asarray(va), np.asarray(vb)):
+        if a.get_id(key).dtype != b.get_id(key).dtype or not np.array_equal(
+            np.asarray(va), np.asarray(vb)
+        ):
             return f"attribute {key!r} differs"
     return None
 
@@ -1794,10 +1865,19 @@ def compare_stores(a: h5py.Group, b: h5py.Group, where: str = "") -> str | None:
             if problem:
                 return problem
         elif isinstance(x, h5py.Dataset) and isinstance(y, h5py.Dataset):
-            same_layout = (x.dtype, x.shape, x.chunks, x.compression) == (y.dtype, y.shape, y.chunks, y.compression)
+            same_layout = (x.dtype, x.shape, x.chunks, x.compression) == (
+                y.dtype,
+                y.shape,
+                y.chunks,
+                y.compression,
+            )
             if not same_layout:
                 return f"{here}: dtype, shape, chunks or compression differ"
-            same = _same_bytes(x, y) if x.ndim == 1 else np.asarray(x[()]).tobytes() == np.asarray(y[()]).tobytes()
+            same = (
+                _same_bytes(x, y)
+                if x.ndim == 1
+                else np.asarray(x[()]).tobytes() == np.asarray(y[()]).tobytes()
+            )
             if not same:
                 return f"{here}: data differ"
             problem = _attrs_equal(x.attrs, y.attrs)
@@ -1840,7 +1920,13 @@ def upgrade(path: str | Path, wait_s: float = DEFAULT_WAIT_S) -> dict[str, Any]:
         _remove_stale_temporaries(target)
         if is_linked(target):
             with Store(path) as s:
-                return {"store": str(path), "layout": LINKED, "converted": False, "recordings": len(s), "bytes": 0}
+                return {
+                    "store": str(path),
+                    "layout": LINKED,
+                    "converted": False,
+                    "recordings": len(s),
+                    "bytes": 0,
+                }
         with Store(path) as s:  # the reader's checks: links, names, channels
             n = len(s)
         writer: _LinkedWriter | None = None
@@ -1849,7 +1935,9 @@ def upgrade(path: str | Path, wait_s: float = DEFAULT_WAIT_S) -> dict[str, Any]:
                 recs = old.get("recordings", {})
                 extra = [k for k in old if k != "recordings"]
                 for rec_id in recs:
-                    extra += [f"recordings/{rec_id}/{k}" for k in recs[rec_id] if k not in _LINK_TARGETS]
+                    extra += [
+                        f"recordings/{rec_id}/{k}" for k in recs[rec_id] if k not in _LINK_TARGETS
+                    ]
                 if extra:
                     raise StoreError(
                         f"{path}: holds /{extra[0]}, which the store layout does not define; not converted "
@@ -1873,14 +1961,18 @@ def upgrade(path: str | Path, wait_s: float = DEFAULT_WAIT_S) -> dict[str, Any]:
                     for key in g.attrs:
                         _copy_attr(g, entry, key)
                     generation = generation_of(g)
-                    name, part = writer._new_part(rec_id, "rec", generation, _storage_nbytes(g["channels"]))
+                    name, part = writer._new_part(
+                        rec_id, "rec", generation, _storage_nbytes(g["channels"])
+                    )
                     held = part.create_group("recording")
                     for key in g.attrs:
                         _copy_attr(g, held, key)
                     old.copy(g["channels"], held, name="channels")
                     writer._link(entry, "channels", name)
                     if "processed" in g:
-                        name, part = writer._new_part(rec_id, "proc", generation, _storage_nbytes(g["processed"]))
+                        name, part = writer._new_part(
+                            rec_id, "proc", generation, _storage_nbytes(g["processed"])
+                        )
                         old.copy(g["processed"], part, name="processed")
                         writer._link(entry, "processed", name)
 
@@ -1888,7 +1980,9 @@ def upgrade(path: str | Path, wait_s: float = DEFAULT_WAIT_S) -> dict[str, Any]:
                     with h5py.File(index_tmp, "r") as new:
                         difference = compare_stores(old, new)
                     if difference:
-                        raise StoreError(f"{path}: the converted store differs at {difference}; not converted")
+                        raise StoreError(
+                            f"{path}: the converted store differs at {difference}; not converted"
+                        )
 
                 writer.commit(verify=verify)
         except BaseException as exc:
@@ -1896,7 +1990,13 @@ def upgrade(path: str | Path, wait_s: float = DEFAULT_WAIT_S) -> dict[str, Any]:
                 writer.abandon(exc)
             _raise_write_failure(path, exc)
             raise
-        return {"store": str(path), "layout": LINKED, "converted": True, "recordings": n, "bytes": nbytes}
+        return {
+            "store": str(path),
+            "layout": LINKED,
+            "converted": True,
+            "recordings": n,
+            "bytes": nbytes,
+        }
 
 
 def pack(path: str | Path, out: str | Path) -> dict[str, Any]:
@@ -1942,7 +2042,9 @@ def pack(path: str | Path, out: str | Path) -> dict[str, Any]:
             with h5py.File(tmp, "r") as dst:
                 difference = compare_stores(s._file, dst)
             if difference:
-                raise StoreError(f"{path}: the packed copy differs at {difference}; nothing written")
+                raise StoreError(
+                    f"{path}: the packed copy differs at {difference}; nothing written"
+                )
             _fsync_path(tmp)
             os.link(tmp, out)  # fails rather than replace a file created meanwhile
             _fsync_path(out.parent)
@@ -1952,8 +2054,13 @@ def pack(path: str | Path, out: str | Path) -> dict[str, Any]:
         finally:
             with contextlib.suppress(OSError):
                 tmp.unlink()
-        return {"store": str(path), "output": str(out), "layout": "single-file", "recordings": len(s),
-                "bytes": out.stat().st_size}
+        return {
+            "store": str(path),
+            "output": str(out),
+            "layout": "single-file",
+            "recordings": len(s),
+            "bytes": out.stat().st_size,
+        }
 
 
 def adopt_recording_part(w: StoreWriter, rec_id: str, staged: str | Path) -> bool:

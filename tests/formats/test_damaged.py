@@ -256,8 +256,12 @@ def test_mat_v5_flipped_element_tag_is_refused_not_a_crash(tmp_path):
     raw[real_tag + 1] ^= 0xB8  # type 7 -> 47111
     path.write_bytes(raw)
     script = "import sys; from aetool.cli import main; sys.exit(main(sys.argv[1:]))"
-    proc = subprocess.run([sys.executable, "-c", script, "ingest", str(path), "-o", str(tmp_path / "s.h5")],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-c", script, "ingest", str(path), "-o", str(tmp_path / "s.h5")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2, (proc.returncode, proc.stderr[-500:])
     assert "unknown type 47111" in proc.stderr and proc.stderr.count("\n") == 1
 
@@ -267,9 +271,17 @@ def test_mat_v5_files_scipy_writes_still_read(tmp_path, run_cli):
     import scipy.io
 
     path = tmp_path / "x.mat"
-    scipy.io.savemat(path, {"AE": np.arange(3000, dtype=np.int16)[:, None], "fs_hz": 1e5,
-                            "channel_names": np.array(["AE"], dtype=object), "note": "bench 3",
-                            "meta": {"operator": "x", "gain": 2.0}}, do_compression=True)
+    scipy.io.savemat(
+        path,
+        {
+            "AE": np.arange(3000, dtype=np.int16)[:, None],
+            "fs_hz": 1e5,
+            "channel_names": np.array(["AE"], dtype=object),
+            "note": "bench 3",
+            "meta": {"operator": "x", "gain": 2.0},
+        },
+        do_compression=True,
+    )
     code, _, err = run_cli("ingest", path, "-o", tmp_path / "s.h5")
     assert code == 0, err
     from aetool.store import open_store

@@ -118,8 +118,9 @@ def test_demo_conversions_and_tables(reader):
     assert table["type"] == "value_to_text"
     assert table["values"] == [2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
     assert table["texts"] == ["red", "orange", "yellow", "green", "blue", "violet"]
-    rtab = json.loads(header.channel("ASAM.M.SCALAR.UBYTE.VTAB_RANGE_NO_DEFAULT_VALUE")
-                      .attrs["value_table"])
+    rtab = json.loads(
+        header.channel("ASAM.M.SCALAR.UBYTE.VTAB_RANGE_NO_DEFAULT_VALUE").attrs["value_table"]
+    )
     assert rtab["type"] == "range_to_text" and rtab["lower"][:2] == [0.0, 2.0]
     assert "$CalibrationLog" in header.attrs["skipped_channels"]  # a text channel
 
@@ -150,7 +151,9 @@ def test_ranges_and_small_chunks(reader):
         parts[chunk.channel].append((chunk.start, chunk.data))
     for n in names:
         got = np.concatenate([d for _, d in sorted(parts[n], key=lambda p: p[0])])
-        np.testing.assert_array_equal(got, reader.read_range(header, n, 0, header.channel(n).n_samples))
+        np.testing.assert_array_equal(
+            got, reader.read_range(header, n, 0, header.channel(n).n_samples)
+        )
     ref.close()
 
 
@@ -238,15 +241,22 @@ def test_array_channel_outside_its_record_is_refused_before_reading(tmp_path, re
     struct.pack_into("<I", data, address + 24 + 8 * links + 4, byte_offset)  # cn_byte_offset
     bad = tmp_path / "bad.mf4"
     bad.write_bytes(bytes(data))
-    with pytest.raises(FormatError, match=r"bad\.mf4: group0 channel 'Arr' lies outside its record"):
+    with pytest.raises(
+        FormatError, match=r"bad\.mf4: group0 channel 'Arr' lies outside its record"
+    ):
         reader.read_header(bad)
 
 
 def test_mdf3_linear_conversion(tmp_path, reader):
     mdf = asammdf.MDF(version="3.30")
     raw = np.arange(-10, 10, dtype=np.int16)
-    mdf.append([asammdf.Signal(raw, np.arange(20) * 0.5, name="L", unit="bar",
-                               conversion={"a": 2.5, "b": -1.0})])
+    mdf.append(
+        [
+            asammdf.Signal(
+                raw, np.arange(20) * 0.5, name="L", unit="bar", conversion={"a": 2.5, "b": -1.0}
+            )
+        ]
+    )
     path = Path(mdf.save(tmp_path / "v3.mdf", overwrite=True))
     header = reader.read_header(path)
     ch = header.channel("L")

@@ -47,7 +47,15 @@ def writable_formats() -> list[str]:
     return names
 
 
-EXT = {"csv": ".csv", "binary": ".bin", "wav": ".wav", "mat": ".mat", "tdms": ".tdms", "mdf": ".mf4", "vallen": ".pridb"}
+EXT = {
+    "csv": ".csv",
+    "binary": ".bin",
+    "wav": ".wav",
+    "mat": ".mat",
+    "tdms": ".tdms",
+    "mdf": ".mf4",
+    "vallen": ".pridb",
+}
 
 
 @pytest.mark.parametrize("fmt", writable_formats())
@@ -72,15 +80,21 @@ def test_write_detect_ingest_compare(tmp_path, fmt):
         stored = list(rec.channels.values())
         assert len(stored) >= len(sigs)
         for sig in sigs:
-            match = [c for c in stored if c.source_name.rsplit("/", 1)[-1].startswith(sig.name)
-                     or c.name.startswith(sig.name)]
+            match = [
+                c
+                for c in stored
+                if c.source_name.rsplit("/", 1)[-1].startswith(sig.name)
+                or c.name.startswith(sig.name)
+            ]
             assert match, f"{fmt}: channel {sig.name} missing from {[c.name for c in stored]}"
             ch = match[0]
             expected = sig.data.astype(np.float64) * sig.scale + sig.offset
             if fmt == "wav":
                 bits = sig.data.dtype.itemsize * 8
                 expected = sig.data.astype(np.float64) / 2 ** (bits - 1)
-            np.testing.assert_allclose(ch.values(), expected, rtol=1e-6, atol=1e-9 * np.abs(expected).max())
+            np.testing.assert_allclose(
+                ch.values(), expected, rtol=1e-6, atol=1e-9 * np.abs(expected).max()
+            )
             assert ch.fs_hz == pytest.approx(sig.fs_hz, rel=1e-9)
             if sig.unit and fmt != "wav":
                 assert ch.unit == sig.unit

@@ -292,8 +292,9 @@ def test_multi_segment_file_streams_segment_by_segment(tmp_path, monkeypatch):
     ae = rng.integers(-30000, 30000, 10_501).astype(np.int16)
     slow = rng.normal(size=1_051)
     path = tmp_path / "multi.tdms"
-    TdmsReader().write(path, [Signal("AE", ae, 1e6, unit="V", scale=1 / 32768),
-                              Signal("P", slow, 1e5, unit="bar")])
+    TdmsReader().write(
+        path, [Signal("AE", ae, 1e6, unit="V", scale=1 / 32768), Signal("P", slow, 1e5, unit="bar")]
+    )
     with nptdms.TdmsFile.open(path) as f:
         assert len(f._reader._segments) == 11
         np.testing.assert_array_equal(f["aetool"]["AE"][:], ae / 32768)

@@ -93,8 +93,17 @@ def parse(text: str, n_cols: int, sep: str | None = ",", dec: str = ".", usecols
     out = np.full((len(usecols), 64), -999.0)
     slow = np.empty((4, 4), dtype=np.int64)
     status, pos, row, nslow = kernel.parse_rows(
-        data, 0, end, kernel.WHITESPACE if sep is None else ord(sep), ord(dec), colmap, out,
-        0, 64, slow, 0,
+        data,
+        0,
+        end,
+        kernel.WHITESPACE if sep is None else ord(sep),
+        ord(dec),
+        colmap,
+        out,
+        0,
+        64,
+        slow,
+        0,
     )
     for start, stop, k, r in slow[:nslow]:
         out[k, r] = float(data[start:stop].tobytes().decode().strip().replace(dec, "."))
@@ -173,7 +182,9 @@ tokens = st.one_of(
 )
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(
     rows=st.lists(st.lists(tokens, min_size=3, max_size=3), min_size=1, max_size=60),
     sep=st.sampled_from([",", ";", "\t"]),
@@ -203,10 +214,15 @@ def test_file_reads_as_pandas_reads_it(tmp_path_factory, monkeypatch, rows, sep,
         np.testing.assert_array_equal(streamed, got[k])
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(
-    rows=st.lists(st.lists(tokens.filter(lambda t: t.strip() == t and t), min_size=3, max_size=3),
-                  min_size=1, max_size=60),
+    rows=st.lists(
+        st.lists(tokens.filter(lambda t: t.strip() == t and t), min_size=3, max_size=3),
+        min_size=1,
+        max_size=60,
+    ),
     blanks=st.lists(st.sampled_from([" ", "  ", "\t", " \t "]), min_size=4, max_size=4),
 )
 def test_whitespace_delimited_file_reads_as_pandas_reads_it(tmp_path_factory, rows, blanks):
@@ -218,7 +234,9 @@ def test_whitespace_delimited_file_reads_as_pandas_reads_it(tmp_path_factory, ro
     reader = TextReader()
     header = reader.read_header(path, {"time": {"fs_hz": 1.0}})
     assert header.attrs["delimiter"] == "whitespace"
-    got = np.array([np.concatenate([c.data for c in reader.iter_chunks(header, [n])]) for n in "abc"])
+    got = np.array(
+        [np.concatenate([c.data for c in reader.iter_chunks(header, [n])]) for n in "abc"]
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ref = pd.read_csv(path, sep=r"\s+", dtype=np.float64).to_numpy().T
@@ -273,22 +291,47 @@ def test_kernels_run_as_plain_python():
             )
 
 
-JUNK = [b"\0", b'"', b"\r", b"\n", b",", b"\t", b" ", b"e", b"-", b".", b"nan", b"inf", b"9" * 40,
-        b"1e999", b"\xff", b"NA"]
+JUNK = [
+    b"\0",
+    b'"',
+    b"\r",
+    b"\n",
+    b",",
+    b"\t",
+    b" ",
+    b"e",
+    b"-",
+    b".",
+    b"nan",
+    b"inf",
+    b"9" * 40,
+    b"1e999",
+    b"\xff",
+    b"NA",
+]
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(edits=st.lists(st.tuples(st.integers(0, 3), st.floats(0, 1), st.sampled_from(JUNK),
-                                st.integers(1, 40)), min_size=1, max_size=5),
-       block=st.sampled_from([64, 1 << 20]))
-def test_damaged_text_is_a_clean_error_or_what_pandas_reads(tmp_path_factory, monkeypatch, edits,
-                                                            block):
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    edits=st.lists(
+        st.tuples(st.integers(0, 3), st.floats(0, 1), st.sampled_from(JUNK), st.integers(1, 40)),
+        min_size=1,
+        max_size=5,
+    ),
+    block=st.sampled_from([64, 1 << 20]),
+)
+def test_damaged_text_is_a_clean_error_or_what_pandas_reads(
+    tmp_path_factory, monkeypatch, edits, block
+):
     """Flipped bits, inserted junk, cut lines: a one-line FormatError, or the values pandas
     reads from the same damaged file with the same dialect — never a crash (the kernels have
     no bounds checks, so this is what guards them)."""
     rng = np.random.default_rng(3)
-    lines = ["time_s,AE,Enc"] + [f"{i / 1e5!r},{rng.standard_normal()!r},{i % 2 * 5}"
-                                 for i in range(400)]
+    lines = ["time_s,AE,Enc"] + [
+        f"{i / 1e5!r},{rng.standard_normal()!r},{i % 2 * 5}" for i in range(400)
+    ]
     data = bytearray(("\n".join(lines) + "\n").encode())
     for op, where, junk, length in edits:
         if not data:
@@ -318,9 +361,16 @@ def test_damaged_text_is_a_clean_error_or_what_pandas_reads(tmp_path_factory, mo
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            ref = pd.read_csv(path, sep=info["sep"] or r"\s+", decimal=info["decimal"],
-                              skiprows=info["preamble"], header=0 if info["header"] else None,
-                              dtype=np.float64, skip_blank_lines=False, encoding=info["encoding"])
+            ref = pd.read_csv(
+                path,
+                sep=info["sep"] or r"\s+",
+                decimal=info["decimal"],
+                skiprows=info["preamble"],
+                header=0 if info["header"] else None,
+                dtype=np.float64,
+                skip_blank_lines=False,
+                encoding=info["encoding"],
+            )
     except Exception:
         return  # pandas refuses what we read: nothing to compare with
     for ch in header.channels:

@@ -34,8 +34,9 @@ def reader() -> VallenReader:
 
 
 def _whole(reader, header, name, chunk_samples):
-    chunks = sorted(reader.iter_chunks(header, [name], chunk_samples=chunk_samples),
-                    key=lambda c: c.start)
+    chunks = sorted(
+        reader.iter_chunks(header, [name], chunk_samples=chunk_samples), key=lambda c: c.start
+    )
     assert all(len(c.data) <= chunk_samples for c in chunks)
     data = np.concatenate([c.data for c in chunks])
     gaps = [g for c in chunks for g in c.gaps]
@@ -67,7 +68,9 @@ def test_bearing_continuous_wave_equals_vallenae(reader, given):
     raw_ref, t_ref = _reference(BEARING / "bearing.tradb", 1, raw=True)
     np.testing.assert_array_equal(data, raw_ref)
     assert ch.t0_s == t_ref[0]
-    np.testing.assert_allclose(ch.t0_s + np.arange(ch.n_samples) / ch.fs_hz, t_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        ch.t0_s + np.arange(ch.n_samples) / ch.fs_hz, t_ref, rtol=0, atol=1e-12
+    )
     volts_ref, _ = _reference(BEARING / "bearing.tradb", 1, raw=False)
     # vallenae scales in float32 (np.multiply(raw, TR_mV*1e-3, dtype=float32)): the same
     # computation on our raw codes and scale gives its volts bit for bit
@@ -133,17 +136,30 @@ def test_signal_flac_raw_and_text_reference(reader):
 # -- files made here: gaps, overlaps, round trip -----------------------------------------------
 
 
-def _make_tradb(path: Path, records: list[tuple[float, int, np.ndarray]], fs: int = 1000,
-                tr_mv: float = 0.01) -> None:
+def _make_tradb(
+    path: Path, records: list[tuple[float, int, np.ndarray]], fs: int = 1000, tr_mv: float = 0.01
+) -> None:
     with TraDatabase(str(path), mode="rwc") as db:
         with db.connection() as con:
-            con.execute('INSERT INTO tr_params (ID, SetupID, Chan, "ADC_µV", TR_mV) '
-                        "VALUES (1, 1, 1, ?, ?)", (tr_mv * 1e3, tr_mv))
+            con.execute(
+                'INSERT INTO tr_params (ID, SetupID, Chan, "ADC_µV", TR_mV) VALUES (1, 1, 1, ?, ?)',
+                (tr_mv * 1e3, tr_mv),
+            )
         db._parameter_table_cached = None
         for trai, (t, chan, data) in enumerate(records, start=1):
-            db.write(TraRecord(time=t, channel=chan, param_id=1, pretrigger=0, threshold=0.0,
-                               samplerate=fs, samples=len(data), data=data * tr_mv * 1e-3,
-                               trai=trai))
+            db.write(
+                TraRecord(
+                    time=t,
+                    channel=chan,
+                    param_id=1,
+                    pretrigger=0,
+                    threshold=0.0,
+                    samplerate=fs,
+                    samples=len(data),
+                    data=data * tr_mv * 1e-3,
+                    trai=trai,
+                )
+            )
 
 
 def test_gaps_zero_filled_and_flagged(tmp_path, reader):
@@ -181,7 +197,9 @@ def test_write_detect_read_round_trip(tmp_path, reader):
     rng = np.random.default_rng(5)
     start = datetime(2024, 3, 1, 12, 0, 0, 250_000, tzinfo=UTC)
     signals = [
-        Signal("AE1", rng.integers(-32768, 32767, 150_001, dtype=np.int16), 2_000_000, "V", 3.05e-6),
+        Signal(
+            "AE1", rng.integers(-32768, 32767, 150_001, dtype=np.int16), 2_000_000, "V", 3.05e-6
+        ),
         Signal("AE2", rng.integers(-500, 500, 70_000, dtype=np.int16), 1_000_000, "V", 1.5e-6),
     ]
     written = reader.write(tmp_path / "bench.pridb", signals, start_time=start)
@@ -207,7 +225,9 @@ def test_writer_rejects_what_vallen_cannot_hold(tmp_path, reader):
     with pytest.raises(ValueError, match="int16"):
         reader.write(tmp_path / "x.tradb", [Signal("a", np.zeros(10), 1000.0)])
     with pytest.raises(ValueError, match="offset 0"):
-        reader.write(tmp_path / "x.tradb", [Signal("a", np.zeros(10, np.int16), 1000.0, "V", 1.0, 2.0)])
+        reader.write(
+            tmp_path / "x.tradb", [Signal("a", np.zeros(10, np.int16), 1000.0, "V", 1.0, 2.0)]
+        )
 
 
 # -- bad input -------------------------------------------------------------------------------

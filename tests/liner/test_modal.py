@@ -146,8 +146,14 @@ def test_bad_modal_data_is_refused(run_cli, tmp_path, key, value, match):
 def test_step_too_coarse_for_the_modes(run_cli, tmp_path):
     out = tmp_path / "run.h5"
     code, _, err = run_cli(
-        "simulate", SIM / "qch1125_1800rpm_40Nm.toml", "--model", "improved1",
-        "--step-deg", "0.5", "-o", out,
+        "simulate",
+        SIM / "qch1125_1800rpm_40Nm.toml",
+        "--model",
+        "improved1",
+        "--step-deg",
+        "0.5",
+        "-o",
+        out,
     )
     assert code == 2 and "--step-deg 0.5 is too coarse" in err and "3128.7 Hz" in err
     assert not out.exists()

@@ -30,16 +30,36 @@ def _run(tmp_path: Path, text: str, capsys, *extra: str) -> tuple[int, str, Path
 
 BAD = [
     ("missing key", "bore_mm", None, ["[engine]: missing key 'bore_mm'", "case.toml"]),
-    ("negative length", "bore_mm", "bore_mm = -125.0", ["[engine] bore_mm = -125.0: expected > 0 mm"]),
-    ("zero length", "axial_height_mm", "axial_height_mm = 0.0", ["[ring] axial_height_mm = 0.0: expected > 0 mm"]),
-    ("zero roughness", "roughness_um", "roughness_um = 0", ["[ring] roughness_um = 0: expected > 0 µm"]),
+    (
+        "negative length",
+        "bore_mm",
+        "bore_mm = -125.0",
+        ["[engine] bore_mm = -125.0: expected > 0 mm"],
+    ),
+    (
+        "zero length",
+        "axial_height_mm",
+        "axial_height_mm = 0.0",
+        ["[ring] axial_height_mm = 0.0: expected > 0 mm"],
+    ),
+    (
+        "zero roughness",
+        "roughness_um",
+        "roughness_um = 0",
+        ["[ring] roughness_um = 0: expected > 0 µm"],
+    ),
     (
         "negative viscosity",
         "viscosity_Pas",
         "viscosity_Pas = -0.095",
         ["[oil] viscosity_Pas", "expected > 0 Pa·s"],
     ),
-    ("zero viscosity", "viscosity_Pas", "viscosity_Pas = 0.0", ["[oil] viscosity_Pas", "expected > 0 Pa·s"]),
+    (
+        "zero viscosity",
+        "viscosity_Pas",
+        "viscosity_Pas = 0.0",
+        ["[oil] viscosity_Pas", "expected > 0 Pa·s"],
+    ),
     (
         "negative crown",
         "crown_height_um",
@@ -53,7 +73,12 @@ BAD = [
         ["ring.crown_offset_mm", "|offset| < 1.5 mm"],
     ),
     ("step not dividing 720", "step_deg", "step_deg = 0.7", ["[numerics] step_deg = 0.7", "720"]),
-    ("unknown key", "rpm", "rpm = 1800\nrmp = 1800", ["[engine]: unknown key 'rmp' (did you mean 'rpm'?)"]),
+    (
+        "unknown key",
+        "rpm",
+        "rpm = 1800\nrmp = 1800",
+        ["[engine]: unknown key 'rmp' (did you mean 'rpm'?)"],
+    ),
     (
         "fraction out of range",
         "inter_ring_fraction",

@@ -48,9 +48,10 @@ def test_local_factors_equal_to_patir_cheng_reproduce_model_1(case, improved1):
 def test_deformation_reaches_the_film(improved1, original):
     d = improved1.series("deform_max_m")
     assert 0.01e-6 < np.nanmax(d) < 0.3e-6
-    assert np.isnan(original.series("deform_max_m")).all() or np.nanmax(
-        np.abs(original.series("deform_max_m"))
-    ) == 0.0
+    assert (
+        np.isnan(original.series("deform_max_m")).all()
+        or np.nanmax(np.abs(original.series("deform_max_m"))) == 0.0
+    )
     # the rigid ring still balances the same load
     np.testing.assert_allclose(
         improved1.series("W_hydro_N") + improved1.series("W_asperity_N"),
@@ -75,8 +76,19 @@ def test_strips_agree_with_full_2d(case, improved1):
 def test_all_models_into_one_run_file(run_cli, tmp_path, case_path):
     out = tmp_path / "run.h5"
     code, stdout, err = run_cli(
-        "simulate", case_path, "--model", "all", "--strips", "4", "--nodes", "21",
-        "--step-deg", "0.25", "-o", out, "--json",
+        "simulate",
+        case_path,
+        "--model",
+        "all",
+        "--strips",
+        "4",
+        "--nodes",
+        "21",
+        "--step-deg",
+        "0.25",
+        "-o",
+        out,
+        "--json",
     )
     assert code == 0, err
     doc = json.loads(stdout)
@@ -85,8 +97,16 @@ def test_all_models_into_one_run_file(run_cli, tmp_path, case_path):
         assert json.loads(h5.attrs["models"]) == ["original", "improved1", "improved2"]
         for m in ("original", "improved1", "improved2"):
             g = h5[m]
-            for name in ("crank_deg", "hmin_m", "F_viscous_N", "F_asperity_N", "F_total_N",
-                         "F_viscous_liner_N", "F_viscous_ring_N", "F_pressure_axial_N"):
+            for name in (
+                "crank_deg",
+                "hmin_m",
+                "F_viscous_N",
+                "F_asperity_N",
+                "F_total_N",
+                "F_viscous_liner_N",
+                "F_viscous_ring_N",
+                "F_pressure_axial_N",
+            ):
                 assert g[name].shape == g["crank_deg"].shape
             assert "liner" in g.attrs["setting_F_viscous_N"]
         assert "liner" in h5["improved1"] and "radial_m" in h5["improved1/liner"]
@@ -116,8 +136,10 @@ def test_nonconvergence_warns_and_the_cli_exits_1(case, run_cli, tmp_path, case_
     with pytest.warns(RuntimeWarning, match="did not converge"):
         r = aetool.simulate(strict, nodes=21, step_deg=5.0)
     assert not r.converged.all()
-    text = case_path.read_text().replace("max_balance = 60", "max_balance = 2").replace(
-        "tol_force = 1.0e-7", "tol_force = 1.0e-12"
+    text = (
+        case_path.read_text()
+        .replace("max_balance = 60", "max_balance = 2")
+        .replace("tol_force = 1.0e-7", "tol_force = 1.0e-12")
     )
     p = tmp_path / "strict.toml"
     p.write_text(text)
@@ -127,8 +149,7 @@ def test_nonconvergence_warns_and_the_cli_exits_1(case, run_cli, tmp_path, case_
 
 
 def test_ring_collapse_is_named(case):
-    weak = replace(case, ring=replace(case.ring, back_pressure_fraction=0.0,
-                                      elastic_pressure=1e3))
+    weak = replace(case, ring=replace(case.ring, back_pressure_fraction=0.0, elastic_pressure=1e3))
     weak = weak.with_numerics(h_min_upper=2e-5)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -43,7 +43,9 @@ def test_friction_opposes_sliding(result):
 
 def test_magnitudes_are_plausible(result):
     ring = result.series("F_viscous_ring_N")
-    assert 5.0 < np.abs(ring).max() < 40.0  # N, typical 10–30 N (docs/model.md) (shear on the ring face)
+    assert (
+        5.0 < np.abs(ring).max() < 40.0
+    )  # N, typical 10–30 N (docs/model.md) (shear on the ring face)
     # the liner side adds the pressure-driven shear twice over; near firing TDC it is larger
     assert 5.0 < np.abs(result.friction_viscous).max() < 60.0
     w = result.series("W_applied_N")

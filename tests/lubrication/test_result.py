@@ -32,7 +32,9 @@ def _field_steps(result, angles):
     """Indices of ``angles`` in the per-step series and in the recorded fields."""
     k = np.searchsorted(result.crank_deg, angles)
     j = np.searchsorted(result.field_crank_deg, angles)
-    assert np.array_equal(result.crank_deg[k], angles) and np.array_equal(result.field_crank_deg[j], angles)
+    assert np.array_equal(result.crank_deg[k], angles) and np.array_equal(
+        result.field_crank_deg[j], angles
+    )
     return k, j
 
 
@@ -51,7 +53,9 @@ def test_asperity_force_is_the_greenwood_tripp_integral(coarse_result, case):
     k_gt = gt_constant(
         contact.sigma_beta_mu,
         contact.sigma_over_beta,
-        composite_modulus(liner.youngs_modulus, liner.poisson_ratio, ring.youngs_modulus, ring.poisson_ratio),
+        composite_modulus(
+            liner.youngs_modulus, liner.poisson_ratio, ring.youngs_modulus, ring.poisson_ratio
+        ),
     )
     angles = np.array([355.0, 370.0, 380.0])  # around firing TDC: h_min/σ = 0.5–0.9
     k, j = _field_steps(r, angles)
@@ -64,7 +68,9 @@ def test_asperity_force_is_the_greenwood_tripp_integral(coarse_result, case):
         v = r.piston_velocity[kk]
         assert v != 0.0
         assert r.series("W_asperity_N")[kk] == pytest.approx(w_a, rel=1e-4)
-        assert r.series("F_asperity_N")[kk] == pytest.approx(-contact.boundary_friction * np.sign(v) * w_a, rel=1e-4)
+        assert r.series("F_asperity_N")[kk] == pytest.approx(
+            -contact.boundary_friction * np.sign(v) * w_a, rel=1e-4
+        )
     # with the film that far open there is no contact at all
     k_open, _ = _field_steps(r, np.array([90.0, 270.0]))
     assert np.abs(r.series("F_asperity_N")[k_open]).max() < 1e-9
@@ -89,18 +95,26 @@ def test_viscous_force_is_the_shear_stress_integral(coarse_result, case):
     x_m = r.x_m
     for kk, jj in zip(k, j):
         p_Pa, h_m, fill = r.fields[jj, 0, 0], r.fields[jj, 1, 0], r.fields[jj, 2, 0]
-        eta = roelands(p_Pa, r.temperature[kk], oil.viscosity, oil.viscosity_temperature, oil.roelands_Z,
-                       oil.roelands_S)
+        eta = roelands(
+            p_Pa,
+            r.temperature[kk],
+            oil.viscosity,
+            oil.viscosity_temperature,
+            oil.roelands_Z,
+            oil.roelands_S,
+        )
         phi = flow_factors(h_m / sigma_m)
         v = r.piston_velocity[kk]
-        tau = eta * v / h_m * (phi["phi_f"] - vr * phi["phi_fs"]) * fill - phi["phi_fp"] * 0.5 * h_m * np.gradient(
-            p_Pa, x_m
-        )
+        tau = eta * v / h_m * (phi["phi_f"] - vr * phi["phi_fs"]) * fill - phi[
+            "phi_fp"
+        ] * 0.5 * h_m * np.gradient(p_Pa, x_m)
         f_ref = -math.pi * case.engine.bore * simpson(tau, x=x_m)
         assert abs(f_ref) > 1.0  # a real shear force, not round-off
         assert r.series("F_viscous_liner_N")[kk] == pytest.approx(f_ref, rel=3e-3)
         # and the total is that force plus the contact part, on the liner side
-        assert r.series("F_total_N")[kk] == pytest.approx(f_ref + r.series("F_asperity_N")[kk], rel=3e-3)
+        assert r.series("F_total_N")[kk] == pytest.approx(
+            f_ref + r.series("F_asperity_N")[kk], rel=3e-3
+        )
 
 
 def test_plot_and_html(coarse_result, tmp_path):

@@ -73,7 +73,15 @@ def test_events_found_at_known_angles(processed):
     per = late.per_cycle["peak_deg"]
     assert np.all(np.abs(per - 380.0) < 1.0)
     js = ev.to_json()
-    assert set(js[0]) >= {"window_deg", "peak_deg", "peak_ci_deg", "amplitude", "prominence", "snr_db", "detected"}
+    assert set(js[0]) >= {
+        "window_deg",
+        "peak_deg",
+        "peak_ci_deg",
+        "amplitude",
+        "prominence",
+        "snr_db",
+        "detected",
+    }
 
 
 def test_no_event_in_a_noise_only_window(processed):
@@ -81,7 +89,12 @@ def test_no_event_in_a_noise_only_window(processed):
     for wins in ([(150.0, 170.0)], [(500.0, 520.0)], [(600.0, 610.0)]):
         e = detect_events(cm, windows=wins).events[0]
         assert not e.detected
-        assert e.peak_deg is None and e.peak_ci_deg is None and e.amplitude is None and e.prominence is None
+        assert (
+            e.peak_deg is None
+            and e.peak_ci_deg is None
+            and e.amplitude is None
+            and e.prominence is None
+        )
         assert e.snr_db < 16.0
         assert e.to_json()["detected"] is False
 
@@ -145,7 +158,9 @@ def test_fast_channel_is_antialiased_before_interpolation():
     # a slow pressure-like curve plus a 200 kHz tone that must not alias into the 1° grid
     slow = np.sin(2 * np.pi * np.mod(truth.theta(t), 720.0) / 720.0)
     ch = Channel("X", "other", slow + 0.5 * np.sin(2 * np.pi * 200e3 * t), 1e6, "V")
-    m = Recording("x", {"X": ch, **rec.channels}, crank=rec.crank).cycles(channel="X", crank=ca, bin_deg=1.0)
+    m = Recording("x", {"X": ch, **rec.channels}, crank=rec.crank).cycles(
+        channel="X", crank=ca, bin_deg=1.0
+    )
     assert m.attrs["antialias_taps"] > 0
     expect = np.sin(2 * np.pi * m.angle_deg / 720.0)
     assert np.nanmax(np.abs(m.values - expect)) < 0.02
@@ -154,7 +169,9 @@ def test_fast_channel_is_antialiased_before_interpolation():
 # ---------------------------------------------------------------------- STFT
 
 
-@pytest.mark.parametrize("nperseg,hop,chunk", [(256, 64, 5000), (1024, 1024, 7777), (255, 100, 100000)])
+@pytest.mark.parametrize(
+    "nperseg,hop,chunk", [(256, 64, 5000), (1024, 1024, 7777), (255, 100, 100000)]
+)
 def test_chunked_stft_equals_one_shot(nperseg, hop, chunk):
     x = np.random.default_rng(0).standard_normal(60001)
     sft = make_stft(1e6, nperseg, hop)
@@ -203,7 +220,9 @@ def test_model_series_liner_mode_band():
     _t, v, fs = angle_series_to_time(angle, force, rpm)
     assert fs == pytest.approx(6 * rpm / 0.1)
     sp = stft_of_series(v, fs, nperseg=1024)
-    f_peak = sp.freqs_hz[np.argmax(sp.power[sp.freqs_hz > 500].mean(axis=1)) + np.sum(sp.freqs_hz <= 500)]
+    f_peak = sp.freqs_hz[
+        np.argmax(sp.power[sp.freqs_hz > 500].mean(axis=1)) + np.sum(sp.freqs_hz <= 500)
+    ]
     assert f_peak == pytest.approx(1229.0, abs=sp.freqs_hz[1])
     liner = sp.band_energy(1000, 1600).mean()
     assert liner == pytest.approx(2.0**2 / 2, rel=0.15)

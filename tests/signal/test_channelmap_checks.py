@@ -49,8 +49,14 @@ tdc_offset_deg = 86.5
         ("[time]\nfs_hz = nan\n", r"\[time\] fs_hz = nan: expected a finite number"),
         ("[time]\nfs_hz = -5\n", r"\[time\] fs_hz = -5: expected > 0 Hz"),
         ("[engine]\nrpm = 0\n", r"\[engine\] rpm = 0: expected a value in \(0, 20000\] rpm"),
-        ("[engine]\nrpm = -1800\n", r"\[engine\] rpm = -1800: expected a value in \(0, 20000\] rpm"),
-        ("[engine]\ncompression_ratio = 0.5\n", r"\[engine\] compression_ratio = 0.5: expected a value in \(1, 40\]"),
+        (
+            "[engine]\nrpm = -1800\n",
+            r"\[engine\] rpm = -1800: expected a value in \(0, 20000\] rpm",
+        ),
+        (
+            "[engine]\ncompression_ratio = 0.5\n",
+            r"\[engine\] compression_ratio = 0.5: expected a value in \(1, 40\]",
+        ),
         ('[engine]\nrpm = "fast"\n', r"\[engine\] rpm = 'fast': expected a finite number"),
         ("[engine]\nrmp = 1800\n", r"\[engine\]: unknown key 'rmp'"),
         ("[crank]\nteeth = 60.5\n", r"\[crank\] teeth = 60.5: expected a whole number"),

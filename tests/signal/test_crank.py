@@ -66,7 +66,9 @@ def test_36_1_wheel_with_missed_and_extra_tooth():
     theta = truth.theta(t)
     # a missed tooth: blank tooth 17 in one revolution (θ in [1000°, 1360°))
     pitch = 10.0
-    u = np.mod(theta + 12.0, 360.0) / pitch  # tooth coordinate: tooth k is high for u in [k, k + 0.5)
+    u = (
+        np.mod(theta + 12.0, 360.0) / pitch
+    )  # tooth coordinate: tooth k is high for u in [k, k + 0.5)
     x[(theta >= 1000) & (theta < 1360) & (u > 16.8) & (u < 17.7)] = 0.0
     # an extra tooth: a 1.5°-wide pulse in the low half of tooth 20 in another revolution
     x[(theta >= 1500) & (theta < 1860) & (u > 20.65) & (u < 20.8)] = 5.0
@@ -94,12 +96,15 @@ def test_36_2_2_two_gap_wheel():
 
 def test_ppr_encoder_with_tdc_marker():
     rpm, fs = 1500.0, 1e6
-    rec, truth = make_recording(rpm=rpm, cycles=4.2, teeth=360, missing=0, ae=False, tdc_offset_deg=20.3,
-                                encoder_noise=0.0)
+    rec, truth = make_recording(
+        rpm=rpm, cycles=4.2, teeth=360, missing=0, ae=False, tdc_offset_deg=20.3, encoder_noise=0.0
+    )
     t = np.arange(rec.channel("encoder").n_samples) / fs
     marker = wheel_signal(truth.theta(t), teeth=1, missing=0, tdc_offset_deg=20.3, rise_frac=0.002)
     marker = np.where(np.mod(truth.theta(t) + 20.3, 360.0) < 5.0, 5.0, 0.0)
-    rec2 = Recording("p", {**rec.channels, "TDC": Channel("TDC", "tdc", marker, fs, "V")}, crank=rec.crank)
+    rec2 = Recording(
+        "p", {**rec.channels, "TDC": Channel("TDC", "tdc", marker, fs, "V")}, crank=rec.crank
+    )
     ca = rec2.crank_angle()
     assert _angle_error(ca, truth) < 0.1
     bare = Recording("p", dict(rec.channels), crank=rec.crank)
@@ -111,8 +116,12 @@ def test_cam_phase():
     rec, truth = make_recording(rpm=1800.0, cycles=4.2, ae=False, phase="cam")
     fs = 1e6
     t = np.arange(rec.channel("encoder").n_samples) / fs
-    cam = np.where((np.mod(truth.theta(t), 720.0) > 330.0) & (np.mod(truth.theta(t), 720.0) < 350.0), 5.0, 0.0)
-    rec2 = Recording("c", {**rec.channels, "Cam": Channel("Cam", "cam", cam, fs, "V")}, crank=rec.crank)
+    cam = np.where(
+        (np.mod(truth.theta(t), 720.0) > 330.0) & (np.mod(truth.theta(t), 720.0) < 350.0), 5.0, 0.0
+    )
+    rec2 = Recording(
+        "c", {**rec.channels, "Cam": Channel("Cam", "cam", cam, fs, "V")}, crank=rec.crank
+    )
     ca = rec2.crank_angle()
     assert ca.phase_method == "cam"
     assert _angle_error(ca, truth) < 0.05
@@ -130,7 +139,9 @@ def test_angle_channel(period):
     fs = 200e3
     t = np.arange(int(4.2 * 120 / 1800 * fs)) / fs
     ang = np.mod(truth.theta(t), period)
-    rec2 = Recording("a", {**rec.channels, "Angle": Channel("Angle", "angle", ang, fs, "deg")}, crank=rec.crank)
+    rec2 = Recording(
+        "a", {**rec.channels, "Angle": Channel("Angle", "angle", ang, fs, "deg")}, crank=rec.crank
+    )
     ca = crank_angle(rec2, chunk_samples=5000)
     assert ca.source == "angle"
     assert _angle_error(ca, truth) < 0.01
@@ -142,8 +153,11 @@ def test_speed_channel_with_tdc_marker_is_low_accuracy():
     t = np.arange(int(4.2 * 120 / 1800 * fs)) / fs
     theta = truth.theta(t)
     marker = np.where(np.mod(theta + 12.0, 360.0) < 5.0, 5.0, 0.0)
-    chans = {**rec.channels, "Speed": Channel("Speed", "speed", truth.rpm_at(t), fs, "rpm"),
-             "TDC": Channel("TDC", "tdc", marker, fs, "V")}
+    chans = {
+        **rec.channels,
+        "Speed": Channel("Speed", "speed", truth.rpm_at(t), fs, "rpm"),
+        "TDC": Channel("TDC", "tdc", marker, fs, "V"),
+    }
     ca = crank_angle(Recording("s", chans, crank=rec.crank))
     assert ca.source == "speed" and ca.accuracy == "low"
     assert _angle_error(ca, truth) < 0.5

@@ -31,6 +31,7 @@ def rec1800():
     """1800 rpm, 60-2 wheel, 1 MS/s, bursts at 361° and 380°."""
     return make_recording(rpm=1800.0, cycles=8.3, fs=1e6)
 
+
 X = RNG.standard_normal(60001) + 3.0 * np.sin(2 * np.pi * 500.0 * np.arange(60001) / 2e6)
 
 
@@ -51,7 +52,9 @@ def test_lookahead_bounds_the_error():
     from aetool.signal._stream import array_blocks, collect
     from aetool.signal.filters import zero_phase_blocks
 
-    short = collect(zero_phase_blocks(array_blocks(X, 3000), X.size, sos, core=3000, lookahead=look // 50))
+    short = collect(
+        zero_phase_blocks(array_blocks(X, 3000), X.size, sos, core=3000, lookahead=look // 50)
+    )
     assert np.max(np.abs(short - ref)) > 1e-6 * np.max(np.abs(ref))
 
 
@@ -65,7 +68,7 @@ def test_causal_chunked_equals_sosfilt(chunk):
 def test_highpass_removes_low_frequencies():
     y = highpass_array(X, 2e6, 100e3)
     # the 500 Hz sine (amplitude 3) is gone; the white noise above 100 kHz stays
-    lo = np.abs(np.fft.rfft(y))[: 20].max() / np.abs(np.fft.rfft(X))[: 20].max()
+    lo = np.abs(np.fft.rfft(y))[:20].max() / np.abs(np.fft.rfft(X))[:20].max()
     assert lo < 1e-4  # -80 dB (end effects of the finite record included)
     assert 0.8 < np.std(y) < 1.0
 
@@ -82,8 +85,11 @@ def test_highpass_recording_history(rec1800):
     assert out.history[-1]["parameters"]["cutoff_hz"] == 150e3
     assert out.channel("ae").data is not rec.channel("ae").data
     sos = design_highpass(150e3, 1e6, 4)
-    np.testing.assert_allclose(out.channel("ae").data, sps.sosfiltfilt(sos, rec.channel("ae").values()),
-                               atol=1e-9 * np.abs(out.channel("ae").data).max())
+    np.testing.assert_allclose(
+        out.channel("ae").data,
+        sps.sosfiltfilt(sos, rec.channel("ae").values()),
+        atol=1e-9 * np.abs(out.channel("ae").data).max(),
+    )
 
 
 # ---------------------------------------------------------------------- denoising
@@ -91,7 +97,7 @@ def test_highpass_recording_history(rec1800):
 skimage_restoration = pytest.importorskip("skimage.restoration")
 
 
-def _noisy_bursts(n=2 ** 14 + 37, seed=0):
+def _noisy_bursts(n=2**14 + 37, seed=0):
     rng = np.random.default_rng(seed)
     t = np.arange(n)
     clean = np.zeros(n)
@@ -105,16 +111,26 @@ def _noisy_bursts(n=2 ** 14 + 37, seed=0):
 @pytest.mark.parametrize("wavelet,level", [("db4", 4), ("sym8", None), ("haar", 6), ("coif3", 3)])
 def test_equals_skimage(method, mode, wavelet, level):
     _, x = _noisy_bursts()
-    ref = skimage_restoration.denoise_wavelet(x, wavelet=wavelet, method=method, mode=mode, wavelet_levels=level,
-                                              rescale_sigma=True)
-    y = wavelet_denoise(x, wavelet=wavelet, level=level, method=method, mode=mode, sigma_mode="finest")
+    ref = skimage_restoration.denoise_wavelet(
+        x, wavelet=wavelet, method=method, mode=mode, wavelet_levels=level, rescale_sigma=True
+    )
+    y = wavelet_denoise(
+        x, wavelet=wavelet, level=level, method=method, mode=mode, sigma_mode="finest"
+    )
     np.testing.assert_allclose(y, ref, rtol=0, atol=1e-10)
 
 
 def test_equals_skimage_with_given_sigma():
     _, x = _noisy_bursts(seed=3)
-    ref = skimage_restoration.denoise_wavelet(x, sigma=0.25, wavelet="db2", method="BayesShrink", mode="soft",
-                                              wavelet_levels=5, rescale_sigma=False)
+    ref = skimage_restoration.denoise_wavelet(
+        x,
+        sigma=0.25,
+        wavelet="db2",
+        method="BayesShrink",
+        mode="soft",
+        wavelet_levels=5,
+        rescale_sigma=False,
+    )
     y = wavelet_denoise(x, wavelet="db2", level=5, method="BayesShrink", sigma=0.25)
     np.testing.assert_allclose(y, ref, rtol=0, atol=1e-10)
 
@@ -136,7 +152,9 @@ def test_sure_sparse_level_falls_back_to_universal():
     assert sure_threshold(x, 0.5) == pytest.approx(universal_threshold(0.5, 4096))
 
 
-@pytest.mark.parametrize("method,mode", [("SureShrink", "soft"), ("BayesShrink", "garrote"), ("VisuShrink", "soft")])
+@pytest.mark.parametrize(
+    "method,mode", [("SureShrink", "soft"), ("BayesShrink", "garrote"), ("VisuShrink", "soft")]
+)
 def test_denoising_improves_snr(method, mode):
     clean, x = _noisy_bursts(seed=5)
     y = wavelet_denoise(x, wavelet="sym4", level=5, method=method, mode=mode)
@@ -157,13 +175,15 @@ def test_level_sigma_differs_from_finest_on_coloured_noise():
 def test_chunked_with_fixed_threshold_equals_one_shot(chunk):
     _, x = _noisy_bursts()
     s = DenoiseSettings(wavelet="sym4", level=5, threshold=0.3)
-    np.testing.assert_allclose(denoise_array(x, s, chunk_samples=chunk), wavelet_denoise(x, s), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        denoise_array(x, s, chunk_samples=chunk), wavelet_denoise(x, s), rtol=0, atol=1e-12
+    )
 
 
 def test_chunked_estimated_thresholds_close_to_one_shot():
-    clean, x = _noisy_bursts(n=2 ** 16)
+    clean, x = _noisy_bursts(n=2**16)
     s = DenoiseSettings(wavelet="sym4", level=4, method="BayesShrink")
-    y_chunk = denoise_array(x, s, chunk_samples=2 ** 14)
+    y_chunk = denoise_array(x, s, chunk_samples=2**14)
     y_one = wavelet_denoise(x, s)
     # thresholds are per block: not identical, but equally good
     e_chunk = np.mean((y_chunk - clean) ** 2)
@@ -194,7 +214,15 @@ def test_mra_components_sum_and_bands():
 
 
 def _realdata() -> Path:
-    return Path(__file__).resolve().parents[2] / ".." / "shared" / "realdata" / "vallenae" / "examples" / "steel_plate"
+    return (
+        Path(__file__).resolve().parents[2]
+        / ".."
+        / "shared"
+        / "realdata"
+        / "vallenae"
+        / "examples"
+        / "steel_plate"
+    )
 
 
 @pytest.mark.realdata
@@ -206,9 +234,12 @@ def test_real_ae_waveform_denoise_equals_skimage():
     with vae.io.TraDatabase(str(tradb)) as db:
         y, _t = db.read_wave(1)
     y = np.asarray(y, dtype=np.float64)
-    ref = skimage_restoration.denoise_wavelet(y, wavelet="db4", method="BayesShrink", mode="soft", wavelet_levels=4,
-                                              rescale_sigma=True)
-    np.testing.assert_allclose(wavelet_denoise(y, wavelet="db4", level=4, sigma_mode="finest"), ref, atol=1e-10)
+    ref = skimage_restoration.denoise_wavelet(
+        y, wavelet="db4", method="BayesShrink", mode="soft", wavelet_levels=4, rescale_sigma=True
+    )
+    np.testing.assert_allclose(
+        wavelet_denoise(y, wavelet="db4", level=4, sigma_mode="finest"), ref, atol=1e-10
+    )
     assert pywt.dwt_max_level(y.size, 8) >= 4
 
 
@@ -226,7 +257,9 @@ def test_chunking_never_changes_results(n, chunk, seed):
         y = highpass_array(x, 1e6, 50e3, 4, zero_phase=True, chunk_samples=chunk)
         assert np.max(np.abs(y - ref)) <= 1e-6 * np.max(np.abs(ref))
     s = DenoiseSettings(wavelet="db4", level=3, threshold=0.5)
-    np.testing.assert_allclose(denoise_array(x, s, chunk_samples=chunk), wavelet_denoise(x, s), atol=1e-12)
+    np.testing.assert_allclose(
+        denoise_array(x, s, chunk_samples=chunk), wavelet_denoise(x, s), atol=1e-12
+    )
 
 
 def test_sure_is_an_unbiased_estimate_of_the_soft_threshold_risk():

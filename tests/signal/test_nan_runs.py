@@ -9,8 +9,9 @@ import numpy as np
 
 
 def _csv_with_dropout(run_cli, path, dropout_s=0.049):
-    code, _, err = run_cli("synth", "-o", path, "--format", "csv", "--rpm", "1800",
-                           "--cycles", "4", "--seed", "3")
+    code, _, err = run_cli(
+        "synth", "-o", path, "--format", "csv", "--rpm", "1800", "--cycles", "4", "--seed", "3"
+    )
     assert code == 0, err
     lines = path.read_text().splitlines()
     head = [ln for ln in lines if ln.startswith("#")]

@@ -32,19 +32,25 @@ def test_shipped_config_is_the_defaults():
         assert getattr(cfg, section) == getattr(d, section), section
 
 
-@pytest.mark.parametrize("text,match", [
-    ("[highpass]\ncutoff_hz = -5.0", r"\[highpass\] cutoff_hz = -5.0: expected > 0 Hz"),
-    ("[highpass]\ncutof_hz = 5.0", r"\[highpass\]: unknown key 'cutof_hz'"),
-    ("[angle]\nbin_deg = 0.7", r"\[angle\] bin_deg = 0.7: .*deg"),
-    ("[events]\nwindows = [[380, 370]]", r"\[events\] windows = \[\[380, 370\]\]: \[380, 370\] deg: expected lo < hi"),
-    ("[denoise]\nmethod = 'Fancy'", r"\[denoise\] method = 'Fancy'"),
-    ("[stft]\nhop = 5000", r"\[stft\] hop = 5000: .*samples"),
-    ("[crank]\nrpm_max = 50.0", r"\[crank\] rpm_min = 100.0"),
-    ("[crank]\nteeth_count = 5", r"\[crank\]: unknown key 'teeth_count'"),
-    ("[pipeline]\nchunk_samples = 10", r"chunk_samples = 10: expected 4096"),
-    ("[bogus]\nx = 1", r"unknown table \[bogus\]"),
-    ("[highpass]\nenabled = 1", r"enabled = 1: expected true or false"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[highpass]\ncutoff_hz = -5.0", r"\[highpass\] cutoff_hz = -5.0: expected > 0 Hz"),
+        ("[highpass]\ncutof_hz = 5.0", r"\[highpass\]: unknown key 'cutof_hz'"),
+        ("[angle]\nbin_deg = 0.7", r"\[angle\] bin_deg = 0.7: .*deg"),
+        (
+            "[events]\nwindows = [[380, 370]]",
+            r"\[events\] windows = \[\[380, 370\]\]: \[380, 370\] deg: expected lo < hi",
+        ),
+        ("[denoise]\nmethod = 'Fancy'", r"\[denoise\] method = 'Fancy'"),
+        ("[stft]\nhop = 5000", r"\[stft\] hop = 5000: .*samples"),
+        ("[crank]\nrpm_max = 50.0", r"\[crank\] rpm_min = 100.0"),
+        ("[crank]\nteeth_count = 5", r"\[crank\]: unknown key 'teeth_count'"),
+        ("[pipeline]\nchunk_samples = 10", r"chunk_samples = 10: expected 4096"),
+        ("[bogus]\nx = 1", r"unknown table \[bogus\]"),
+        ("[highpass]\nenabled = 1", r"enabled = 1: expected true or false"),
+    ],
+)
 def test_bad_config_values_are_named(text, match):
     with pytest.raises(InputError, match=match):
         parse_config(text, Path("p.toml"))
@@ -85,8 +91,24 @@ def test_process_all_recordings_json(good_store, capsys):
 def test_process_one_id_with_windows(good_store, tmp_path, capsys):
     cfg = tmp_path / "p.toml"
     cfg.write_text("[stft]\nenabled = false\n[denoise]\nmethod = 'SureShrink'\n")
-    code, out, err = _run(["process", str(good_store), "--id", "second", "--config", str(cfg),
-                           "--window", "355", "368", "--window", "150", "170", "--json"], capsys)
+    code, out, err = _run(
+        [
+            "process",
+            str(good_store),
+            "--id",
+            "second",
+            "--config",
+            str(cfg),
+            "--window",
+            "355",
+            "368",
+            "--window",
+            "150",
+            "170",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     rec = json.loads(out)["recordings"]
     assert len(rec) == 1 and rec[0]["id"] == "second"
@@ -148,7 +170,9 @@ def test_bad_speed_out_of_range(tmp_path, capsys):
     cfg = tmp_path / "p.toml"
     cfg.write_text("[crank]\nrpm_max = 1200.0\n")
     code, _, err = _run(["process", str(_bad_store(tmp_path, rec)), "--config", str(cfg)], capsys)
-    _one_line_error(code, err, r"speed 1[78]\d\d\.\d rpm .* outside the plausible range 100–1200 rpm")
+    _one_line_error(
+        code, err, r"speed 1[78]\d\d\.\d rpm .* outside the plausible range 100–1200 rpm"
+    )
 
 
 def test_clipped_ae_warns_and_keeps_going(tmp_path, capsys):
@@ -167,18 +191,41 @@ def test_threads_and_precision_do_not_change_results():
 
     rec, _ = make_recording(rpm=1800.0, cycles=4.3, fs=1e6, ae_int16=True)
     base = PipelineConfig(chunk_samples=50000)
-    a = run(rec, PipelineConfig(**{**base.__dict__, "threads": False, "dtype": "float64"}), progress=False)
-    b = run(rec, PipelineConfig(**{**base.__dict__, "threads": True, "dtype": "float64"}), progress=False)
-    c = run(rec, PipelineConfig(**{**base.__dict__, "threads": True, "dtype": "float32"}), progress=False)
+    a = run(
+        rec,
+        PipelineConfig(**{**base.__dict__, "threads": False, "dtype": "float64"}),
+        progress=False,
+    )
+    b = run(
+        rec,
+        PipelineConfig(**{**base.__dict__, "threads": True, "dtype": "float64"}),
+        progress=False,
+    )
+    c = run(
+        rec,
+        PipelineConfig(**{**base.__dict__, "threads": True, "dtype": "float32"}),
+        progress=False,
+    )
     np.testing.assert_array_equal(a.ae.values, b.ae.values)
-    np.testing.assert_allclose(c.ae.values, a.ae.values, rtol=1e-3, atol=1e-5 * np.nanmax(a.ae.values))
-    assert a.events.to_json()[1]["peak_deg"] == pytest.approx(c.events.to_json()[1]["peak_deg"], abs=0.01)
+    np.testing.assert_allclose(
+        c.ae.values, a.ae.values, rtol=1e-3, atol=1e-5 * np.nanmax(a.ae.values)
+    )
+    assert a.events.to_json()[1]["peak_deg"] == pytest.approx(
+        c.events.to_json()[1]["peak_deg"], abs=0.01
+    )
     # chunked equals one block (denoising thresholds are estimated per block, so compare the
     # high-pass → binning → STFT path; the denoiser's own chunking is tested on fixed thresholds)
     from aetool.signal.pipeline import DenoiseConfig
 
-    off = {**base.__dict__, "threads": False, "dtype": "float64", "denoise": DenoiseConfig(enabled=False)}
+    off = {
+        **base.__dict__,
+        "threads": False,
+        "dtype": "float64",
+        "denoise": DenoiseConfig(enabled=False),
+    }
     e = run(rec, PipelineConfig(**off), progress=False)
-    d = run(rec, PipelineConfig(**{**off, "chunk_samples": rec.channel("ae").n_samples}), progress=False)
+    d = run(
+        rec, PipelineConfig(**{**off, "chunk_samples": rec.channel("ae").n_samples}), progress=False
+    )
     np.testing.assert_allclose(d.ae.values, e.ae.values, rtol=1e-6)
     np.testing.assert_allclose(d.stft["mean_psd"], e.stft["mean_psd"], rtol=1e-4)

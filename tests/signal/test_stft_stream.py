@@ -8,7 +8,9 @@ import pytest
 from aetool.signal.spectral import StftStream, make_stft
 
 
-@pytest.mark.parametrize("nperseg, hop, window", [(1024, 1024, "hann"), (256, 64, "hann"), (255, 100, "hamming")])
+@pytest.mark.parametrize(
+    "nperseg, hop, window", [(1024, 1024, "hann"), (256, 64, "hann"), (255, 100, "hamming")]
+)
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 @pytest.mark.parametrize("block", [7777, 100_003])
 def test_streamed_power_equals_shorttimefft(nperseg, hop, window, dtype, block):

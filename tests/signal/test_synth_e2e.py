@@ -26,7 +26,9 @@ def _process(tmp_path, capsys, rpm, torque, fmt="tdms", cycles=8, seed=7, **over
     return res, store, json.loads(out.out)["recordings"][0]
 
 
-@pytest.mark.parametrize("rpm,torque", [(1000.0, 10.0), (1000.0, 40.0), (1800.0, 10.0), (1800.0, 40.0)])
+@pytest.mark.parametrize(
+    "rpm,torque", [(1000.0, 10.0), (1000.0, 40.0), (1800.0, 10.0), (1800.0, 40.0)]
+)
 def test_operating_points_against_truth(tmp_path, capsys, rpm, torque):
     res, store, rec = _process(tmp_path, capsys, rpm, torque)
     truth = res.truth
@@ -62,15 +64,19 @@ def test_operating_points_against_truth(tmp_path, capsys, rpm, torque):
 def test_no_event_window_on_synth(tmp_path, capsys):
     _res, store, _ = _process(tmp_path, capsys, 1800.0, 40.0, cycles=6)
     capsys.readouterr()
-    assert main(["process", str(store), "--window", "200", "220", "--window", "560", "580", "--json"]) == 0
+    assert (
+        main(["process", str(store), "--window", "200", "220", "--window", "560", "580", "--json"])
+        == 0
+    )
     events = json.loads(capsys.readouterr().out)["recordings"][0]["events"]
     assert [e["detected"] for e in events] == [False, False]
     assert all(e["peak_deg"] is None for e in events)
 
 
 def test_run_up_with_encoder_spikes(tmp_path, capsys):
-    res, _, rec = _process(tmp_path, capsys, 1500.0, 40.0, cycles=8, ramp_rpm_per_s=300.0,
-                           encoder_spikes_per_s=50.0)
+    res, _, rec = _process(
+        tmp_path, capsys, 1500.0, 40.0, cycles=8, ramp_rpm_per_s=300.0, encoder_spikes_per_s=50.0
+    )
     assert rec["rpm_mean"] == pytest.approx(res.truth["rpm_mean"], rel=0.005)
     late = next(e for e in rec["events"] if e["window_deg"] == [375.0, 385.0])
     asperity = next(e for e in res.truth["events"] if e["name"] == "asperity")

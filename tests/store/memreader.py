@@ -27,7 +27,9 @@ class NpzReader(FormatReader):
             with np.load(path) as z:
                 fs = float(z["fs_hz"])
                 chans = tuple(
-                    SourceChannel(k, str(z[k].dtype), int(z[k].shape[0]), fs, unit="V", scale=0.5, index=i)
+                    SourceChannel(
+                        k, str(z[k].dtype), int(z[k].shape[0]), fs, unit="V", scale=0.5, index=i
+                    )
                     for i, k in enumerate(x for x in z.files if x != "fs_hz")
                 )
         except Exception as exc:

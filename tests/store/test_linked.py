@@ -578,17 +578,26 @@ def test_an_index_copied_without_its_folder_is_a_one_line_error(tmp_path, monkey
     # there and silently read the original's parts
     for cwd in (elsewhere, tmp_path):
         monkeypatch.chdir(cwd)
-        for command in (("info", alone), ("process", alone), ("ingest", tmp_path / "b.bin", "-o", alone)):
+        for command in (
+            ("info", alone),
+            ("process", alone),
+            ("ingest", tmp_path / "b.bin", "-o", alone),
+        ):
             code, out, err = run_cli(*command)
             assert code == 2 and out == "" and err.count("\n") == 1, (command, err)
-            assert err.startswith(f"aetool: {alone}: its parts folder s.h5.d/ is missing beside it"), err
+            assert err.startswith(
+                f"aetool: {alone}: its parts folder s.h5.d/ is missing beside it"
+            ), err
             assert "aetool store pack" in err
     assert alone.read_bytes() == before
     assert sorted(p.name for p in elsewhere.iterdir()) == [".s.h5.lock", "s.h5"]  # no folder made
     # its folder present but one part missing: the message names the part
     (elsewhere / "s.h5.d").mkdir()
     code, _, err = run_cli("info", alone)
-    assert code == 2 and f"part file s.h5.d/{parts_of(store)[0].name} of recording 'a' is missing" in err, err
+    assert (
+        code == 2
+        and f"part file s.h5.d/{parts_of(store)[0].name} of recording 'a' is missing" in err
+    ), err
     # copied with its folder, it reads and takes writes
     (tmp_path / "whole").mkdir()
     copy = copy_store(store, tmp_path / "whole")
@@ -606,7 +615,9 @@ def test_a_renamed_index_is_one_line_naming_the_name_its_links_expect(tmp_path, 
     before = (store_digest(renamed), [p.read_bytes() for p in parts_of(store)])  # s.h5.d/ beside it
     for command in (("info", renamed), ("ingest", tmp_path / "a.bin", "-o", renamed, "--id", "b")):
         code, _, err = run_cli(*command)
-        assert code == 2 and err.count("\n") == 1 and "store named 's.h5'" in err and "renamed" in err, err
+        assert (
+            code == 2 and err.count("\n") == 1 and "store named 's.h5'" in err and "renamed" in err
+        ), err
     assert (store_digest(renamed), [p.read_bytes() for p in parts_of(store)]) == before
     # packed under the new name and upgraded, it is a store of its own
     renamed.rename(store)

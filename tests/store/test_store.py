@@ -182,7 +182,9 @@ def test_killed_process_leaves_store_unchanged(tmp_path, layout):
     memreader.install()
     ingest([tmp_path / "a.npz"], store)
     before = store_digest(store)
-    script = KILL_SCRIPT.format(here=str(Path(__file__).parent), src=str(tmp_path / "b.npz"), store=str(store))
+    script = KILL_SCRIPT.format(
+        here=str(Path(__file__).parent), src=str(tmp_path / "b.npz"), store=str(store)
+    )
     env = {**os.environ, "NPZ_SLOW_S": "0.01"}
     proc = subprocess.Popen([sys.executable, "-c", script], env=env)
     deadline = time.time() + 60

@@ -260,9 +260,7 @@ def test_simulate_and_ingest_never_replace_each_others_files(tmp_path, run_cli):
         check_target(store, force=True)
     case = Path(__file__).parents[2] / "simulations" / "qch1125_1800rpm_40Nm.toml"
     code, _, err = run_cli("simulate", case, "-o", store, "--force")
-    assert (
-        code == 2 and "is an aetool recording store" in err and store_digest(store) == digest
-    )
+    assert code == 2 and "is an aetool recording store" in err and store_digest(store) == digest
     run = tmp_path / "run.h5"
     with h5py.File(run, "w") as f:
         f.attrs["format"] = "aetool-run"

@@ -280,8 +280,9 @@ def _execute(
         # in this process the first point also compiles the solver's kernels on a cold numba
         # cache (about a minute): it runs before the bar starts, so that the bar's rate and
         # ETA are those of the points and not of the compiler
-        status_line(f"sweep {sw.name}: first point (compiles the kernels on a first run) ...",
-                    show_progress)
+        status_line(
+            f"sweep {sw.name}: first point (compiles the kernels on a first run) ...", show_progress
+        )
         first, todo = todo[:1], todo[1:]
         _run_local(first, done)
     bar = progress(

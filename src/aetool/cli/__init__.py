@@ -82,8 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
         The top-level parser; ``parse_args`` yields a namespace whose ``run`` attribute is
         the chosen subcommand's ``run(args) -> int`` (absent when no command was given).
     """
-    parser = _Parser(prog="aetool", description=DESCRIPTION, epilog=EPILOG,
-                     formatter_class=_TopFormatter)
+    parser = _Parser(
+        prog="aetool", description=DESCRIPTION, epilog=EPILOG, formatter_class=_TopFormatter
+    )
     parser.add_argument("--version", action="version", version=f"aetool {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for module_name in COMMANDS.values():

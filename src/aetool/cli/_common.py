@@ -39,6 +39,9 @@ def add_json_flag(parser: Any) -> None:
     parser : argparse.ArgumentParser
         The subcommand's parser.
     """
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON object on stdout instead of text (progress and "
-                             "warnings stay on stderr)")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object on stdout instead of text (progress and "
+        "warnings stay on stderr)",
+    )

@@ -22,12 +22,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sub : argparse._SubParsersAction
         The top-level parser's subcommand collection.
     """
-    p = sub.add_parser("demo", help="run the main job on the bundled samples",
-                       description="Ingest the four bundled bench samples (1000/1800 rpm × 10/40 N·m) into "
-                       "DIR/demo.h5, process them, simulate the three lubrication models at each "
-                       "operating point, validate the predicted friction events against the "
-                       "measured AE and write the report (DIR/report/index.html).")
-    p.add_argument("--out", default="aetool-demo", metavar="DIR", help="output folder, created if absent (default ./aetool-demo)")
+    p = sub.add_parser(
+        "demo",
+        help="run the main job on the bundled samples",
+        description="Ingest the four bundled bench samples (1000/1800 rpm × 10/40 N·m) into "
+        "DIR/demo.h5, process them, simulate the three lubrication models at each "
+        "operating point, validate the predicted friction events against the "
+        "measured AE and write the report (DIR/report/index.html).",
+    )
+    p.add_argument(
+        "--out",
+        default="aetool-demo",
+        metavar="DIR",
+        help="output folder, created if absent (default ./aetool-demo)",
+    )
     add_json_flag(p)
     p.set_defaults(run=run)
 
@@ -97,8 +105,10 @@ def run(args: argparse.Namespace) -> int:
         print(Path(payload["report_md"]).read_text(encoding="utf-8").split("\n\n![")[0])
         if "validation" in payload:
             v = payload["validation"]
-            print(f"\nvalidation score {v['score']:.3f} (mean over {len(v['pairs'])} operating points, "
-                  f"{'passed' if v['passed'] else 'failed'} at {v['fail_under']:g})")
+            print(
+                f"\nvalidation score {v['score']:.3f} (mean over {len(v['pairs'])} operating points, "
+                f"{'passed' if v['passed'] else 'failed'} at {v['fail_under']:g})"
+            )
             for pair in v["pairs"]:
                 print(f"  {pair['recording']['id']}: {pair['score']:.3f}")
         print(f"\nreport: {payload['report']}")

@@ -26,9 +26,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "(recursively) and every sweep output folder (summary.parquet): one row per recording with store, "
         "id, operating point, duration, sample rate, channels and processing state.",
     )
-    p.add_argument("store", metavar="STORE.h5|FOLDER", help="a store, or a folder to search (read only)")
-    p.add_argument("--parquet", metavar="OUT.parquet", default=None,
-                   help="also write the index (one row per recording) as Parquet, atomically (default: none)")
+    p.add_argument(
+        "store", metavar="STORE.h5|FOLDER", help="a store, or a folder to search (read only)"
+    )
+    p.add_argument(
+        "--parquet",
+        metavar="OUT.parquet",
+        default=None,
+        help="also write the index (one row per recording) as Parquet, atomically (default: none)",
+    )
     p.add_argument("--force", action="store_true", help="replace an existing --parquet file")
     add_json_flag(p)
     p.set_defaults(run=run)
@@ -53,7 +59,9 @@ def format_summary(summary: dict) -> str:
     for rec in summary["recordings"]:
         op = ""
         if rec.get("rpm") is not None:
-            op = f", {rec['rpm']:g} rpm" + (f" / {rec['torque_Nm']:g} N·m" if rec.get("torque_Nm") is not None else "")
+            op = f", {rec['rpm']:g} rpm" + (
+                f" / {rec['torque_Nm']:g} N·m" if rec.get("torque_Nm") is not None else ""
+            )
         lines.append(f"  {rec['id']}  ({rec['format']}{op})  {rec['source']}")
         lines.append(f"    sha256 {rec['sha256']}")
         for ch in rec["channels"]:
@@ -85,15 +93,32 @@ def format_index(frame: Any, path: str) -> str:
     """
     recs = frame[frame["kind"] == "recording"]
     sims = frame[frame["kind"] == "simulation"]
-    lines = [f"{path}: {recs['store'].nunique()} store(s), {len(recs)} recording(s)"
-             + (f", {len(sims)} simulated point(s) x model in {sims['store'].nunique()} sweep(s)" if len(sims) else "")]
+    lines = [
+        f"{path}: {recs['store'].nunique()} store(s), {len(recs)} recording(s)"
+        + (
+            f", {len(sims)} simulated point(s) x model in {sims['store'].nunique()} sweep(s)"
+            if len(sims)
+            else ""
+        )
+    ]
     if len(recs):
-        shown = recs[["store", "id", "rpm", "torque_Nm", "duration_s", "fs_hz", "n_channels"]].copy()
+        shown = recs[
+            ["store", "id", "rpm", "torque_Nm", "duration_s", "fs_hz", "n_channels"]
+        ].copy()
         shown["state"] = [
             ("processed" if cur else "processed (stale)") if done else "raw"
             for done, cur in zip(recs["processed"], recs["processed_current"], strict=True)
         ]
-        shown.columns = ["store", "id", "rpm", "N·m", "duration [s]", "fs [Hz]", "channels", "state"]
+        shown.columns = [
+            "store",
+            "id",
+            "rpm",
+            "N·m",
+            "duration [s]",
+            "fs [Hz]",
+            "channels",
+            "state",
+        ]
         lines.append(shown.to_string(index=False, na_rep="-"))
     return "\n".join(lines)
 
@@ -132,12 +157,22 @@ def run(args: argparse.Namespace) -> int:
         frame = campaign_index(path, skipped=skipped)
         stores, sweeps = find_stores(path)
         if not stores and not sweeps:
-            print(f"aetool: {path}: no aetool store or sweep summary found under it", file=sys.stderr)
+            print(
+                f"aetool: {path}: no aetool store or sweep summary found under it", file=sys.stderr
+            )
         written = write_parquet(frame, args.parquet, force=args.force) if args.parquet else None
         if args.json:
-            print_json({"path": str(path), "stores": [str(s) for s in stores], "sweeps": [str(s) for s in sweeps],
-                        "skipped": skipped, "columns": list(frame.columns), "rows": records(frame),
-                        "parquet": None if written is None else str(written)})
+            print_json(
+                {
+                    "path": str(path),
+                    "stores": [str(s) for s in stores],
+                    "sweeps": [str(s) for s in sweeps],
+                    "skipped": skipped,
+                    "columns": list(frame.columns),
+                    "rows": records(frame),
+                    "parquet": None if written is None else str(written),
+                }
+            )
         else:
             print(format_index(frame, str(path)))
             if written is not None:

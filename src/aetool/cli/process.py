@@ -30,53 +30,79 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         The top-level parser's subcommand collection.
     """
     p = sub.add_parser(
-        "process", help="crank angle, high-pass, denoise, angle-domain AE and events",
+        "process",
+        help="crank angle, high-pass, denoise, angle-domain AE and events",
         description="Process the recordings of a store: crank angle from the encoder, high-pass and "
-                    "wavelet denoising of the AE, RMS per crank-angle bin, STFT versus crank angle and AE "
-                    "events in crank-angle windows. Results go to /recordings/<id>/processed.",
+        "wavelet denoising of the AE, RMS per crank-angle bin, STFT versus crank angle and AE "
+        "events in crank-angle windows. Results go to /recordings/<id>/processed.",
     )
-    p.add_argument("store", metavar="STORE.h5", nargs="?",
-                   help="the store (written in place, atomically)")
+    p.add_argument(
+        "store", metavar="STORE.h5", nargs="?", help="the store (written in place, atomically)"
+    )
     p.add_argument("--id", dest="rec_id", help="recording to process (default: every recording)")
-    p.add_argument("--config", metavar="PIPELINE.toml",
-                   help="pipeline settings; keys left out keep their defaults (default: the "
-                        "built-in settings, which --print-default-config prints)")
-    p.add_argument("--print-default-config", action="store_true",
-                   help="print the pipeline template (every key, its default and unit) and exit; "
-                        "no STORE.h5 needed")
-    p.add_argument("--window", nargs=2, type=float, action="append", metavar=("LO", "HI"),
-                   help="crank-angle window, deg 0-720 (repeatable; replaces the config's "
-                        "[events] windows; default 350 370 and 375 385)")
+    p.add_argument(
+        "--config",
+        metavar="PIPELINE.toml",
+        help="pipeline settings; keys left out keep their defaults (default: the "
+        "built-in settings, which --print-default-config prints)",
+    )
+    p.add_argument(
+        "--print-default-config",
+        action="store_true",
+        help="print the pipeline template (every key, its default and unit) and exit; "
+        "no STORE.h5 needed",
+    )
+    p.add_argument(
+        "--window",
+        nargs=2,
+        type=float,
+        action="append",
+        metavar=("LO", "HI"),
+        help="crank-angle window, deg 0-720 (repeatable; replaces the config's "
+        "[events] windows; default 350 370 and 375 385)",
+    )
     add_wait_flag(p, DEFAULT_WAIT_S)
-    add_cluster_arguments(p, "process each recording in its own task (this process writes the products)")
+    add_cluster_arguments(
+        p, "process each recording in its own task (this process writes the products)"
+    )
     add_json_flag(p)
     p.set_defaults(run=run)
 
 
 def _print_text(records: list[dict]) -> None:
     for rec in records:
-        print(f"{rec['id']}: {rec['cycles']} cycles at {rec['rpm_mean']:.1f} rpm ({rec['crank_source']})")
+        print(
+            f"{rec['id']}: {rec['cycles']} cycles at {rec['rpm_mean']:.1f} rpm ({rec['crank_source']})"
+        )
         for line in rec.get("skipped", []):
             print(f"  {line}")
         revs = rec.get("revolution_rpm", [])
         if revs:
-            print("  speed per revolution [rpm]: " + " ".join(f"{x:.1f}" for x in revs[:12])
-                  + (" ..." if len(revs) > 12 else ""))
+            print(
+                "  speed per revolution [rpm]: "
+                + " ".join(f"{x:.1f}" for x in revs[:12])
+                + (" ..." if len(revs) > 12 else "")
+            )
         c = rec.get("combustion")
         if c:
+
             def f(x: float | None, fmt: str) -> str:
                 return "n/a" if x is None else format(x, fmt)
 
-            print(f"  IMEP net {f(c['imep_net_bar'], '.3f')} bar, gross {f(c['imep_gross_bar'], '.3f')} bar, "
-                  f"COV {f(c['cov_imep_percent'], '.2f')} %; p_max {f(c['p_max_bar'], '.1f')} bar at "
-                  f"{f(c['p_max_deg'], '.1f')}°; CA10/50/90 {f(c['ca10_deg'], '.1f')}/{f(c['ca50_deg'], '.1f')}/"
-                  f"{f(c['ca90_deg'], '.1f')}°; {c['heat_release_model']}")
+            print(
+                f"  IMEP net {f(c['imep_net_bar'], '.3f')} bar, gross {f(c['imep_gross_bar'], '.3f')} bar, "
+                f"COV {f(c['cov_imep_percent'], '.2f')} %; p_max {f(c['p_max_bar'], '.1f')} bar at "
+                f"{f(c['p_max_deg'], '.1f')}°; CA10/50/90 {f(c['ca10_deg'], '.1f')}/{f(c['ca50_deg'], '.1f')}/"
+                f"{f(c['ca90_deg'], '.1f')}°; {c['heat_release_model']}"
+            )
         for ev in rec["events"]:
             lo, hi = ev["window_deg"]
             if ev["detected"]:
                 ci = ev["peak_ci_deg"]
-                print(f"  [{lo:g}, {hi:g}]°: peak {ev['peak_deg']:.2f}° (95 % CI {ci[0]:.2f}–{ci[1]:.2f}°), "
-                      f"amplitude {ev['amplitude']:.4g}, prominence {ev['prominence']:.4g}, SNR {ev['snr_db']:.1f} dB")
+                print(
+                    f"  [{lo:g}, {hi:g}]°: peak {ev['peak_deg']:.2f}° (95 % CI {ci[0]:.2f}–{ci[1]:.2f}°), "
+                    f"amplitude {ev['amplitude']:.4g}, prominence {ev['prominence']:.4g}, SNR {ev['snr_db']:.1f} dB"
+                )
             else:
                 snr = "n/a" if ev["snr_db"] is None else f"{ev['snr_db']:.1f} dB"
                 print(f"  [{lo:g}, {hi:g}]°: no event (SNR {snr})")
@@ -111,9 +137,16 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        results = process_store(args.store, [args.rec_id] if args.rec_id else None, config,
-                                progress=True, windows=args.window, wait_s=args.wait,
-                                workers=args.workers, scheduler=args.scheduler)
+        results = process_store(
+            args.store,
+            [args.rec_id] if args.rec_id else None,
+            config,
+            progress=True,
+            windows=args.window,
+            wait_s=args.wait,
+            workers=args.workers,
+            scheduler=args.scheduler,
+        )
     for w in caught:
         print(f"aetool: warning: {w.message}", file=sys.stderr)
     records = [r.summary() for r in results]

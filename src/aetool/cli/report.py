@@ -27,7 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "report (figures inlined) to DIR/index.html.",
     )
     add_pairing_args(p)
-    p.add_argument("--out", required=True, metavar="DIR", help="report folder (created; DIR/index.html)")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="report folder (created; DIR/index.html)"
+    )
     add_force_arg(p)
     add_json_flag(p)
     p.set_defaults(run=run)

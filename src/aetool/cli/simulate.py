@@ -31,9 +31,13 @@ def add_parser(subparsers: Any) -> None:
         "Reynolds equation with flow factors, Greenwood-Tripp asperity contact, mass-conserving "
         "cavitation) and write h_min, the friction forces and the case to RUN.h5.",
     )
-    p.add_argument("case", metavar="CASE.toml", nargs="?",
-                   help="case file: engine, ring, oil, surfaces, operating point, numerics "
-                        "(e.g. simulations/qch1125_1800rpm_40Nm.toml); omitted with --sweep")
+    p.add_argument(
+        "case",
+        metavar="CASE.toml",
+        nargs="?",
+        help="case file: engine, ring, oil, surfaces, operating point, numerics "
+        "(e.g. simulations/qch1125_1800rpm_40Nm.toml); omitted with --sweep",
+    )
     p.add_argument(
         "--model",
         default="original",
@@ -96,16 +100,28 @@ def add_parser(subparsers: Any) -> None:
         help="jfo: mass-conserving (Jakobsson-Floberg-Olsson); reynolds: Swift-Stieber, for "
         "comparison (default: the case's [numerics] cavitation, jfo in the bundled cases)",
     )
-    p.add_argument("--pressure-from", metavar="STORE.h5",
-                   help="cylinder pressure measured on the bench: the store's pressure channel, "
-                        "cycle-averaged on the crank-angle grid (default: the case's [pressure] "
-                        "source)")
-    p.add_argument("--id", dest="rec_id",
-                   help="recording in --pressure-from (default: the store's only recording)")
-    p.add_argument("-o", "--output", required=True, metavar="RUN.h5",
-                   help="run file to write (HDF5, atomically)")
-    p.add_argument("--force", action="store_true",
-                   help="replace an existing run file (never a store)")
+    p.add_argument(
+        "--pressure-from",
+        metavar="STORE.h5",
+        help="cylinder pressure measured on the bench: the store's pressure channel, "
+        "cycle-averaged on the crank-angle grid (default: the case's [pressure] "
+        "source)",
+    )
+    p.add_argument(
+        "--id",
+        dest="rec_id",
+        help="recording in --pressure-from (default: the store's only recording)",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="RUN.h5",
+        help="run file to write (HDF5, atomically)",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="replace an existing run file (never a store)"
+    )
     p.add_argument(
         "--allow-nonconverged",
         action="store_true",
@@ -153,9 +169,11 @@ def run(args: argparse.Namespace) -> int:
         crank_deg, p_pa, info = pressure_from_store(args.pressure_from, args.rec_id)
         pressure = (crank_deg, p_pa)
         pressure_info = {"source": "store", "store": str(args.pressure_from), **info}
-        print(f"aetool: cylinder pressure from {args.pressure_from} recording {info['recording']!r} "
-              f"({info['cycles']} cycles, peak {info['peak_bar']:.1f} bar at {info['peak_deg']:.1f} deg)",
-              file=sys.stderr)
+        print(
+            f"aetool: cylinder pressure from {args.pressure_from} recording {info['recording']!r} "
+            f"({info['cycles']} cycles, peak {info['peak_bar']:.1f} bar at {info['peak_deg']:.1f} deg)",
+            file=sys.stderr,
+        )
     import warnings
 
     with warnings.catch_warnings(record=True) as caught:
@@ -196,8 +214,10 @@ def run(args: argparse.Namespace) -> int:
     failed = False
     for w in caught:
         if issubclass(w.category, RuntimeWarning):
-            print(f"aetool: warning: {w.message}; flagged in {path}:/<model>/converged",
-                  file=sys.stderr)
+            print(
+                f"aetool: warning: {w.message}; flagged in {path}:/<model>/converged",
+                file=sys.stderr,
+            )
             failed = True
         else:
             print(f"aetool: warning: {w.message}", file=sys.stderr)

@@ -46,7 +46,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="exit 1 when a pair's score is below S, 0–1 (default: none, exit 0 whatever the "
         "score; 'passed' then uses 0.5)",
     )
-    p.add_argument("--report", metavar="DIR", help="also write the HTML report to DIR/index.html (default: no report)")
+    p.add_argument(
+        "--report",
+        metavar="DIR",
+        help="also write the HTML report to DIR/index.html (default: no report)",
+    )
     add_force_arg(p)
     add_cluster_arguments(p, "score each (recording, run) pair in its own task")
     add_json_flag(p)
@@ -63,8 +67,10 @@ def add_pairing_args(p: Any) -> None:
     """
     p.add_argument("store", metavar="STORE.h5", help="store with processed recordings (read only)")
     p.add_argument(
-        "runs", nargs="+", metavar="RUN.h5",
-        help="run file(s) from aetool simulate, or folder(s) of run files"
+        "runs",
+        nargs="+",
+        metavar="RUN.h5",
+        help="run file(s) from aetool simulate, or folder(s) of run files",
     )
     p.add_argument(
         "--id", dest="rec_id", help="recording to compare (default: matched by operating point)"

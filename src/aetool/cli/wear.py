@@ -31,7 +31,9 @@ def add_parser(subparsers: Any) -> None:
             "below the top ring's TDC position."
         ),
     )
-    p.add_argument("--case", required=True, metavar="CASE.toml", help="case file with a [ring_pack] table")
+    p.add_argument(
+        "--case", required=True, metavar="CASE.toml", help="case file with a [ring_pack] table"
+    )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument(
         "--position-mm",
@@ -40,7 +42,9 @@ def add_parser(subparsers: Any) -> None:
         metavar="P",
         help="mark position(s), mm below the --ring's TDC (top reversal) position",
     )
-    src.add_argument("--image", metavar="IMG", help="liner panorama (PNG/JPEG) whose wear bands are found")
+    src.add_argument(
+        "--image", metavar="IMG", help="liner panorama (PNG/JPEG) whose wear bands are found"
+    )
     p.add_argument("--ring", help="ring the --position-mm values refer to (default: the top ring)")
     p.add_argument(
         "--axis",
@@ -48,7 +52,12 @@ def add_parser(subparsers: Any) -> None:
         default="rows",
         help="image axis along which the bore axis runs (default rows: top of the liner up)",
     )
-    p.add_argument("--mm-per-px", type=float, metavar="S", help="image scale, mm/px (or two --ref marks; no default)")
+    p.add_argument(
+        "--mm-per-px",
+        type=float,
+        metavar="S",
+        help="image scale, mm/px (or two --ref marks; no default)",
+    )
     p.add_argument(
         "--tdc-px",
         type=float,
@@ -90,7 +99,9 @@ def add_parser(subparsers: Any) -> None:
         action="store_true",
         help="also read the paper's fourth mark (4 mm below the scraper ring's) with this case",
     )
-    p.add_argument("--plot", metavar="OUT.png", help="write the ring-position figure, PNG (default: no figure)")
+    p.add_argument(
+        "--plot", metavar="OUT.png", help="write the ring-position figure, PNG (default: no figure)"
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     add_json_flag(p)
     p.set_defaults(run=run)

@@ -530,12 +530,20 @@ class CombustionResult:
         ax3.set_ylabel("cumulative heat release [J]")
         for key, ls in (("ca10_deg", ":"), ("ca50_deg", "--"), ("ca90_deg", ":")):
             if s[key] is not None:
-                ax2.axvline(s[key], color="0.4", lw=0.8, ls=ls, label=f"{key[:4].upper()} {s[key]:.1f}°")
+                ax2.axvline(
+                    s[key], color="0.4", lw=0.8, ls=ls, label=f"{key[:4].upper()} {s[key]:.1f}°"
+                )
         ax2.set_xlabel("crank angle [deg] (combustion TDC = 360°)")
         lines = ax2.get_legend_handles_labels()
         more = ax3.get_legend_handles_labels()
-        ax2.legend(lines[0] + more[0], lines[1] + more[1], loc="center right", fontsize="small",
-                   title=self.method, title_fontsize="small")
+        ax2.legend(
+            lines[0] + more[0],
+            lines[1] + more[1],
+            loc="center right",
+            fontsize="small",
+            title=self.method,
+            title_fontsize="small",
+        )
         if fig.get_layout_engine() is None:  # a caller's figure without a layout engine
             fig.tight_layout()
         return fig

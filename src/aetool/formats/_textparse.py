@@ -297,7 +297,9 @@ def _general_field(buf, p, end, sep, dec, wanted):  # pragma: no cover - compile
 
 
 @jit
-def parse_rows(buf, pos, end, sep, dec, colmap, out, row, cap, slow, nslow):  # pragma: no cover - compiled
+def parse_rows(
+    buf, pos, end, sep, dec, colmap, out, row, cap, slow, nslow
+):  # pragma: no cover - compiled
     """Parse whole lines of ``buf[pos:end]``: see :func:`_parse_rows`.
 
     ``buf`` must be writable and hold at least one byte past ``end``: the kernel puts a
@@ -312,7 +314,9 @@ def parse_rows(buf, pos, end, sep, dec, colmap, out, row, cap, slow, nslow):  # 
 
 
 @jit
-def _parse_rows(buf, pos, end, sep, dec, colmap, out, row, cap, slow, nslow):  # pragma: no cover - compiled
+def _parse_rows(
+    buf, pos, end, sep, dec, colmap, out, row, cap, slow, nslow
+):  # pragma: no cover - compiled
     """Parse whole lines of ``buf[pos:end]`` into the float64 block ``out`` (one row per
     wanted column), from block column ``row`` on, until ``end`` or ``cap`` rows.
 

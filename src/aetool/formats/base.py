@@ -28,7 +28,15 @@ MAX_CHANNELS = 1024
 
 _T = TypeVar("_T")
 #: what a subclass may set as class keywords
-_CLASS_KEYWORDS = {"name", "extensions", "description", "requires", "writable", "single_rate", "reuses_buffer"}
+_CLASS_KEYWORDS = {
+    "name",
+    "extensions",
+    "description",
+    "requires",
+    "writable",
+    "single_rate",
+    "reuses_buffer",
+}
 #: end of a block iterator (``next``'s default: a block may be any value)
 _END: Any = object()
 
@@ -311,7 +319,9 @@ class FormatReader:
             for ch in sorted(wanted, key=lambda c: -1 if c.index is None else c.index):
                 yield from self._channel_chunks(header, state, ch, chunk_samples)
 
-    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None) -> list[Path]:
+    def write(
+        self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None
+    ) -> list[Path]:
         """Write ``signals`` to ``path`` in this format (readers with ``writable``).
 
         Parameters
@@ -392,7 +402,9 @@ class FormatReader:
         """
         ch = header.channel(name)
         if not 0 <= start <= stop <= ch.n_samples:
-            raise FormatError(f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}")
+            raise FormatError(
+                f"{header.path}: channel {name!r}: range {start}:{stop} outside 0:{ch.n_samples}"
+            )
         return ch
 
     # -- hooks a format fills in --------------------------------------------------------------
@@ -410,12 +422,19 @@ class FormatReader:
         # a plugin written against the first contract overrides read_range itself (and gets
         # the header as its state from the default _open)
         if type(self).read_range is FormatReader.read_range:
-            raise NotImplementedError(f"format {self.name!r} implements neither _read nor read_range")
+            raise NotImplementedError(
+                f"format {self.name!r} implements neither _read nor read_range"
+            )
         return type(self).read_range(self, state, channel.name, start, stop)
 
-    def _blocks(self, state: Any, channel: SourceChannel, chunk_samples: int) -> Iterator[tuple[int, np.ndarray]]:
+    def _blocks(
+        self, state: Any, channel: SourceChannel, chunk_samples: int
+    ) -> Iterator[tuple[int, np.ndarray]]:
         for start in range(0, channel.n_samples, chunk_samples):
-            yield start, self._read(state, channel, start, min(start + chunk_samples, channel.n_samples))
+            yield (
+                start,
+                self._read(state, channel, start, min(start + chunk_samples, channel.n_samples)),
+            )
 
     def _interleaved(self, header: SourceHeader) -> bool:
         return False
@@ -429,16 +448,29 @@ class FormatReader:
         return ()
 
     def _source_header(
-        self, path: Path, channels: Sequence[SourceChannel], start_time: datetime | None,
-        attrs: Mapping[str, Any], private: Any,
+        self,
+        path: Path,
+        channels: Sequence[SourceChannel],
+        start_time: datetime | None,
+        attrs: Mapping[str, Any],
+        private: Any,
     ) -> SourceHeader:
         """The header of ``path`` as this reader (format name, library version) found it."""
-        return SourceHeader(path=path, format=self.name, channels=tuple(channels), start_time=start_time,
-                            reader_version=self.version(), attrs=attrs, private=private)
+        return SourceHeader(
+            path=path,
+            format=self.name,
+            channels=tuple(channels),
+            start_time=start_time,
+            reader_version=self.version(),
+            attrs=attrs,
+            private=private,
+        )
 
     # -- the loop, once -----------------------------------------------------------------------
 
-    def _range(self, header: SourceHeader, state: Any, ch: SourceChannel, start: int, stop: int) -> np.ndarray:
+    def _range(
+        self, header: SourceHeader, state: Any, ch: SourceChannel, start: int, stop: int
+    ) -> np.ndarray:
         if stop == start:
             return np.empty(0, dtype=ch.dtype)
         with library_errors(header.path, f"cannot read channel {ch.name!r}"):
@@ -446,13 +478,19 @@ class FormatReader:
         data = np.asarray(data)
         if data.shape != (stop - start,):
             got = data.shape[0] if data.ndim else 0
-            raise FormatError(f"{header.path}: channel {ch.name!r}: got {got} samples for {start}:{stop} (file truncated?)")
+            raise FormatError(
+                f"{header.path}: channel {ch.name!r}: got {got} samples for {start}:{stop} (file truncated?)"
+            )
         return np.ascontiguousarray(data, dtype=ch.dtype)
 
-    def _channel_chunks(self, header: SourceHeader, state: Any, ch: SourceChannel, chunk_samples: int) -> Iterator[Chunk]:
+    def _channel_chunks(
+        self, header: SourceHeader, state: Any, ch: SourceChannel, chunk_samples: int
+    ) -> Iterator[Chunk]:
         gaps = self._gaps(header, ch)
         position = 0
-        for start, data in _guarded(header.path, f"cannot read channel {ch.name!r}", self._blocks(state, ch, chunk_samples)):
+        for start, data in _guarded(
+            header.path, f"cannot read channel {ch.name!r}", self._blocks(state, ch, chunk_samples)
+        ):
             data = np.asarray(data)
             if start != position or data.ndim != 1 or position + data.shape[0] > ch.n_samples:
                 raise FormatError(
@@ -462,7 +500,12 @@ class FormatReader:
             for lo in range(0, data.shape[0], chunk_samples):
                 a, b = start + lo, min(start + lo + chunk_samples, start + data.shape[0])
                 inside = tuple((max(g0, a), min(g1, b)) for g0, g1 in gaps if g0 < b and g1 > a)
-                yield Chunk(ch.name, a, np.ascontiguousarray(data[lo : lo + chunk_samples], dtype=ch.dtype), inside)
+                yield Chunk(
+                    ch.name,
+                    a,
+                    np.ascontiguousarray(data[lo : lo + chunk_samples], dtype=ch.dtype),
+                    inside,
+                )
             position += data.shape[0]
         _check_length(header, ch, position)
 
@@ -471,10 +514,14 @@ class FormatReader:
     ) -> Iterator[Chunk]:
         columns = sorted({_column(header, ch) for ch in wanted})
         position = 0
-        for start, block in _guarded(header.path, "cannot read samples", self._frames(state, columns, chunk_samples)):
+        for start, block in _guarded(
+            header.path, "cannot read samples", self._frames(state, columns, chunk_samples)
+        ):
             rows = len(block[columns[0]])
             if start != position:
-                raise FormatError(f"{header.path}: a block of rows at {start}, expected one at {position} (file changed?)")
+                raise FormatError(
+                    f"{header.path}: a block of rows at {start}, expected one at {position} (file changed?)"
+                )
             for lo in range(0, rows, chunk_samples):
                 for ch in wanted:
                     part = block[_column(header, ch)][lo : lo + chunk_samples]
@@ -695,7 +742,9 @@ def read_block(
     fh.seek(offset)
     got = fh.readinto(target.data.cast("B"))
     if got != count * dtype.itemsize:
-        raise FormatError(f"{path}: file ends early ({got // dtype.itemsize} of {count} values at byte {offset})")
+        raise FormatError(
+            f"{path}: file ends early ({got // dtype.itemsize} of {count} values at byte {offset})"
+        )
     return target
 
 
@@ -719,9 +768,17 @@ def check_regular_file(path: Path) -> None:
         raise FormatError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     if stat.S_ISREG(mode):
         return
-    kind = ("a directory" if stat.S_ISDIR(mode) else "a FIFO (named pipe)" if stat.S_ISFIFO(mode)
-            else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode)
-            else "not a regular file")
+    kind = (
+        "a directory"
+        if stat.S_ISDIR(mode)
+        else "a FIFO (named pipe)"
+        if stat.S_ISFIFO(mode)
+        else "a device"
+        if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+        else "a socket"
+        if stat.S_ISSOCK(mode)
+        else "not a regular file"
+    )
     raise FormatError(f"{path}: is {kind}, not a regular file; give a recording file")
 
 

@@ -185,7 +185,9 @@ def parse_descriptor(path: Path, table: Mapping[str, Any], source: str) -> dict[
         )
     n_channels = _int_key(where, table, "channels", None, 1)
     if n_channels > MAX_CHANNELS:
-        raise FormatError(f"{where}: descriptor key 'channels' = {n_channels}: at most {MAX_CHANNELS} channels")
+        raise FormatError(
+            f"{where}: descriptor key 'channels' = {n_channels}: at most {MAX_CHANNELS} channels"
+        )
     header_bytes = _int_key(where, table, "header_bytes", 0, 0)
     fs = table["fs_hz"]
     if isinstance(fs, bool) or not isinstance(fs, int | float) or not math.isfinite(fs) or fs <= 0:
@@ -257,9 +259,15 @@ class _Layout:
     n_samples: int
 
 
-class BinaryReader(FormatReader, name="binary", extensions=(".bin", ".raw", ".dat"),
-                   description="raw binary samples with a TOML descriptor", writable=True,
-                   single_rate=True, reuses_buffer=True):
+class BinaryReader(
+    FormatReader,
+    name="binary",
+    extensions=(".bin", ".raw", ".dat"),
+    description="raw binary samples with a TOML descriptor",
+    writable=True,
+    single_rate=True,
+    reuses_buffer=True,
+):
     """Raw binary samples (``.bin``, ``.raw``, ``.dat``) laid out as a TOML descriptor says."""
 
     def _probe(self, path: Path) -> bool:
@@ -312,8 +320,19 @@ class BinaryReader(FormatReader, name="binary", extensions=(".bin", ".raw", ".da
             "descriptor": source,
             "files": files,
         }
-        return self._source_header(path, channels, layout["start_time"], attrs,
-                                   _Layout(layout["dtype"], layout["layout"], layout["channels"], layout["header_bytes"], layout["n_samples"]))
+        return self._source_header(
+            path,
+            channels,
+            layout["start_time"],
+            attrs,
+            _Layout(
+                layout["dtype"],
+                layout["layout"],
+                layout["channels"],
+                layout["header_bytes"],
+                layout["n_samples"],
+            ),
+        )
 
     def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
         return base.opened(header, base.open_binary(header.path))
@@ -322,12 +341,16 @@ class BinaryReader(FormatReader, name="binary", extensions=(".bin", ".raw", ".da
         # a blocked file holds each channel contiguously: the per-channel loop reads it in order
         return bool(header.private.layout == "interleaved")
 
-    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+    def _read(
+        self, state: base.Opened, channel: SourceChannel, start: int, stop: int
+    ) -> np.ndarray:
         lay: _Layout = state.layout
         index = int(channel.index or 0)
         if lay.layout == "interleaved":
             offset = lay.header_bytes + start * lay.channels * lay.dtype.itemsize
-            frames = base.read_block(state.handle, state.path, offset, lay.dtype, (stop - start) * lay.channels)
+            frames = base.read_block(
+                state.handle, state.path, offset, lay.dtype, (stop - start) * lay.channels
+            )
             return frames.reshape(-1, lay.channels)[:, index]
         offset = lay.header_bytes + (index * lay.n_samples + start) * lay.dtype.itemsize
         return base.read_block(state.handle, state.path, offset, lay.dtype, stop - start)
@@ -341,12 +364,27 @@ class BinaryReader(FormatReader, name="binary", extensions=(".bin", ".raw", ".da
         buffer = np.empty(step * lay.channels, dtype=lay.dtype)  # reused for every block
         for start in range(0, lay.n_samples, step):
             count = (min(start + step, lay.n_samples) - start) * lay.channels
-            block = base.read_block(state.handle, state.path, lay.header_bytes + start * frame, lay.dtype, count, out=buffer)
+            block = base.read_block(
+                state.handle,
+                state.path,
+                lay.header_bytes + start * frame,
+                lay.dtype,
+                count,
+                out=buffer,
+            )
             block = block.reshape(-1, lay.channels)
             yield start, {c: block[:, c] for c in columns}
 
-    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
-              layout: str = "interleaved", byte_order: str = "little", header_bytes: int = 0) -> list[Path]:
+    def write(
+        self,
+        path: Path,
+        signals: Sequence[Signal],
+        start_time: datetime | None = None,
+        *,
+        layout: str = "interleaved",
+        byte_order: str = "little",
+        header_bytes: int = 0,
+    ) -> list[Path]:
         """Write ``signals`` as one raw file plus its descriptor ``<file>.toml``.
 
         Samples are stored in their common dtype (:func:`numpy.result_type` of the signals).

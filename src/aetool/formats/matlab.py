@@ -222,17 +222,26 @@ def _check_v5_elements(path: Path) -> None:
                     f"bytes but the file ends at {size}",
                 )
             if kind not in (14, 15):
-                raise _fail(path, f"corrupt MAT v5 file: top-level element of type {int(kind)} at offset {pos} "
-                                  "(expected a matrix or a compressed matrix)")
+                raise _fail(
+                    path,
+                    f"corrupt MAT v5 file: top-level element of type {int(kind)} at offset {pos} "
+                    "(expected a matrix or a compressed matrix)",
+                )
             fh.seek(pos + 8)
             body = fh.read(int(nbytes))
             if kind == 15:
                 body = _inflate(path, pos, body, size)
                 if len(body) < 8:
-                    raise _fail(path, f"corrupt MAT v5 file: compressed element at offset {pos} holds no matrix")
+                    raise _fail(
+                        path,
+                        f"corrupt MAT v5 file: compressed element at offset {pos} holds no matrix",
+                    )
                 inner_kind, inner_n = np.frombuffer(body[:8], dtype=f"{order}u4")
                 if inner_kind != 14 or 8 + int(inner_n) > len(body):
-                    raise _fail(path, f"corrupt MAT v5 file: compressed element at offset {pos} holds no whole matrix")
+                    raise _fail(
+                        path,
+                        f"corrupt MAT v5 file: compressed element at offset {pos} holds no whole matrix",
+                    )
                 body = body[8 : 8 + int(inner_n)]
             _check_matrix(path, pos, body, order, depth=0)
             if kind != 15:  # uncompressed elements are padded to 8 bytes
@@ -256,9 +265,14 @@ def _inflate(path: Path, pos: int, body: bytes, file_size: int) -> bytes:
         d = zlib.decompressobj()
         out = d.decompress(body, limit)
     except zlib.error as exc:
-        raise _fail(path, f"corrupt MAT v5 file: compressed element at offset {pos} ({exc})") from None
+        raise _fail(
+            path, f"corrupt MAT v5 file: compressed element at offset {pos} ({exc})"
+        ) from None
     if d.unconsumed_tail:
-        raise _fail(path, f"corrupt MAT v5 file: compressed element at offset {pos} expands beyond {limit} bytes")
+        raise _fail(
+            path,
+            f"corrupt MAT v5 file: compressed element at offset {pos} expands beyond {limit} bytes",
+        )
     return out
 
 
@@ -267,20 +281,31 @@ def _elements(path: Path, at: int, body: bytes, order: str) -> Iterator[tuple[in
     pos = 0
     while pos < len(body):
         if pos + 8 > len(body):
-            raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: a sub-element tag is cut off")
+            raise _fail(
+                path, f"corrupt MAT v5 file: matrix at offset {at}: a sub-element tag is cut off"
+            )
         word, nbytes = (int(x) for x in np.frombuffer(body[pos : pos + 8], dtype=f"{order}u4"))
         if word >> 16:  # small element: type and size in one word, data in the next 4 bytes
             kind, nbytes, start, step = word & 0xFFFF, word >> 16, pos + 4, 8
             if nbytes > 4:
-                raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: small element of {nbytes} bytes")
+                raise _fail(
+                    path,
+                    f"corrupt MAT v5 file: matrix at offset {at}: small element of {nbytes} bytes",
+                )
         else:
             kind, start = word, pos + 8
             step = 8 + nbytes + (-nbytes % 8)
         if kind not in _MI_SIZES and kind != 14:
-            raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: sub-element of unknown type {kind}")
+            raise _fail(
+                path,
+                f"corrupt MAT v5 file: matrix at offset {at}: sub-element of unknown type {kind}",
+            )
         if start + nbytes > len(body):
-            raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: a sub-element of {nbytes} bytes "
-                              "runs past its matrix")
+            raise _fail(
+                path,
+                f"corrupt MAT v5 file: matrix at offset {at}: a sub-element of {nbytes} bytes "
+                "runs past its matrix",
+            )
         yield kind, body[start : start + nbytes]
         pos += step
 
@@ -289,7 +314,9 @@ def _check_matrix(path: Path, at: int, body: bytes, order: str, depth: int) -> N
     """Check a miMATRIX element's structure before scipy parses it: scipy's compiled reader
     trusts the tags and sizes, so one flipped byte there can crash the process."""
     if depth > _MAX_DEPTH:
-        raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at} nests deeper than {_MAX_DEPTH}")
+        raise _fail(
+            path, f"corrupt MAT v5 file: matrix at offset {at} nests deeper than {_MAX_DEPTH}"
+        )
     if not body:
         return  # an empty matrix element (MATLAB writes these for empty cells)
     parts = iter(_elements(path, at, body, order))
@@ -305,34 +332,48 @@ def _check_matrix(path: Path, at: int, body: bytes, order: str, depth: int) -> N
 
     flags = take("array flags", {6})
     if len(flags) != 8:
-        raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: array flags of {len(flags)} bytes")
+        raise _fail(
+            path, f"corrupt MAT v5 file: matrix at offset {at}: array flags of {len(flags)} bytes"
+        )
     word = int(np.frombuffer(flags[:4], dtype=f"{order}u4")[0])
     cls, is_complex = word & 0xFF, bool(word & 0x0800)
     if not 1 <= cls <= 17:
         raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: unknown array class {cls}")
     dims_raw = take("dimensions", {5})
     if len(dims_raw) < 8 or len(dims_raw) % 4:
-        raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: dimensions of {len(dims_raw)} bytes")
+        raise _fail(
+            path, f"corrupt MAT v5 file: matrix at offset {at}: dimensions of {len(dims_raw)} bytes"
+        )
     dims = np.frombuffer(dims_raw, dtype=f"{order}i4")
     if (dims < 0).any():
-        raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: negative dimension {dims.tolist()}")
+        raise _fail(
+            path, f"corrupt MAT v5 file: matrix at offset {at}: negative dimension {dims.tolist()}"
+        )
     count = int(np.prod(dims.astype(object)))
     take("name", {1, 2})
     if 6 <= cls <= 15:  # numeric: the real (and imaginary) part hold exactly count items
         for part in ("real part", "imaginary part")[: 1 + is_complex]:
             kind, data = next(parts, (None, b""))
             if kind not in _MI_NUMERIC:
-                raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: {part} of type {kind}")
+                raise _fail(
+                    path, f"corrupt MAT v5 file: matrix at offset {at}: {part} of type {kind}"
+                )
             if len(data) != count * _MI_SIZES[kind]:
-                raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: {part} of {len(data)} bytes for "
-                                  f"{count} values of {_MI_SIZES[kind]} bytes")
+                raise _fail(
+                    path,
+                    f"corrupt MAT v5 file: matrix at offset {at}: {part} of {len(data)} bytes for "
+                    f"{count} values of {_MI_SIZES[kind]} bytes",
+                )
     elif cls == 4:  # char
         kind, data = next(parts, (None, b""))
         if kind not in (1, 2, 3, 4, 16, 17, 18):
             raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: text of type {kind}")
         if kind != 16 and len(data) != count * _MI_SIZES[kind]:
-            raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: text of {len(data)} bytes for {count} "
-                              "characters")
+            raise _fail(
+                path,
+                f"corrupt MAT v5 file: matrix at offset {at}: text of {len(data)} bytes for {count} "
+                "characters",
+            )
     elif cls in (1, 2, 3):  # cell, struct, object: sub-matrices, checked in turn
         n_fields = 1
         if cls == 3:
@@ -342,14 +383,21 @@ def _check_matrix(path: Path, at: int, body: bytes, order: str, depth: int) -> N
             width = int(np.frombuffer(length[:4], dtype=f"{order}i4")[0]) if len(length) >= 4 else 0
             names = take("field names", {1, 2})
             if width <= 0 or len(names) % width:
-                raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: field names do not fit")
+                raise _fail(
+                    path, f"corrupt MAT v5 file: matrix at offset {at}: field names do not fit"
+                )
             n_fields = len(names) // width
         if count * n_fields > _MAX_CHILDREN:
-            raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: {count * n_fields} elements")
+            raise _fail(
+                path, f"corrupt MAT v5 file: matrix at offset {at}: {count * n_fields} elements"
+            )
         for _ in range(count * n_fields):
             kind, data = next(parts, (None, b""))
             if kind != 14:
-                raise _fail(path, f"corrupt MAT v5 file: matrix at offset {at}: a cell or field of type {kind}")
+                raise _fail(
+                    path,
+                    f"corrupt MAT v5 file: matrix at offset {at}: a cell or field of type {kind}",
+                )
             _check_matrix(path, at, data, order, depth + 1)
     else:  # sparse and function handles: every sub-element has a known type and fits (checked)
         for _ in parts:
@@ -458,9 +506,14 @@ class _Open:
 # --------------------------------------------------------------------------- reader
 
 
-class MatReader(FormatReader, name="mat", extensions=(".mat",),
-                description="MATLAB MAT-file v5 (scipy) and v7.3 (HDF5)", writable=True,
-                single_rate=True):
+class MatReader(
+    FormatReader,
+    name="mat",
+    extensions=(".mat",),
+    description="MATLAB MAT-file v5 (scipy) and v7.3 (HDF5)",
+    writable=True,
+    single_rate=True,
+):
     """MATLAB ``.mat`` v5 and v7.3 holding channel vectors or an ``N × C`` matrix."""
 
     def _probe(self, path: Path) -> bool:
@@ -582,8 +635,13 @@ class MatReader(FormatReader, name="mat", extensions=(".mat",),
                     attrs={"mat_variable": e["var"]},
                 )
             )
-        return self._source_header(path, channels, start_time, {"mat_version": version, "ignored": ignored},
-                                   {e["name"]: _Entry(e["var"], e["col"], e["T"]) for e in layout})
+        return self._source_header(
+            path,
+            channels,
+            start_time,
+            {"mat_version": version, "ignored": ignored},
+            {e["name"]: _Entry(e["var"], e["col"], e["T"]) for e in layout},
+        )
 
     def _rate(
         self, path: Path, mat: _V5 | _V73, n: int, options: Mapping[str, Any]
@@ -633,15 +691,24 @@ class MatReader(FormatReader, name="mat", extensions=(".mat",),
             if state.var != entry.var:
                 state.var, state.data, state.column = None, None, None  # free the last one first
                 state.data, state.var = state.mat.load(entry.var), entry.var
-            state.column, state.channel = _column(state.path, entry, channel, state.data), channel.name
+            state.column, state.channel = (
+                _column(state.path, entry, channel, state.data),
+                channel.name,
+            )
         assert state.column is not None
         # a copy: a view would keep the whole column alive as long as one block of it is
         return state.column[start:stop].copy()
 
     # ------------------------------------------------------------------ writing
 
-    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
-              version: str = "5") -> list[Path]:
+    def write(
+        self,
+        path: Path,
+        signals: Sequence[Signal],
+        start_time: datetime | None = None,
+        *,
+        version: str = "5",
+    ) -> list[Path]:
         """Write ``signals`` as one column vector each, plus ``fs_hz``, ``channel_names``,
         ``units``, ``scales``, ``offsets`` (and ``start_time``).
 
@@ -684,7 +751,9 @@ class MatReader(FormatReader, name="mat", extensions=(".mat",),
         if version == "5":
             import scipy.io
 
-            data: dict[str, Any] = {nm: np.asarray(s.data).reshape(-1, 1) for nm, s in zip(names, signals)}
+            data: dict[str, Any] = {
+                nm: np.asarray(s.data).reshape(-1, 1) for nm, s in zip(names, signals)
+            }
             data.update(meta)
             data["channel_names"] = np.array(names, dtype=object)
             data["units"] = np.array([s.unit for s in signals], dtype=object)

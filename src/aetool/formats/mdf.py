@@ -59,8 +59,9 @@ def _text(value: Any) -> str:
     return "<conversion>"  # a nested (numeric) conversion in a value table
 
 
-def _table(kind: str, conv: Any, keys: Mapping[str, str], n: int, text: Callable[[str], Any],
-           **extra: Any) -> str:
+def _table(
+    kind: str, conv: Any, keys: Mapping[str, str], n: int, text: Callable[[str], Any], **extra: Any
+) -> str:
     """A value/range/bit → text table as the JSON of ``attrs["value_table"]``: for each
     ``field: block key`` of ``keys`` the ``n`` numbers ``conv[f"{key}_{i}"]`` (bit masks stay
     integers), the ``n`` texts ``text(f"text_{i}")`` (MDF 4 keeps them in the referenced
@@ -101,9 +102,19 @@ def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
         n = int(getattr(conv, "val_param_nr", 0) or 0)
         default = _text(refs.get("default_addr"))
         if kind == c.CONVERSION_TYPE_TABX:
-            return "table", 1.0, 0.0, _table("value_to_text", conv, {"values": "val"}, n, refs.get, default=default)
+            return (
+                "table",
+                1.0,
+                0.0,
+                _table("value_to_text", conv, {"values": "val"}, n, refs.get, default=default),
+            )
         if kind == c.CONVERSION_TYPE_RTABX:
-            return "table", 1.0, 0.0, _table("range_to_text", conv, _RANGES, n // 2, refs.get, default=default)
+            return (
+                "table",
+                1.0,
+                0.0,
+                _table("range_to_text", conv, _RANGES, n // 2, refs.get, default=default),
+            )
         if kind == c.CONVERSION_TYPE_BITFIELD:
             return "table", 1.0, 0.0, _table("bitfield_text", conv, {"masks": "mask"}, n, refs.get)
         if kind in (c.CONVERSION_TYPE_TTAB, c.CONVERSION_TYPE_TRANS):
@@ -117,12 +128,22 @@ def _classify(conv: Any, version: str) -> tuple[str, float, float, str | None]:
         return "linear", float(conv.a), float(conv.b), None  # asammdf: phys = raw*a + b
     if kind == c3.CONVERSION_TYPE_TABX:
         n = int(conv.ref_param_nr)
-        return "table", 1.0, 0.0, _table("value_to_text", conv, {"values": "param_val"}, n, conv.__getitem__, default="")
+        return (
+            "table",
+            1.0,
+            0.0,
+            _table("value_to_text", conv, {"values": "param_val"}, n, conv.__getitem__, default=""),
+        )
     if kind == c3.CONVERSION_TYPE_RTABX:
         refs = conv.referenced_blocks or {}
         n = int(conv.ref_param_nr) - 1
         default = _text(refs.get("default_addr"))
-        return "table", 1.0, 0.0, _table("range_to_text", conv, _RANGES, n, refs.get, default=default)
+        return (
+            "table",
+            1.0,
+            0.0,
+            _table("range_to_text", conv, _RANGES, n, refs.get, default=default),
+        )
     return "physical", 1.0, 0.0, None
 
 
@@ -139,8 +160,9 @@ def _group_timing(mdf: Any, gi: int, n: int) -> tuple[float, float, float, float
     last = None
     records = 0
     for offset in range(0, n, _SCAN_RECORDS):
-        t = np.asarray(mdf.get_master(gi, record_offset=offset, record_count=_SCAN_RECORDS),
-                       dtype=np.float64)
+        t = np.asarray(
+            mdf.get_master(gi, record_offset=offset, record_count=_SCAN_RECORDS), dtype=np.float64
+        )
         records += t.size
         if t.size < min(_SCAN_RECORDS, n - offset):
             break
@@ -171,7 +193,11 @@ def _check_layout(
     """
     record = int(group.channel_group.samples_byte_nr)
     for ci, ch in enumerate(group.channels):
-        if ch.name in skip or int(getattr(ch, "channel_type", 0)) in (1, 3, 6):  # VLSD, virtual: no record bytes
+        if ch.name in skip or int(getattr(ch, "channel_type", 0)) in (
+            1,
+            3,
+            6,
+        ):  # VLSD, virtual: no record bytes
             continue
         bits = int(getattr(ch, "bit_offset", 0)) + int(ch.bit_count)
         if ci in shapes:
@@ -222,8 +248,9 @@ def _grid_deviation(mdf: Any, gi: int, n: int, t0: float, step: float) -> float:
     recorded time stamps (clock drift adds up even where every single step is regular)."""
     worst = 0.0
     for offset in range(0, n, _SCAN_RECORDS):
-        t = np.asarray(mdf.get_master(gi, record_offset=offset, record_count=_SCAN_RECORDS),
-                       dtype=np.float64)
+        t = np.asarray(
+            mdf.get_master(gi, record_offset=offset, record_count=_SCAN_RECORDS), dtype=np.float64
+        )
         if t.size == 0:
             break
         grid = t0 + (offset + np.arange(t.size)) * step
@@ -242,9 +269,14 @@ class _Source:
     element: tuple[int, ...] | None
 
 
-class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
-                description="ASAM MDF 3/4 (INCA, CANape, ...), via asammdf", requires=("asammdf",),
-                writable=True):
+class MdfReader(
+    FormatReader,
+    name="mdf",
+    extensions=(".mf4", ".mdf"),
+    description="ASAM MDF 3/4 (INCA, CANape, ...), via asammdf",
+    requires=("asammdf",),
+    writable=True,
+):
     """Reader and writer of ASAM MDF files (``.mf4``, ``.mdf``)."""
 
     def _probe(self, path: Path) -> bool:
@@ -256,7 +288,9 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
         as aetool says what is wrong in its own line), closed on exit."""
         from asammdf import MDF
 
-        base.check_file(path, self.can_read(path), "not an MDF file (no 'MDF' identification block)", 64)
+        base.check_file(
+            path, self.can_read(path), "not an MDF file (no 'MDF' identification block)", 64
+        )
         logger = logging.getLogger("asammdf")
         level = logger.level
         logger.setLevel(logging.CRITICAL)
@@ -313,7 +347,8 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
             # the authority (the element channels it writes itself can carry wrong offsets)
             elements_of = {
                 group.channels[ci].name + "".join(f"[{i}]" for i in el)
-                for ci, shape in dims.items() for el in np.ndindex(*shape)
+                for ci, shape in dims.items()
+                for el in np.ndindex(*shape)
             }
             if version >= "4.00":
                 _check_layout(path, label, group, elements_of, dims)
@@ -351,9 +386,16 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
                 if ci == master:
                     if irregular:
                         name = f"time@{label}"
-                        channels.append(SourceChannel(
-                            name=name, dtype="float64", unit="s", index=len(channels),
-                            attrs={**g_attrs, "mdf_conversion": "time master"}, **common))
+                        channels.append(
+                            SourceChannel(
+                                name=name,
+                                dtype="float64",
+                                unit="s",
+                                index=len(channels),
+                                attrs={**g_attrs, "mdf_conversion": "time master"},
+                                **common,
+                            )
+                        )
                         private[name] = _Source("master", gi, ci, None)
                     continue
                 dtype = np.dtype(ch.dtype_fmt)
@@ -378,9 +420,18 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
                 elements = list(np.ndindex(*shape)) if shape else [None]
                 for element in elements:
                     ename = name + "".join(f"[{i}]" for i in element) if element else name
-                    channels.append(SourceChannel(
-                        name=ename, dtype=store.name, unit=str(unit), scale=scale, offset=offset,
-                        index=len(channels), attrs=c_attrs, **common))
+                    channels.append(
+                        SourceChannel(
+                            name=ename,
+                            dtype=store.name,
+                            unit=str(unit),
+                            scale=scale,
+                            offset=offset,
+                            index=len(channels),
+                            attrs=c_attrs,
+                            **common,
+                        )
+                    )
                     private[ename] = _Source(mode, gi, ci, element)
         base.require(path, bool(channels), "no numeric channels with a time base in the MDF file")
         if skipped:
@@ -389,13 +440,21 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+    def _read(
+        self, state: base.Opened, channel: SourceChannel, start: int, stop: int
+    ) -> np.ndarray:
         src = state.layout[channel.name]
         if src.mode == "master":
-            return np.asarray(state.handle.get_master(src.group, record_offset=start, record_count=stop - start))
+            return np.asarray(
+                state.handle.get_master(src.group, record_offset=start, record_count=stop - start)
+            )
         data, _ = state.handle.get(
-            group=src.group, index=src.index, raw=src.mode != "physical", samples_only=True,
-            record_offset=start, record_count=stop - start,
+            group=src.group,
+            index=src.index,
+            raw=src.mode != "physical",
+            samples_only=True,
+            record_offset=start,
+            record_count=stop - start,
         )
         data = np.asarray(data)
         if data.dtype.names:  # array channel: asammdf returns records of one sub-array field
@@ -456,8 +515,15 @@ class MdfReader(FormatReader, name="mdf", extensions=(".mf4", ".mdf"),
                     conv: dict[str, object] | None = None
                     if sig.scale != 1.0 or sig.offset != 0.0:
                         conv = {"a": float(sig.scale), "b": float(sig.offset)}
-                    out.append(MdfSignal(np.ascontiguousarray(sig.data), t, name=sig.name,
-                                      unit=sig.unit, conversion=conv))
+                    out.append(
+                        MdfSignal(
+                            np.ascontiguousarray(sig.data),
+                            t,
+                            name=sig.name,
+                            unit=sig.unit,
+                            conversion=conv,
+                        )
+                    )
                 mdf.append(out, acq_name=f"{fs:g} Hz", comment=f"{fs:g} Hz")
             written = mdf.save(str(path), overwrite=True)
         finally:

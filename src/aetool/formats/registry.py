@@ -67,8 +67,7 @@ def get_reader(name: str) -> FormatReader:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
         raise FormatError(
-            f"format {name!r} needs the python package {exc.name!r}: "
-            "pip install 'aetool[formats]'"
+            f"format {name!r} needs the python package {exc.name!r}: pip install 'aetool[formats]'"
         ) from exc
     return guard(getattr(module, cls_name)())
 
@@ -134,8 +133,11 @@ def guard(reader: FormatReader) -> FormatReader:
         except Exception as exc:
             raise _damaged(header.path, reader, exc) from exc
 
-    def iter_chunks(header: SourceHeader, names: Sequence[str] | None = None,
-                    chunk_samples: int = DEFAULT_CHUNK_SAMPLES) -> Iterator[Chunk]:
+    def iter_chunks(
+        header: SourceHeader,
+        names: Sequence[str] | None = None,
+        chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
+    ) -> Iterator[Chunk]:
         try:
             yield from cls.iter_chunks(reader, header, names, chunk_samples)
         except _OWN_ERRORS:

@@ -41,6 +41,8 @@ _MAGIC = b"TDSm"
 _LABVIEW_EPOCH = np.datetime64("1904-01-01T00:00:00", "ns")
 #: npTDMS's marker for "this scale reads the raw data"
 _RAW_SOURCE = 0xFFFFFFFF
+
+
 class _Collect(logging.Handler):
     """Collects npTDMS's log warnings: it logs (and carries on) where a file is cut off."""
 
@@ -114,9 +116,14 @@ class _Source:
     scaler: int | None
 
 
-class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
-                 description="NI TDMS (LabVIEW / DAQmx), via npTDMS", requires=("nptdms",),
-                 writable=True):
+class TdmsReader(
+    FormatReader,
+    name="tdms",
+    extensions=(".tdms",),
+    description="NI TDMS (LabVIEW / DAQmx), via npTDMS",
+    requires=("nptdms",),
+    writable=True,
+):
     """Reader and writer of NI TDMS files (``.tdms``)."""
 
     def _probe(self, path: Path) -> bool:
@@ -218,11 +225,20 @@ class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
                         ch_attrs[key] = str(props[key])
                 found.append(
                     dict(
-                        name=cname, dtype=dtype.name, n=len(ch), fs=fs,
+                        name=cname,
+                        dtype=dtype.name,
+                        n=len(ch),
+                        fs=fs,
                         offset_s=float(props.get("wf_start_offset", 0.0) or 0.0),
-                        start_ns=start_ns, unit=str(props.get("unit_string", "") or ""),
-                        scale=float(slope), offset=float(intercept), attrs=ch_attrs,
-                        group=group.name, channel=ch.name, mode=mode, scaler=scaler,
+                        start_ns=start_ns,
+                        unit=str(props.get("unit_string", "") or ""),
+                        scale=float(slope),
+                        offset=float(intercept),
+                        attrs=ch_attrs,
+                        group=group.name,
+                        channel=ch.name,
+                        mode=mode,
+                        scaler=scaler,
                     )
                 )
         base.require(path, bool(found), "no numeric channels in the TDMS file")
@@ -240,8 +256,15 @@ class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
                 t0 += (f["start_ns"] - ref_ns).astype("int64") * 1e-9
             channels.append(
                 SourceChannel(
-                    name=f["name"], dtype=f["dtype"], n_samples=f["n"], fs_hz=f["fs"], t0_s=t0,
-                    unit=f["unit"], scale=f["scale"], offset=f["offset"], index=i,
+                    name=f["name"],
+                    dtype=f["dtype"],
+                    n_samples=f["n"],
+                    fs_hz=f["fs"],
+                    t0_s=t0,
+                    unit=f["unit"],
+                    scale=f["scale"],
+                    offset=f["offset"],
+                    index=i,
                     attrs=f["attrs"],
                 )
             )
@@ -256,13 +279,17 @@ class TdmsReader(FormatReader, name="tdms", extensions=(".tdms",),
 
     # -- samples ----------------------------------------------------------------------------
 
-    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+    def _read(
+        self, state: base.Opened, channel: SourceChannel, start: int, stop: int
+    ) -> np.ndarray:
         src = state.layout[channel.name]
         obj = state.handle[src.group][src.channel]
         data = obj.read_data(start, stop - start, scaled=src.mode == "evaluated")
         return data[src.scaler] if isinstance(data, dict) else data
 
-    def _blocks(self, state: base.Opened, channel: SourceChannel, chunk_samples: int) -> Iterator[tuple[int, np.ndarray]]:
+    def _blocks(
+        self, state: base.Opened, channel: SourceChannel, chunk_samples: int
+    ) -> Iterator[tuple[int, np.ndarray]]:
         """The file's own stored chunks (npTDMS ``data_chunks``), whatever ``chunk_samples``.
 
         npTDMS reads a whole stored chunk to serve any range inside it, so reading by offset

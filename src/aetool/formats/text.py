@@ -261,9 +261,14 @@ class _Layout:
     fs_hz: float
 
 
-class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", ".dat"),
-                 description="delimited text: comma, tab, semicolon or whitespace", writable=True,
-                 single_rate=True):
+class TextReader(
+    FormatReader,
+    name="csv",
+    extensions=(".csv", ".txt", ".tsv", ".dat"),
+    description="delimited text: comma, tab, semicolon or whitespace",
+    writable=True,
+    single_rate=True,
+):
     """Delimited text (``.csv``, ``.txt``, ``.tsv``, ``.dat``), one row per sample."""
 
     def _probe(self, path: Path) -> bool:
@@ -302,8 +307,14 @@ class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", "
             raise FormatError(_one_line(exc)) from exc
 
     def _stream(
-        self, path: Path, info: Mapping[str, Any], usecols: list[int], nrows: int,
-        start: int = 0, block_bytes: int | None = None, threads: int | None = None,
+        self,
+        path: Path,
+        info: Mapping[str, Any],
+        usecols: list[int],
+        nrows: int,
+        start: int = 0,
+        block_bytes: int | None = None,
+        threads: int | None = None,
     ) -> Iterator[tuple[int, np.ndarray]]:
         """(first row, ``(len(usecols), rows)`` float64) blocks of data rows ``start`` on."""
         dialect = textstream.Dialect(
@@ -431,8 +442,11 @@ class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", "
             # 1449), so the row is dropped and said so
             n -= 1
             last = last[: last.rfind(b"\n") + 1]
-            warnings.warn(f"{path}: the last line has no line end (file cut short?): its partial row "
-                          f"(line {info['skip'] + n + 1}) is dropped", stacklevel=3)
+            warnings.warn(
+                f"{path}: the last line has no line end (file cut short?): its partial row "
+                f"(line {info['skip'] + n + 1}) is dropped",
+                stacklevel=3,
+            )
         t0 = 0.0
         if t_idx is not None:
             head = self._read_rows(path, info, [t_idx], 0, min(n, HEAD_ROWS))[0]
@@ -507,8 +521,13 @@ class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", "
         parts = [
             values
             for _, values in self._stream(
-                path, info, usecols, stop - start, start,
-                min(SMALL_BLOCK, textstream.BLOCK_BYTES), threads=0,
+                path,
+                info,
+                usecols,
+                stop - start,
+                start,
+                min(SMALL_BLOCK, textstream.BLOCK_BYTES),
+                threads=0,
             )
         ]
         block = np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0] if parts else None
@@ -564,8 +583,16 @@ class TextReader(FormatReader, name="csv", extensions=(".csv", ".txt", ".tsv", "
 
     # ------------------------------------------------------------------ writing
 
-    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
-              delimiter: str = ",", header: bool = True, time_column: bool = True) -> list[Path]:
+    def write(
+        self,
+        path: Path,
+        signals: Sequence[Signal],
+        start_time: datetime | None = None,
+        *,
+        delimiter: str = ",",
+        header: bool = True,
+        time_column: bool = True,
+    ) -> list[Path]:
         """Write ``signals`` as delimited text, one row per sample.
 
         Values are written with Python's shortest round-trip repr (floats read back exactly;

@@ -73,11 +73,17 @@ def _check_size(path: Path) -> None:
     pages = int.from_bytes(head[28:32], "big")
     valid = head[24:28] == head[92:96]  # the page count is only kept when these agree
     size = path.stat().st_size
-    base.require(path, page >= 512 and size % page == 0,
-            f"truncated or corrupt Vallen database ({size} bytes, page size {page})")
+    base.require(
+        path,
+        page >= 512 and size % page == 0,
+        f"truncated or corrupt Vallen database ({size} bytes, page size {page})",
+    )
     if valid and pages:
-        base.require(path, size >= pages * page,
-                f"truncated Vallen database ({size} bytes, header says {pages * page})")
+        base.require(
+            path,
+            size >= pages * page,
+            f"truncated Vallen database ({size} bytes, header says {pages * page})",
+        )
 
 
 def _pair(path: Path) -> tuple[Path, Path | None]:
@@ -144,9 +150,14 @@ class _Open:
     pri: sqlite3.Connection | None
 
 
-class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
-                   description="Vallen AMSY pridb/tradb (SQLite), via vallenae",
-                   requires=("vallenae",), writable=True):
+class VallenReader(
+    FormatReader,
+    name="vallen",
+    extensions=(".pridb", ".tradb"),
+    description="Vallen AMSY pridb/tradb (SQLite), via vallenae",
+    requires=("vallenae",),
+    writable=True,
+):
     """Reader and writer of Vallen ``.pridb``/``.tradb`` pairs."""
 
     def _probe(self, path: Path) -> bool:
@@ -163,7 +174,9 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
 
     def _header(self, path: Path, options: Mapping[str, Any]) -> SourceHeader:
         tradb, pridb = _pair(path)
-        with base.library_errors(tradb, "corrupt Vallen database"):  # sqlite3.DatabaseError, KeyError, ...
+        with base.library_errors(
+            tradb, "corrupt Vallen database"
+        ):  # sqlite3.DatabaseError, KeyError, ...
             channels, private, attrs = self._tradb_channels(tradb)
         files = [str(tradb)]
         start_time = None
@@ -177,13 +190,20 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
                 channels.extend(par)
                 private.update(par_private)
         else:
-            attrs["warning"] = f"no sibling {tradb.with_suffix('.pridb').name}: no start time, no parametric inputs"
-        base.require(path, bool(channels), "no AE records or parametric data in the Vallen databases")
+            attrs["warning"] = (
+                f"no sibling {tradb.with_suffix('.pridb').name}: no start time, no parametric inputs"
+            )
+        base.require(
+            path, bool(channels), "no AE records or parametric data in the Vallen databases"
+        )
         attrs["files"] = files
-        return self._source_header(path, channels, start_time, attrs,
-                                   _Layout(tradb, pridb, private))
+        return self._source_header(
+            path, channels, start_time, attrs, _Layout(tradb, pridb, private)
+        )
 
-    def _tradb_channels(self, tradb: Path) -> tuple[list[SourceChannel], dict[str, _Transient | _Parametric], dict[str, Any]]:
+    def _tradb_channels(
+        self, tradb: Path
+    ) -> tuple[list[SourceChannel], dict[str, _Transient | _Parametric], dict[str, Any]]:
         from vallenae.io import TraDatabase
 
         with warnings.catch_warnings():
@@ -201,7 +221,9 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
         finally:
             db.close()
         timebase = int(info.get("TimeBase", 0) or 0)
-        base.require(tradb, timebase > 0, f"TimeBase {timebase} in tr_globalinfo is not a tick rate")
+        base.require(
+            tradb, timebase > 0, f"TimeBase {timebase} in tr_globalinfo is not a tick rate"
+        )
         attrs: dict[str, Any] = {"tradb_timebase": timebase}
         per: dict[int, list[tuple]] = {}
         for row in rows:
@@ -212,12 +234,18 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
             recs = per[chan]
             name = f"ch{chan}"
             rates = {int(r[3]) for r in recs}
-            base.require(tradb, len(rates) == 1 and min(rates) > 0,
-                    f"channel {name}: records with sample rates {sorted(rates)} Hz")
+            base.require(
+                tradb,
+                len(rates) == 1 and min(rates) > 0,
+                f"channel {name}: records with sample rates {sorted(rates)} Hz",
+            )
             fs = rates.pop()
             factors = {r[4] for r in recs}
-            base.require(tradb, len(factors) == 1 and None not in factors,
-                    f"channel {name}: records with different or missing TR_mV {sorted(map(str, factors))}")
+            base.require(
+                tradb,
+                len(factors) == 1 and None not in factors,
+                f"channel {name}: records with different or missing TR_mV {sorted(map(str, factors))}",
+            )
             tr_mv = float(factors.pop())
             trai = np.array([int(r[0]) for r in recs], dtype=np.int64)
             start = np.array([round(float(r[1]) * fs) for r in recs], dtype=np.int64)
@@ -254,14 +282,25 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
                 "gap_samples": int(sum(b - a for a, b in gaps)),
                 "overlap_samples": int(skip.sum()),
             }
-            channels.append(SourceChannel(
-                # t0: the first record's own time (as vallenae's time axis), not its rounded
-                # sample position, which serves only to place later records on one grid
-                name=name, dtype="int16", n_samples=n_total, fs_hz=float(fs),
-                t0_s=int(recs[0][6]) / timebase,
-                unit="V", scale=tr_mv * 1e-3, offset=0.0, index=len(channels),
-                attrs={**ch_attrs, "role_hint": "ae"},  # an AE system's transient channels are AE
-            ))
+            channels.append(
+                SourceChannel(
+                    # t0: the first record's own time (as vallenae's time axis), not its rounded
+                    # sample position, which serves only to place later records on one grid
+                    name=name,
+                    dtype="int16",
+                    n_samples=n_total,
+                    fs_hz=float(fs),
+                    t0_s=int(recs[0][6]) / timebase,
+                    unit="V",
+                    scale=tr_mv * 1e-3,
+                    offset=0.0,
+                    index=len(channels),
+                    attrs={
+                        **ch_attrs,
+                        "role_hint": "ae",
+                    },  # an AE system's transient channels are AE
+                )
+            )
             private[name] = _Transient(chan, trai, start - first, count, skip, tuple(gaps))
         return channels, private, attrs
 
@@ -280,34 +319,48 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
             match = _TZ.search(str(data or ""))
             if set_type == 4 and match:
                 sign = -1 if match.group(1) == "-" else 1
-                tz = timezone(sign * timedelta(hours=int(match.group(2)), minutes=int(match.group(3))))
+                tz = timezone(
+                    sign * timedelta(hours=int(match.group(2)), minutes=int(match.group(3)))
+                )
                 break
         for set_type, ticks, data in rows:
             if set_type == 5 and data:
                 try:
                     wall = datetime.strptime(str(data).strip(), "%Y-%m-%d %H:%M:%S")
                 except ValueError as exc:
-                    raise FormatError(f"{pridb}: date marker {data!r} is not 'YYYY-MM-DD HH:MM:SS'") from exc
+                    raise FormatError(
+                        f"{pridb}: date marker {data!r} is not 'YYYY-MM-DD HH:MM:SS'"
+                    ) from exc
                 wall -= timedelta(seconds=float(ticks or 0) / timebase)
                 if tz is None:
                     return wall.replace(tzinfo=UTC), "no TimeZone marker: local time taken as UTC"
                 return wall.replace(tzinfo=tz).astimezone(UTC), ""
         return None, "no date-time marker"
 
-    def _parametric(self, pridb: Path, first_index: int) -> tuple[list[SourceChannel], dict[str, _Parametric]]:
+    def _parametric(
+        self, pridb: Path, first_index: int
+    ) -> tuple[list[SourceChannel], dict[str, _Parametric]]:
         with _connect(pridb) as con:
             columns = [r[1] for r in con.execute("PRAGMA table_info(ae_data)")]
             pa = [c for c in columns if re.fullmatch(r"PA\d+", c)]
             if not pa:
                 return [], {}
             timebase = float(dict(con.execute("SELECT Key, Value FROM ae_globalinfo"))["TimeBase"])
-            times = np.array([r[0] for r in con.execute(
-                "SELECT Time FROM ae_data WHERE SetType == 1 ORDER BY SetID")], dtype=np.float64)
+            times = np.array(
+                [
+                    r[0]
+                    for r in con.execute(
+                        "SELECT Time FROM ae_data WHERE SetType == 1 ORDER BY SetID"
+                    )
+                ],
+                dtype=np.float64,
+            )
             if times.size < 2:
                 return [], {}
             params = {r[1] for r in con.execute("PRAGMA table_info(ae_params)")}
-            ids = [r[0] for r in con.execute(
-                "SELECT DISTINCT ParamID FROM ae_data WHERE SetType == 1")]
+            ids = [
+                r[0] for r in con.execute("SELECT DISTINCT ParamID FROM ae_data WHERE SetType == 1")
+            ]
             factors: dict[str, set] = {}
             for col in pa:
                 key = f"{col}_mV"
@@ -319,24 +372,41 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
         t = times / timebase
         d = np.diff(t)
         step = float(np.median(d))
-        base.require(pridb, step > 0, f"parametric time stamps do not increase (median step {step} s)")
+        base.require(
+            pridb, step > 0, f"parametric time stamps do not increase (median step {step} s)"
+        )
         jitter = float(max(d.max() - step, step - d.min()))
         attrs: dict[str, Any] = {"time_jitter_max_s": jitter}
         if jitter > 0.01 * step:
-            attrs["warning"] = (f"parametric time stamps not uniform (steps deviate up to "
-                                f"{jitter:.3g} s from the median {step:.6g} s); not resampled")
+            attrs["warning"] = (
+                f"parametric time stamps not uniform (steps deviate up to "
+                f"{jitter:.3g} s from the median {step:.6g} s); not resampled"
+            )
         channels: list[SourceChannel] = []
         private: dict[str, _Parametric] = {}
         for col in pa:
             fac = factors[col]
-            base.require(pridb, len(fac) == 1, f"parametric {col}: several {col}_mV factors {sorted(map(str, fac))}")
+            base.require(
+                pridb,
+                len(fac) == 1,
+                f"parametric {col}: several {col}_mV factors {sorted(map(str, fac))}",
+            )
             mv = fac.pop()
             scale, unit = (float(mv) * 1e-3, "V") if mv is not None else (1.0, "")
-            channels.append(SourceChannel(
-                name=col, dtype="float64", n_samples=int(t.size), fs_hz=base.rate_from_step(step),
-                t0_s=float(t[0]), unit=unit, scale=scale, index=first_index + len(channels),
-                timebase="parametric", attrs={**attrs, "source": "pridb parametric"},
-            ))
+            channels.append(
+                SourceChannel(
+                    name=col,
+                    dtype="float64",
+                    n_samples=int(t.size),
+                    fs_hz=base.rate_from_step(step),
+                    t0_s=float(t[0]),
+                    unit=unit,
+                    scale=scale,
+                    index=first_index + len(channels),
+                    timebase="parametric",
+                    attrs={**attrs, "source": "pridb parametric"},
+                )
+            )
             private[col] = _Parametric(col)
         return channels, private
 
@@ -370,7 +440,9 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
             return self._read_par(state, src, channel.name, start, stop)
         return self._read_tra(state, src, channel.name, start, stop)
 
-    def _read_tra(self, state: _Open, p: _Transient, name: str, start: int, stop: int) -> np.ndarray:
+    def _read_tra(
+        self, state: _Open, p: _Transient, name: str, start: int, stop: int
+    ) -> np.ndarray:
         """Samples ``start:stop``: zeros, overwritten by the records that cover them, which are
         decoded in batches of :data:`_BATCH`, one record at a time."""
         out = np.zeros(stop - start, dtype=np.int16)
@@ -379,7 +451,7 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
         hi = int(np.searchsorted(rs, stop, side="left"))
         tra_path = state.layout.tradb
         for b in range(lo, hi, _BATCH):
-            wanted = p.trai[b:min(hi, b + _BATCH)].tolist()
+            wanted = p.trai[b : min(hi, b + _BATCH)].tolist()
             index = {t: i for i, t in zip(range(b, b + len(wanted)), wanted)}
             got = 0
             with base.library_errors(tra_path, f"cannot decode channel {name!r}"):
@@ -397,19 +469,23 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
                     r0 = int(rs[i] + skip[i])  # trimmed overlap
                     a, e = max(r0, start), min(int(rs[i] + cnt[i]), stop)
                     if e > a:
-                        out[a - start:e - start] = data[a - int(rs[i]):e - int(rs[i])]
+                        out[a - start : e - start] = data[a - int(rs[i]) : e - int(rs[i])]
             if got != len(wanted):
                 raise FormatError(f"{tra_path}: channel {name!r}: records missing from the file")
         return out
 
-    def _read_par(self, state: _Open, p: _Parametric, name: str, start: int, stop: int) -> np.ndarray:
+    def _read_par(
+        self, state: _Open, p: _Parametric, name: str, start: int, stop: int
+    ) -> np.ndarray:
         pridb = state.layout.pridb
         if state.pri is None or pridb is None:
             raise FormatError(f"{state.layout.tradb}: {name!r}: no pridb to read it from")
         with base.library_errors(pridb, f"cannot read {name!r}"):
             rows = state.pri.execute(
                 f'SELECT "{p.column}" FROM ae_data WHERE SetType == 1 ORDER BY SetID '
-                "LIMIT ? OFFSET ?", (stop - start, start)).fetchall()
+                "LIMIT ? OFFSET ?",
+                (stop - start, start),
+            ).fetchall()
         data = np.array([np.nan if r[0] is None else r[0] for r in rows], dtype=np.float64)
         if data.size != stop - start:
             raise FormatError(f"{pridb}: {name!r}: {data.size} rows for {start}:{stop}")
@@ -453,7 +529,9 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
             raise ValueError("no signals to write")
         for sig in signals:
             if sig.data.dtype != np.int16:
-                raise ValueError(f"signal {sig.name!r}: Vallen stores int16 ADC codes, got {sig.data.dtype}")
+                raise ValueError(
+                    f"signal {sig.name!r}: Vallen stores int16 ADC codes, got {sig.data.dtype}"
+                )
             if sig.offset != 0.0 or sig.scale <= 0:
                 raise ValueError(f"signal {sig.name!r}: needs offset 0 and scale > 0 (V per LSB)")
             if sig.fs_hz <= 0 or sig.fs_hz != int(sig.fs_hz):
@@ -464,14 +542,16 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
         frac = 0.0
         wall = None
         if start_time is not None:
-            utc = start_time.astimezone(UTC) if start_time.tzinfo else start_time.replace(tzinfo=UTC)
+            utc = (
+                start_time.astimezone(UTC) if start_time.tzinfo else start_time.replace(tzinfo=UTC)
+            )
             wall = utc.replace(microsecond=0)
             frac = utc.microsecond * 1e-6
         records = []
         for k, sig in enumerate(signals, start=1):
             fs = int(sig.fs_hz)
             for a in range(0, len(sig.data), WRITE_RECORD_SAMPLES):
-                records.append((frac + a / fs, k, fs, sig.data[a:a + WRITE_RECORD_SAMPLES]))
+                records.append((frac + a / fs, k, fs, sig.data[a : a + WRITE_RECORD_SAMPLES]))
         records.sort(key=lambda r: (r[0], r[1]))
         with TraDatabase(str(tra_path), mode="rwc") as tra:
             con = tra.connection()
@@ -479,24 +559,46 @@ class VallenReader(FormatReader, name="vallen", extensions=(".pridb", ".tradb"),
                 for k, sig in enumerate(signals, start=1):
                     con.execute(
                         'INSERT INTO tr_params (ID, SetupID, Chan, "ADC_µV", TR_mV) VALUES (?,?,?,?,?)',
-                        (k, 1, k, sig.scale * 1e6, sig.scale * 1e3))
+                        (k, 1, k, sig.scale * 1e6, sig.scale * 1e3),
+                    )
             tra._parameter_table_cached = None  # vallenae cached the still empty table
             for trai, (t, k, fs, data) in enumerate(records, start=1):
                 # TraDatabase.write encodes volts back to int16 with TR_mV (rint): exact for
                 # every int16 code, float32 resolves them with room to spare
                 volts = data.astype(np.float64) * signals[k - 1].scale
-                tra.write(TraRecord(time=t, channel=k, param_id=k, pretrigger=0, threshold=0.0,
-                                    samplerate=fs, samples=len(data), data=volts, trai=trai))
+                tra.write(
+                    TraRecord(
+                        time=t,
+                        channel=k,
+                        param_id=k,
+                        pretrigger=0,
+                        threshold=0.0,
+                        samplerate=fs,
+                        samples=len(data),
+                        data=volts,
+                        trai=trai,
+                    )
+                )
         with PriDatabase(str(pri_path), mode="rwc") as pri:
             con = pri.connection()
             with con:
                 for k, sig in enumerate(signals, start=1):
-                    con.execute('INSERT INTO ae_params (ID, SetupID, Chan, "ADC_µV") VALUES (?,?,?,?)',
-                                (k, 1, k, sig.scale * 1e6))
-            pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.LABEL, data="Resume", number=1))
+                    con.execute(
+                        'INSERT INTO ae_params (ID, SetupID, Chan, "ADC_µV") VALUES (?,?,?,?)',
+                        (k, 1, k, sig.scale * 1e6),
+                    )
+            pri.write_marker(
+                MarkerRecord(time=0.0, set_type=SetType.LABEL, data="Resume", number=1)
+            )
             if wall is not None:
-                pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.DATETIME,
-                                           data=wall.strftime("%Y-%m-%d %H:%M:%S")))
-                pri.write_marker(MarkerRecord(time=0.0, set_type=SetType.LABEL,
-                                           data="TimeZone: +00:00 (UTC)", number=2))
+                pri.write_marker(
+                    MarkerRecord(
+                        time=0.0, set_type=SetType.DATETIME, data=wall.strftime("%Y-%m-%d %H:%M:%S")
+                    )
+                )
+                pri.write_marker(
+                    MarkerRecord(
+                        time=0.0, set_type=SetType.LABEL, data="TimeZone: +00:00 (UTC)", number=2
+                    )
+                )
         return [pri_path, tra_path]

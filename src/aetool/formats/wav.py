@@ -125,7 +125,10 @@ def parse_wav(path: Path) -> dict[str, Any]:
                 except (UnicodeDecodeError, json.JSONDecodeError) as exc:
                     raise _fail(path, f"corrupt aetool metadata chunk ({exc})") from exc
                 if not isinstance(meta, dict):
-                    raise _fail(path, f"aetool metadata chunk holds a JSON {type(meta).__name__}, not an object")
+                    raise _fail(
+                        path,
+                        f"aetool metadata chunk holds a JSON {type(meta).__name__}, not an object",
+                    )
             pos = body + csize + (csize & 1)  # chunks are padded to even size
         # fewer than 8 trailing bytes cannot hold a chunk: padding or junk, ignored
     if fmt is None:
@@ -166,7 +169,8 @@ def _parse_fmt(path: Path, body: bytes) -> dict[str, Any]:
         tag = struct.unpack("<H", guid[:2])[0]
         if valid_bits > container:
             raise _fail(
-                path, f"WAVE_FORMAT_EXTENSIBLE declares {valid_bits} valid bits in a {container}-bit sample"
+                path,
+                f"WAVE_FORMAT_EXTENSIBLE declares {valid_bits} valid bits in a {container}-bit sample",
             )
         bits = valid_bits or container
     if tag not in (WAVE_FORMAT_PCM, WAVE_FORMAT_IEEE_FLOAT):
@@ -238,9 +242,15 @@ class _Data:
     disk: np.dtype
 
 
-class WavReader(FormatReader, name="wav", extensions=(".wav",),
-                description="WAVE PCM/float, RIFF and RF64", writable=True, single_rate=True,
-                reuses_buffer=True):
+class WavReader(
+    FormatReader,
+    name="wav",
+    extensions=(".wav",),
+    description="WAVE PCM/float, RIFF and RF64",
+    writable=True,
+    single_rate=True,
+    reuses_buffer=True,
+):
     """WAVE (``.wav``), RIFF or RF64, integer PCM or IEEE float, any channel count."""
 
     def _probe(self, path: Path) -> bool:
@@ -294,8 +304,13 @@ class WavReader(FormatReader, name="wav", extensions=(".wav",),
             "wav_format": "float" if info["float"] else "pcm",
             "wav_bits": bits,
         }
-        return self._source_header(path, channels, start_time, attrs,
-                                   _Data(info["offset"], info["frames"], n_ch, info["width"], np.dtype(info["disk"])))
+        return self._source_header(
+            path,
+            channels,
+            start_time,
+            attrs,
+            _Data(info["offset"], info["frames"], n_ch, info["width"], np.dtype(info["disk"])),
+        )
 
     def _open(self, header: SourceHeader) -> AbstractContextManager[base.Opened]:
         return base.opened(header, base.open_binary(header.path))
@@ -303,7 +318,9 @@ class WavReader(FormatReader, name="wav", extensions=(".wav",),
     def _interleaved(self, header: SourceHeader) -> bool:
         return True
 
-    def _block(self, state: base.Opened, start: int, stop: int, out: np.ndarray | None = None) -> np.ndarray:
+    def _block(
+        self, state: base.Opened, start: int, stop: int, out: np.ndarray | None = None
+    ) -> np.ndarray:
         """Frames ``start:stop`` as an (n, channels) array of the raw dtype.
 
         Plain block reads rather than a memory map, so resident memory stays bounded by the
@@ -312,12 +329,23 @@ class WavReader(FormatReader, name="wav", extensions=(".wav",),
         d: _Data = state.layout
         offset = d.offset + start * d.channels * d.width
         if d.width == 3:
-            raw = base.read_block(state.handle, state.path, offset, np.dtype(np.uint8), (stop - start) * d.channels * 3, out)
+            raw = base.read_block(
+                state.handle,
+                state.path,
+                offset,
+                np.dtype(np.uint8),
+                (stop - start) * d.channels * 3,
+                out,
+            )
             return _int24(raw.reshape(-1, d.channels, 3))
-        frames = base.read_block(state.handle, state.path, offset, d.disk, (stop - start) * d.channels, out)
+        frames = base.read_block(
+            state.handle, state.path, offset, d.disk, (stop - start) * d.channels, out
+        )
         return frames.reshape(-1, d.channels)
 
-    def _read(self, state: base.Opened, channel: SourceChannel, start: int, stop: int) -> np.ndarray:
+    def _read(
+        self, state: base.Opened, channel: SourceChannel, start: int, stop: int
+    ) -> np.ndarray:
         return self._block(state, start, stop)[:, int(channel.index or 0)]
 
     def _frames(
@@ -326,13 +354,23 @@ class WavReader(FormatReader, name="wav", extensions=(".wav",),
         d: _Data = state.layout
         step = max(1, min(chunk_samples, BLOCK_BYTES // (d.channels * d.width)))
         # one sequential read of all channels per block, into one reused buffer
-        buffer = np.empty(step * d.channels * (3 if d.width == 3 else 1), dtype=np.uint8 if d.width == 3 else d.disk)
+        buffer = np.empty(
+            step * d.channels * (3 if d.width == 3 else 1),
+            dtype=np.uint8 if d.width == 3 else d.disk,
+        )
         for start in range(0, d.frames, step):
             block = self._block(state, start, min(start + step, d.frames), buffer)
             yield start, {c: block[:, c] for c in columns}
 
-    def write(self, path: Path, signals: Sequence[Signal], start_time: datetime | None = None, *,
-              bits: int | None = None, rf64: bool = False) -> list[Path]:
+    def write(
+        self,
+        path: Path,
+        signals: Sequence[Signal],
+        start_time: datetime | None = None,
+        *,
+        bits: int | None = None,
+        rf64: bool = False,
+    ) -> list[Path]:
         """Write ``signals`` (one rate, one length) as a WAVE file.
 
         Parameters

@@ -152,11 +152,14 @@ def modes(case: Case) -> tuple[Mode, ...]:
     shell = ld.density * 2 * math.pi * r_mean * ld.wall * ld.length
     out = []
     for k, f in enumerate(ld.frequencies):
-        m = ld.modal_masses[k] if ld.modal_masses else (
-            shell * mean_square_axial(ld.axial[k]) * (0.5 if ld.orders[k] > 0 else 1.0)
+        m = (
+            ld.modal_masses[k]
+            if ld.modal_masses
+            else (shell * mean_square_axial(ld.axial[k]) * (0.5 if ld.orders[k] > 0 else 1.0))
         )
-        out.append(Mode(float(f), int(ld.orders[k]), int(ld.axial[k]), float(ld.damping[k]),
-                        float(m)))
+        out.append(
+            Mode(float(f), int(ld.orders[k]), int(ld.axial[k]), float(ld.damping[k]), float(m))
+        )
     return tuple(out)
 
 
@@ -197,8 +200,9 @@ def slap(case: Case, pressure: CylinderPressure) -> SlapLoad:
     )
 
 
-def modal_deformation(case: Case, pressure: CylinderPressure,
-                      scale: float | None = None) -> ModalDeformation:
+def modal_deformation(
+    case: Case, pressure: CylinderPressure, scale: float | None = None
+) -> ModalDeformation:
     """The modal model's deformation for the case, driven by its cylinder pressure.
 
     Parameters
@@ -221,8 +225,15 @@ def modal_deformation(case: Case, pressure: CylinderPressure,
     load = slap(case, pressure)
     ms = modes(case)
     deformation = modal_response(
-        ms, ld.length, load.crank_deg, load.dt, load.force_N, load.side, load.z_m,
-        ld.deformation_scale if scale is None else scale, ld.cycles,
+        ms,
+        ld.length,
+        load.crank_deg,
+        load.dt,
+        load.force_N,
+        load.side,
+        load.z_m,
+        ld.deformation_scale if scale is None else scale,
+        ld.cycles,
     )
     deformation.info.update(
         impacts=load.impacts,
@@ -232,8 +243,9 @@ def modal_deformation(case: Case, pressure: CylinderPressure,
     return deformation
 
 
-def case_deformation(case: Case, pressure: CylinderPressure,
-                     fe_file: str | Path | None = None, **fe_options: Any) -> Deformation:
+def case_deformation(
+    case: Case, pressure: CylinderPressure, fe_file: str | Path | None = None, **fe_options: Any
+) -> Deformation:
     """The deformation the improved models use: an FE result if one is named, else the modal model.
 
     Parameters

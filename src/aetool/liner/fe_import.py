@@ -261,7 +261,9 @@ def deformation_from_nodes(
     axis = _unit(axis_hint, f"{src}: axis_hint")
     thrust = _unit(thrust_dir, f"{src}: thrust_dir")
     if abs(thrust @ axis) > 0.99:
-        raise InputError(f"{src}: thrust_dir {tuple(np.ravel(thrust_dir).tolist())} is along the liner axis")
+        raise InputError(
+            f"{src}: thrust_dir {tuple(np.ravel(thrust_dir).tolist())} is along the liner axis"
+        )
     crank, steps = _crank_angles(series, rpm, crank_deg_start)
     cyl0, inner = _axis_of_undeformed(series, axis, thrust, inner_tol_m, max_fit_rms_frac)
     if cyl0.d0 @ axis < 0:  # keep the fitted axis pointing like the hint (toward the top)

@@ -55,8 +55,10 @@ class DeformationField:
     info: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        t, z, p, d = (np.asarray(a, dtype=float) for a in
-                      (self.crank_deg, self.z_m, self.phi_rad, self.radial_m))
+        t, z, p, d = (
+            np.asarray(a, dtype=float)
+            for a in (self.crank_deg, self.z_m, self.phi_rad, self.radial_m)
+        )
         name = self.source or "deformation"
         if d.ndim != 3 or d.shape != (t.size, z.size, p.size):
             raise InputError(

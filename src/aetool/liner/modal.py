@@ -95,8 +95,9 @@ def mean_square_axial(index: int) -> float:
 
 
 @jit
-def _oscillator(force: np.ndarray, dt: float, omega: float, zeta: float, mass: float,
-                cycles: int) -> np.ndarray:
+def _oscillator(
+    force: np.ndarray, dt: float, omega: float, zeta: float, mass: float, cycles: int
+) -> np.ndarray:
     """Displacement of m q̈ + 2ζmω q̇ + mω² q = f(t) (f linear between samples, periodic over
     the grid), marched ``cycles`` times from rest; returns the last cycle."""
     n = force.size
@@ -108,14 +109,25 @@ def _oscillator(force: np.ndarray, dt: float, omega: float, zeta: float, mass: f
     r = zeta / math.sqrt(1.0 - zeta * zeta)
     A = e * (r * s + c)
     B = e * s / wd
-    C = (2 * zeta / (omega * dt) + e * (((1 - 2 * zeta * zeta) / (wd * dt) - r) * s
-                                        - (1 + 2 * zeta / (omega * dt)) * c)) / k
-    D = (1 - 2 * zeta / (omega * dt) + e * ((2 * zeta * zeta - 1) / (wd * dt) * s
-                                            + 2 * zeta / (omega * dt) * c)) / k
+    C = (
+        2 * zeta / (omega * dt)
+        + e * (((1 - 2 * zeta * zeta) / (wd * dt) - r) * s - (1 + 2 * zeta / (omega * dt)) * c)
+    ) / k
+    D = (
+        1
+        - 2 * zeta / (omega * dt)
+        + e * ((2 * zeta * zeta - 1) / (wd * dt) * s + 2 * zeta / (omega * dt) * c)
+    ) / k
     Ap = -e * omega / math.sqrt(1.0 - zeta * zeta) * s
     Bp = e * (c - r * s)
-    Cp = (-1.0 / dt + e * ((omega / math.sqrt(1.0 - zeta * zeta)
-                            + zeta / (dt * math.sqrt(1.0 - zeta * zeta))) * s + c / dt)) / k
+    Cp = (
+        -1.0 / dt
+        + e
+        * (
+            (omega / math.sqrt(1.0 - zeta * zeta) + zeta / (dt * math.sqrt(1.0 - zeta * zeta))) * s
+            + c / dt
+        )
+    ) / k
     Dp = (1.0 - e * (r * s + c)) / (k * dt)
     q = np.zeros(n)
     u = 0.0
@@ -132,8 +144,14 @@ def _oscillator(force: np.ndarray, dt: float, omega: float, zeta: float, mass: f
     return q
 
 
-def oscillator_response(force: ArrayLike, dt: float, frequency_hz: float, damping: float,
-                        mass_kg: float, cycles: int = 4) -> NDArray:
+def oscillator_response(
+    force: ArrayLike,
+    dt: float,
+    frequency_hz: float,
+    damping: float,
+    mass_kg: float,
+    cycles: int = 4,
+) -> NDArray:
     """Periodic displacement of one damped mode under a periodic force.
 
     Solves m q̈ + 2ζmω q̇ + mω² q = f(t) with f linear between samples (the exact recursion
@@ -161,8 +179,9 @@ def oscillator_response(force: ArrayLike, dt: float, frequency_hz: float, dampin
         Modal displacement q over the last period [m].
     """
     f = np.ascontiguousarray(force, dtype=float)
-    return _oscillator(f, float(dt), 2 * math.pi * frequency_hz, float(damping), float(mass_kg),
-                       int(cycles))
+    return _oscillator(
+        f, float(dt), 2 * math.pi * frequency_hz, float(damping), float(mass_kg), int(cycles)
+    )
 
 
 @dataclass(frozen=True)
@@ -277,8 +296,9 @@ class ModalDeformation:
             out += self.q_m[k] * zk * math.cos(m.order * phi_rad)
         return out
 
-    def peak_m(self, z_lo: float = 0.0, z_hi: float | None = None, n_z: int = 61,
-               n_phi: int = 64) -> float:
+    def peak_m(
+        self, z_lo: float = 0.0, z_hi: float | None = None, n_z: int = 61, n_phi: int = 64
+    ) -> float:
         """Largest |Δ| over the cycle on a band of the liner.
 
         Parameters
@@ -304,8 +324,9 @@ class ModalDeformation:
         for zz in z:
             zs = [float(axial_shape(m.axial, zz / self.length_m)) for m in self.modes]
             for p in phi:
-                d = sum(self.q_m[k] * zs[k] * math.cos(m.order * p)
-                        for k, m in enumerate(self.modes))
+                d = sum(
+                    self.q_m[k] * zs[k] * math.cos(m.order * p) for k, m in enumerate(self.modes)
+                )
                 best = max(best, float(np.max(np.abs(d))))
         return best
 

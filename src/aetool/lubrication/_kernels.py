@@ -619,8 +619,30 @@ def _solve_one(s: int, *a: Any) -> tuple[bool, int]:
     plain arrays and scalars, not the records, because this runs once per strip and
     evaluation and every array taken out of a record costs a reference-count update.
     """
-    (P, r, hT, hc, kf0, m_old, work, c_src, c_diag, coupled, dx, U, dt_inv, P0, PN, p_cav,
-     ln_eta0, Z, tf, jfo, tol_p, max_newton) = a
+    (
+        P,
+        r,
+        hT,
+        hc,
+        kf0,
+        m_old,
+        work,
+        c_src,
+        c_diag,
+        coupled,
+        dx,
+        U,
+        dt_inv,
+        P0,
+        PN,
+        p_cav,
+        ln_eta0,
+        Z,
+        tf,
+        jfo,
+        tol_p,
+        max_newton,
+    ) = a
     args = (hT[s], hc[s], kf0[s], m_old[s], dx, U, dt_inv, P0, PN, p_cav, ln_eta0, Z, tf)
     Ps = P[s]
     rs = r[s]
@@ -679,9 +701,30 @@ def _solve_strips(
 ) -> tuple[bool, int]:
     # few strips stay serial (one for the rigid ring): a parallel region per solve costs more
     # than a few strip solves, and far more when another process holds the second core
-    args = (st.P, st.r, ws.hT, ws.hc, ws.kf0, st.m_old, ws.work, ws.c_src, ws.c_diag,
-            ph.coupled, ph.dx, U, dt_inv, P0, PN, ph.p_cav, ph.ln_eta0, ph.Z, tf, ph.jfo,
-            tol.tol_p, tol.max_newton)
+    args = (
+        st.P,
+        st.r,
+        ws.hT,
+        ws.hc,
+        ws.kf0,
+        st.m_old,
+        ws.work,
+        ws.c_src,
+        ws.c_diag,
+        ph.coupled,
+        ph.dx,
+        U,
+        dt_inv,
+        P0,
+        PN,
+        ph.p_cav,
+        ph.ln_eta0,
+        ph.Z,
+        tf,
+        ph.jfo,
+        tol.tol_p,
+        tol.max_newton,
+    )
     if ph.parallel and st.P.shape[0] >= PARALLEL_MIN_STRIPS:
         return _solve_strips_parallel(*args)
     return _solve_strips_serial(*args)
@@ -1056,7 +1099,9 @@ N_OUT = 20
 
 
 @jit
-def init_state(h_init: float, P0: float, PN: float, deform: np.ndarray, ph: Physics, st: State) -> None:
+def init_state(
+    h_init: float, P0: float, PN: float, deform: np.ndarray, ph: Physics, st: State
+) -> None:
     """A steady-looking start: linear pressure between the edges, full film at h_init."""
     ns, n = st.P.shape
     for s in range(ns):

@@ -76,7 +76,10 @@ RING_KEYS = (
 )
 #: the face profile's keys (the film module checks their values against the ring face)
 RING_PARABOLIC_KEYS = (Key("crown_height_um", attr="crown"), Key("crown_offset_mm"))
-RING_TABLE_KEYS = (Key("profile_x_mm", "numbers", attr="profile_x"), Key("profile_h_um", "numbers", attr="profile_h"))
+RING_TABLE_KEYS = (
+    Key("profile_x_mm", "numbers", attr="profile_x"),
+    Key("profile_h_um", "numbers", attr="profile_h"),
+)
 PACK_RING_KEYS = (
     Key("name", "string"),
     _pos("distance_from_crown_mm"),
@@ -116,8 +119,14 @@ NUMERICS_KEYS = (
 #: ``h_min_bounds_um = [lower, upper]`` of ``[numerics]``: the bracket of the minimum film
 H_MIN_BOUNDS_KEY = Key("h_min_bounds_um", "numbers", [1e-3, 200.0], lo=0.0, lo_open=True)
 OUTPUT_KEYS = (
-    Key("field_angles_deg", "numbers", [0.0, 90.0, 180.0, 270.0, 360.0, 370.0, 380.0, 450.0, 540.0, 630.0],
-        lo=0.0, hi=720.0, hi_open=True),
+    Key(
+        "field_angles_deg",
+        "numbers",
+        [0.0, 90.0, 180.0, 270.0, 360.0, 370.0, 380.0, 450.0, 540.0, 630.0],
+        lo=0.0,
+        hi=720.0,
+        hi_open=True,
+    ),
 )
 
 
@@ -141,8 +150,13 @@ class Engine:
     def __post_init__(self) -> None:
         check_keys(self, "engine", ENGINE_KEYS)
         if not self.conrod > self.stroke / 2:
-            raise setting_error("", "engine", "conrod_mm", _mm(self.conrod),
-                                f"expected > crank radius {_mm(self.stroke / 2):g} mm")
+            raise setting_error(
+                "",
+                "engine",
+                "conrod_mm",
+                _mm(self.conrod),
+                f"expected > crank radius {_mm(self.stroke / 2):g} mm",
+            )
 
     @property
     def crank_radius(self) -> float:
@@ -157,22 +171,38 @@ class Pressure:
     Pressures are absolute, Pa; angles °CA; the ignition delay s.
     """
 
-    source: str = field(metadata={"key": Key("source", "string", choices=("model", "trace")), "for": "all"})
+    source: str = field(
+        metadata={"key": Key("source", "string", choices=("model", "trace")), "for": "all"}
+    )
     ambient: float = field(metadata={"key": _pos("ambient_bar"), "for": "all"})
-    peak: float = field(default=math.nan, metadata={"key": _in("peak_bar", 1.0, 400.0, lo_open=True)})
+    peak: float = field(
+        default=math.nan, metadata={"key": _in("peak_bar", 1.0, 400.0, lo_open=True)}
+    )
     intake: float = field(default=math.nan, metadata={"key": _pos("intake_bar")})
     exhaust: float = field(default=math.nan, metadata={"key": _pos("exhaust_bar")})
-    soi_deg_btdc: float = field(default=math.nan, metadata={"key": _in("soi_deg_btdc", -20.0, 60.0, unit="deg")})
-    ignition_delay: float = field(default=math.nan, metadata={"key": _in("ignition_delay_ms", 0.0, 10.0)})
+    soi_deg_btdc: float = field(
+        default=math.nan, metadata={"key": _in("soi_deg_btdc", -20.0, 60.0, unit="deg")}
+    )
+    ignition_delay: float = field(
+        default=math.nan, metadata={"key": _in("ignition_delay_ms", 0.0, 10.0)}
+    )
     duration_deg: float = field(default=math.nan, metadata={"key": _in("duration_deg", 1.0, 180.0)})
     wiebe_a: float = field(default=math.nan, metadata={"key": _pos("wiebe_a")})
-    wiebe_m: float = field(default=math.nan, metadata={"key": _in("wiebe_m", -0.9, 10.0, lo_open=True, unit="-")})
-    n_compression: float = field(default=math.nan, metadata={"key": _in("n_compression", 1.0, 1.67, lo_open=True)})
-    n_expansion: float = field(default=math.nan, metadata={"key": _in("n_expansion", 1.0, 1.67, lo_open=True)})
+    wiebe_m: float = field(
+        default=math.nan, metadata={"key": _in("wiebe_m", -0.9, 10.0, lo_open=True, unit="-")}
+    )
+    n_compression: float = field(
+        default=math.nan, metadata={"key": _in("n_compression", 1.0, 1.67, lo_open=True)}
+    )
+    n_expansion: float = field(
+        default=math.nan, metadata={"key": _in("n_expansion", 1.0, 1.67, lo_open=True)}
+    )
     ivc_deg: float = field(default=math.nan, metadata={"key": _in("ivc_deg", 180.0, 300.0)})
     evo_deg: float = field(default=math.nan, metadata={"key": _in("evo_deg", 400.0, 540.0)})
-    file: str = field(default="", metadata={"key": Key("file", "string", expected="a path to a CSV trace"),
-                                            "for": "trace"})
+    file: str = field(
+        default="",
+        metadata={"key": Key("file", "string", expected="a path to a CSV trace"), "for": "trace"},
+    )
 
     @classmethod
     def keys_for(cls, source: str) -> tuple[Key, ...]:
@@ -189,14 +219,19 @@ class Pressure:
         tuple of Key
             Their declarations, in field order.
         """
-        return tuple(replace(f.metadata["key"], attr=f.name) for f in fields(cls)
-                     if f.metadata.get("for", "model") == source)
+        return tuple(
+            replace(f.metadata["key"], attr=f.name)
+            for f in fields(cls)
+            if f.metadata.get("for", "model") == source
+        )
 
     def __post_init__(self) -> None:
         check_keys(self, "pressure", self.keys_for("all"))
         if self.source == "trace":
             if not self.file:
-                raise InputError("[pressure] file is missing; expected a CSV trace path when source = 'trace'")
+                raise InputError(
+                    "[pressure] file is missing; expected a CSV trace path when source = 'trace'"
+                )
             return
         check_keys(self, "pressure", self.keys_for("model"))
 
@@ -272,7 +307,9 @@ class Oil(Checked, table="oil"):
     """Lubricant. Viscosity Pa·s at ``viscosity_temperature`` (K), density kg/m³."""
 
     viscosity: float = field(metadata={"key": _pos("viscosity_Pas")})
-    viscosity_temperature: float = field(metadata={"key": _in("viscosity_temperature_C", -30.0, 300.0)})
+    viscosity_temperature: float = field(
+        metadata={"key": _in("viscosity_temperature_C", -30.0, 300.0)}
+    )
     density: float = field(metadata={"key": _pos("density_kgm3")})
     roelands_Z: float = field(metadata={"key": _in("roelands_Z", 0.0, 2.0, lo_open=True)})
     roelands_S: float = field(metadata={"key": _in("roelands_S", 0.0, 5.0, lo_open=True)})
@@ -296,7 +333,9 @@ class Boundary(Checked, table="boundary"):
     pressure (gauge, Pa)."""
 
     inter_ring_fraction: float = field(metadata={"key": _in("inter_ring_fraction", 0.0, 1.0)})
-    cavitation_pressure: float = field(metadata={"key": _in("cavitation_pressure_Pa", -101325.0, 1e6)})
+    cavitation_pressure: float = field(
+        metadata={"key": _in("cavitation_pressure_Pa", -101325.0, 1e6)}
+    )
 
 
 @dataclass(frozen=True)
@@ -344,14 +383,27 @@ class LinerDynamics:
         n = len(self.frequencies)
         if n == 0:
             raise setting_error("", t, "mode_frequencies_Hz", [], "expected at least one mode")
-        for key, seq in (("mode_orders", self.orders), ("mode_axial", self.axial), ("damping_ratios", self.damping)):
+        for key, seq in (
+            ("mode_orders", self.orders),
+            ("mode_axial", self.axial),
+            ("damping_ratios", self.damping),
+        ):
             if len(seq) != n:
-                raise setting_error("", t, key, list(seq), f"{len(seq)} values; expected one per mode ({n})")
+                raise setting_error(
+                    "", t, key, list(seq), f"{len(seq)} values; expected one per mode ({n})"
+                )
         if self.modal_masses and len(self.modal_masses) != n:
-            raise setting_error("", t, "modal_masses_kg", list(self.modal_masses),
-                                f"{len(self.modal_masses)} values; expected one per mode ({n})")
+            raise setting_error(
+                "",
+                t,
+                "modal_masses_kg",
+                list(self.modal_masses),
+                f"{len(self.modal_masses)} values; expected one per mode ({n})",
+            )
         if self.strips % 2:
-            raise setting_error("", t, "strips", self.strips, "expected an even whole number in [2, 1024]")
+            raise setting_error(
+                "", t, "strips", self.strips, "expected an even whole number in [2, 1024]"
+            )
         check_step_deg(self.fine_step_deg, "fine_step_deg", t)
 
 
@@ -377,10 +429,21 @@ class Numerics:
         check_step_deg(self.step_deg, "step_deg", "numerics")
         bounds = [_um(self.h_min_lower), _um(self.h_min_upper)]
         if not 0 < self.h_min_lower < self.h_min_upper:
-            raise setting_error("", "numerics", "h_min_bounds_um", bounds, "expected [lower, upper] µm with 0 < lower < upper")
+            raise setting_error(
+                "",
+                "numerics",
+                "h_min_bounds_um",
+                bounds,
+                "expected [lower, upper] µm with 0 < lower < upper",
+            )
         if not self.h_min_lower <= self.initial_h <= self.h_min_upper:
-            raise setting_error("", "numerics", "initial_h_um", _um(self.initial_h),
-                                f"expected a value in [{bounds[0]:g}, {bounds[1]:g}] µm (h_min_bounds_um)")
+            raise setting_error(
+                "",
+                "numerics",
+                "initial_h_um",
+                _um(self.initial_h),
+                f"expected a value in [{bounds[0]:g}, {bounds[1]:g}] µm (h_min_bounds_um)",
+            )
 
 
 def _mm(x_m: float) -> float:
@@ -500,8 +563,20 @@ class Case:
 # TOML → dataclasses
 
 #: the tables of a case file
-TABLES = ("case", "engine", "pressure", "ring", "liner", "oil", "contact", "boundary", "ring_pack", "numerics",
-          "output", "liner_dynamics")
+TABLES = (
+    "case",
+    "engine",
+    "pressure",
+    "ring",
+    "liner",
+    "oil",
+    "contact",
+    "boundary",
+    "ring_pack",
+    "numerics",
+    "output",
+    "liner_dynamics",
+)
 
 
 def _file(keys: tuple[Key, ...]) -> tuple[Key, ...]:
@@ -519,7 +594,11 @@ def _pressure(t: Table) -> Pressure:
 def _ring(t: Table) -> Ring:
     profile = t.get(RING_KEYS[3])
     keys = tuple(k for k in RING_KEYS if k.name != "profile")
-    return t.build(Ring, keys + (RING_PARABOLIC_KEYS if profile == "parabolic" else RING_TABLE_KEYS), profile=profile)
+    return t.build(
+        Ring,
+        keys + (RING_PARABOLIC_KEYS if profile == "parabolic" else RING_TABLE_KEYS),
+        profile=profile,
+    )
 
 
 def _numerics(t: Table) -> Numerics:
@@ -527,7 +606,9 @@ def _numerics(t: Table) -> Numerics:
     bounds = t.get(_default(H_MIN_BOUNDS_KEY, OMIT))
     if bounds is not OMIT:
         if len(bounds) != 2:
-            raise t.error("h_min_bounds_um", list(t.raw("h_min_bounds_um")), "expected [lower, upper] in µm")
+            raise t.error(
+                "h_min_bounds_um", list(t.raw("h_min_bounds_um")), "expected [lower, upper] in µm"
+            )
         more = {"h_min_lower": bounds[0], "h_min_upper": bounds[1]}
     return t.build(Numerics, _file(NUMERICS_KEYS), **more)
 
@@ -544,7 +625,11 @@ def _ring_pack(t: Table) -> tuple[PackRing, ...]:
         raise t.error("rings", names, "expected unique ring names")
     dist = [p.distance_from_crown for p in pack]
     if dist != sorted(dist):
-        raise t.error("rings", names, "expected the rings from the crown down (increasing distance_from_crown_mm)")
+        raise t.error(
+            "rings",
+            names,
+            "expected the rings from the crown down (increasing distance_from_crown_mm)",
+        )
     return pack
 
 
@@ -559,7 +644,9 @@ def _build(doc: Document, text: str, base_dir: str) -> Case:
     engine = engine_t.build(Engine, ENGINE_KEYS)
     liner_dynamics = None
     if "liner_dynamics" in doc.data:
-        liner_dynamics = doc.table("liner_dynamics").build(LinerDynamics, _file(LINER_DYNAMICS_KEYS))
+        liner_dynamics = doc.table("liner_dynamics").build(
+            LinerDynamics, _file(LINER_DYNAMICS_KEYS)
+        )
     return Case(
         name,
         engine,
@@ -607,7 +694,9 @@ def load_case(source: str | Path | dict[str, Any] | Case) -> Case:
         return _build(Document(source, "case", TABLES), dumps(source), ".")
     path = Path(source)
     text = read_text(path, "case file")
-    return _build(Document(parse_toml(text, str(path)), str(path), TABLES), text, str(path.resolve().parent))
+    return _build(
+        Document(parse_toml(text, str(path)), str(path), TABLES), text, str(path.resolve().parent)
+    )
 
 
 __all__ = ["Case", "check_step_deg", "load_case"]

@@ -239,10 +239,12 @@ class ModelComparison:
             ax_h.plot(th, h, color=c, lw=1.0, label=lab)
             ax_f.plot(th, np.where(ok, r.friction_total, np.nan), color=c, lw=0.9, label=lab)
             m = (th >= tdc_window[0]) & (th <= tdc_window[1])
-            ax_a.plot(th[m], np.where(ok, r.friction_asperity, np.nan)[m], color=c, lw=1.1,
-                      label=lab)
-            ax_v.plot(th[m], np.where(ok, r.friction_viscous, np.nan)[m], color=c, lw=1.1,
-                      label=lab)
+            ax_a.plot(
+                th[m], np.where(ok, r.friction_asperity, np.nan)[m], color=c, lw=1.1, label=lab
+            )
+            ax_v.plot(
+                th[m], np.where(ok, r.friction_viscous, np.nan)[m], color=c, lw=1.1, label=lab
+            )
         ax_h.set_ylabel("minimum film $h_{min}$ (µm)")
         ax_h.set_ylim(0, None)
         ax_f.set_ylabel("total friction (N)\nliner side, + toward crank")
@@ -293,14 +295,26 @@ class ModelComparison:
         ax_s, ax_f = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
         keep = f <= fmax_hz
         db = 10 * np.log10(np.maximum(S[keep], 1e-12))
-        im = ax_s.pcolormesh(crank, f[keep], db, shading="nearest", cmap="viridis",
-                             vmin=np.percentile(db, 5), vmax=db.max())
+        im = ax_s.pcolormesh(
+            crank,
+            f[keep],
+            db,
+            shading="nearest",
+            cmap="viridis",
+            vmin=np.percentile(db, 5),
+            vmax=db.max(),
+        )
         fig.colorbar(im, ax=ax_s, label="power (dB re 1 N²/Hz), friction high-passed at 500 Hz")
         ax_s.add_patch(_rect(380, 1000, 140, 600))
         ax_s.text(382, 1650, "1000–1600 Hz, mid power stroke", color="w", fontsize=8)
         ax_s.set_ylabel("frequency (Hz)")
-        ax_f.plot(r.crank_deg, r.friction_total, color=COLORS.get(model, "C0"), lw=0.8,
-                  label=LABELS.get(model, model))
+        ax_f.plot(
+            r.crank_deg,
+            r.friction_total,
+            color=COLORS.get(model, "C0"),
+            lw=0.8,
+            label=LABELS.get(model, model),
+        )
         ax_f.set_xlabel("crank angle (°), combustion TDC at 360°")
         ax_f.set_ylabel("total friction (N)")
         ax_f.set_xlim(0, 720)
@@ -308,16 +322,21 @@ class ModelComparison:
         ax_f.grid(True, alpha=0.3)
         ax_f.legend(loc="lower right", fontsize=8)
         eng = self.case.engine
-        fig.suptitle(f"STFT of the friction force, {LABELS.get(model, model)}, "
-                     f"{eng.rpm:g} rpm / {eng.torque:g} N·m", fontsize=11)
+        fig.suptitle(
+            f"STFT of the friction force, {LABELS.get(model, model)}, "
+            f"{eng.rpm:g} rpm / {eng.torque:g} N·m",
+            fontsize=11,
+        )
         return fig
 
     def _repr_html_(self) -> str:
         import html
 
-        head = ("<tr><th>model</th><th>h_min min (µm)</th><th>viscous peak (N)</th>"
-                "<th>asperity peak (N) at °</th><th>friction power (W)</th><th>failed steps</th>"
-                "<th>run time (s)</th></tr>")
+        head = (
+            "<tr><th>model</th><th>h_min min (µm)</th><th>viscous peak (N)</th>"
+            "<th>asperity peak (N) at °</th><th>friction power (W)</th><th>failed steps</th>"
+            "<th>run time (s)</th></tr>"
+        )
         rows = []
         for s in self.summary():
             rows.append(

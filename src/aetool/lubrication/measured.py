@@ -68,5 +68,7 @@ def pressure_from_store(
             "source_sha256": recording.source_sha256,
         }
     if not np.all(np.isfinite(mean)):
-        raise InputError(f"recording {info['recording']!r}: pressure has empty crank-angle bins at {bin_deg:g}°")
+        raise InputError(
+            f"recording {info['recording']!r}: pressure has empty crank-angle bins at {bin_deg:g}°"
+        )
     return np.asarray(matrix.angle_deg, dtype=float), mean, info

@@ -153,16 +153,41 @@ def solve_film(
         Z, tf = ln_eta_args
         ln_eta0 = math.log(eta)
     ph = K.Physics(
-        dx=dx, p_cav=float(p_cav), sigma=float(sigma), vr=float(vr), gt_k=0.0,
-        tab_x0=float(x0), tab_dx=float(tdx), tab_lnf=lnf, tab_dlnf=dlnf, use_fit=False,
-        ln_eta0=float(ln_eta0), Z=float(Z), jfo=cavitation == "jfo", mu_f=0.0,
-        profile=np.zeros(n), dprofile=np.zeros(n), weights=np.ones(h2.shape[0]),
-        coupled=False, dy=1.0, local_stress=False, sf_H0=0.0, sf_dH=1.0, sf_table=np.zeros((2, 3)),
+        dx=dx,
+        p_cav=float(p_cav),
+        sigma=float(sigma),
+        vr=float(vr),
+        gt_k=0.0,
+        tab_x0=float(x0),
+        tab_dx=float(tdx),
+        tab_lnf=lnf,
+        tab_dlnf=dlnf,
+        use_fit=False,
+        ln_eta0=float(ln_eta0),
+        Z=float(Z),
+        jfo=cavitation == "jfo",
+        mu_f=0.0,
+        profile=np.zeros(n),
+        dprofile=np.zeros(n),
+        weights=np.ones(h2.shape[0]),
+        coupled=False,
+        dy=1.0,
+        local_stress=False,
+        sf_H0=0.0,
+        sf_dH=1.0,
+        sf_table=np.zeros((2, 3)),
         parallel=False,
     )
     tol_k = K.Tolerances(
-        tol_p=float(tol), max_newton=int(max_iter), tol_h=0.0, tol_f=0.0, max_balance=2,
-        h_lo=1e-12, h_hi=1.0, tol_coupling=0.0, max_coupling=1,
+        tol_p=float(tol),
+        max_newton=int(max_iter),
+        tol_h=0.0,
+        tol_f=0.0,
+        max_balance=2,
+        h_lo=1e-12,
+        h_hi=1.0,
+        tol_coupling=0.0,
+        max_coupling=1,
     )
     ws = K.workspace(h2.shape[0], n)
     ws.h[:] = h2

@@ -88,11 +88,15 @@ def check_target(path: str | Path, force: bool) -> Path:
         if isinstance(kind, bytes):
             kind = kind.decode(errors="replace")
         if is_store:
-            raise InputError(f"{p}: is an aetool recording store, not a run file; refusing to replace it "
-                             "even with --force (choose another -o)")
+            raise InputError(
+                f"{p}: is an aetool recording store, not a run file; refusing to replace it "
+                "even with --force (choose another -o)"
+            )
         if kind != FORMAT:
-            raise InputError(f"{p}: is an HDF5 file whose format is {kind!r}, not {FORMAT!r}; refusing to "
-                             "replace it even with --force (choose another -o)")
+            raise InputError(
+                f"{p}: is an HDF5 file whose format is {kind!r}, not {FORMAT!r}; refusing to "
+                "replace it even with --force (choose another -o)"
+            )
     if not p.parent.exists() and str(p.parent) not in ("", "."):
         raise InputError(f"{p}: directory {p.parent} does not exist")
     return p

@@ -58,8 +58,24 @@ MODELS = ("original", "improved1", "improved2")
 CHOICES = (*MODELS, "all")
 STEPS_PER_MODE_PERIOD = 12  # the film must resolve the liner's highest mode
 # candidate crank steps (°) for the improved models, coarsest first; each divides 720
-_STEPS = (0.5, 0.4, 0.3, 0.25, 0.2, 0.16, 0.15, 0.125, 0.1, 0.08, 0.075, 0.0625, 0.05, 0.04,
-          0.025, 0.02)
+_STEPS = (
+    0.5,
+    0.4,
+    0.3,
+    0.25,
+    0.2,
+    0.16,
+    0.15,
+    0.125,
+    0.1,
+    0.08,
+    0.075,
+    0.0625,
+    0.05,
+    0.04,
+    0.025,
+    0.02,
+)
 
 
 def check_model(model: str) -> tuple[str, ...]:
@@ -513,7 +529,18 @@ def run_steps(
     if fields is None:
         fields = np.zeros((0, 4, ns, n))
     K.run_steps(
-        k0, k1, record, deform, st.schedule, st.physics, tol, state, ws, field_idx, out, status,
+        k0,
+        k1,
+        record,
+        deform,
+        st.schedule,
+        st.physics,
+        tol,
+        state,
+        ws,
+        field_idx,
+        out,
+        status,
         fields,
     )
 
@@ -755,8 +782,16 @@ def simulate(
     for m in models:
         with _numba_threads(threads):
             res = _run_model(
-                case, m, trace, pinfo, defo, strips or 1, film == "2d" and m != "original",
-                stress_table if m == "improved2" else None, show_progress, threads != 1,
+                case,
+                m,
+                trace,
+                pinfo,
+                defo,
+                strips or 1,
+                film == "2d" and m != "original",
+                stress_table if m == "improved2" else None,
+                show_progress,
+                threads != 1,
             )
         if note and m != "original":
             res.settings["step_note"] = note
@@ -824,10 +859,36 @@ def _run_model(
     no_deform = np.zeros((1, ns, num.nodes))
     _compile_kernels(
         [
-            (0, 1, False, no_deform[:, :1], st1.schedule, st1.physics, tol, state, ws1,
-             np.zeros(0, dtype=np.int64), out, status, np.zeros((0, 4, 1, num.nodes))),
-            (0, 1, True, no_deform, st.schedule, st.physics, tol, state, ws1, field_idx, out,
-             status, fields),
+            (
+                0,
+                1,
+                False,
+                no_deform[:, :1],
+                st1.schedule,
+                st1.physics,
+                tol,
+                state,
+                ws1,
+                np.zeros(0, dtype=np.int64),
+                out,
+                status,
+                np.zeros((0, 4, 1, num.nodes)),
+            ),
+            (
+                0,
+                1,
+                True,
+                no_deform,
+                st.schedule,
+                st.physics,
+                tol,
+                state,
+                ws1,
+                field_idx,
+                out,
+                status,
+                fields,
+            ),
         ],
         show_progress,
         model,
@@ -861,7 +922,17 @@ def _run_model(
         for k0 in range(0, n_steps, chunk):
             k1 = min(n_steps, k0 + chunk)
             run_steps(
-                st, tol, state, k0, k1, True, out, status, ws, deform_for(k0, k1), field_idx,
+                st,
+                tol,
+                state,
+                k0,
+                k1,
+                True,
+                out,
+                status,
+                ws,
+                deform_for(k0, k1),
+                field_idx,
                 fields,
             )
             bar.update(k1 - k0)
@@ -885,7 +956,8 @@ def _run_model(
         "strips": ns,
         "threads": _thread_count() if parallel else 1,
         "film": "2d" if coupled else ("strips" if not rigid else "rigid ring, one line"),
-        "stress_factors": "local (eqs. 16-18, patch table)" if stress_table is not None
+        "stress_factors": "local (eqs. 16-18, patch table)"
+        if stress_table is not None
         else "Patir-Cheng fits",
         "liner_deformation": "none (rigid liner)" if defo is None else defo.source,
         "f52": case.contact.f52,

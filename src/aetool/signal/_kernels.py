@@ -11,7 +11,9 @@ from aetool._numba import jit
 
 
 @jit
-def schmitt_edges(x, start, lo, hi, mid, state, prev_x, last_up, last_down, out_pos, out_pol):  # pragma: no cover - compiled
+def schmitt_edges(
+    x, start, lo, hi, mid, state, prev_x, last_up, last_down, out_pos, out_pol
+):  # pragma: no cover - compiled
     """Schmitt-trigger edge detection over one block, with state carried between blocks.
 
     A rising edge is declared when the signal, coming from below ``lo``, reaches ``hi``; its
@@ -74,15 +76,25 @@ def schmitt_edges(x, start, lo, hi, mid, state, prev_x, last_up, last_down, out_
     return k, state, prev_x, last_up, last_down
 
 
-def detect_edges_block(x: np.ndarray, start: int, lo: float, hi: float, mid: float,
-                       carry: tuple) -> tuple[np.ndarray, np.ndarray, tuple]:
+def detect_edges_block(
+    x: np.ndarray, start: int, lo: float, hi: float, mid: float, carry: tuple
+) -> tuple[np.ndarray, np.ndarray, tuple]:
     """Python wrapper of :func:`schmitt_edges`: returns ``(positions, polarity, carry)``."""
     out_pos = np.empty(x.shape[0] + 1, dtype=np.float64)
     out_pol = np.empty(x.shape[0] + 1, dtype=np.int8)
     state, prev_x, last_up, last_down = carry
     k, state, prev_x, last_up, last_down = schmitt_edges(
-        np.ascontiguousarray(x, dtype=np.float64), int(start), float(lo), float(hi), float(mid),
-        int(state), float(prev_x), float(last_up), float(last_down), out_pos, out_pol,
+        np.ascontiguousarray(x, dtype=np.float64),
+        int(start),
+        float(lo),
+        float(hi),
+        float(mid),
+        int(state),
+        float(prev_x),
+        float(last_up),
+        float(last_down),
+        out_pos,
+        out_pol,
     )
     return out_pos[:k].copy(), out_pol[:k].copy(), (state, prev_x, last_up, last_down)
 
@@ -92,7 +104,9 @@ EDGE_CARRY0 = (-1, np.nan, np.nan, np.nan)
 
 
 @jit
-def schmitt_edges_tracking(x, start, lo, hi, mid, state, prev_d, last_up, last_down, out_pos, out_pol):  # pragma: no cover - compiled
+def schmitt_edges_tracking(
+    x, start, lo, hi, mid, state, prev_d, last_up, last_down, out_pos, out_pol
+):  # pragma: no cover - compiled
     """:func:`schmitt_edges` with thresholds that follow the signal: ``lo``, ``hi`` and ``mid``
     are arrays (one value per sample, from the local envelope). The timing point is the
     crossing of ``x − mid`` through zero, interpolated linearly between the two samples.
@@ -132,16 +146,25 @@ def schmitt_edges_tracking(x, start, lo, hi, mid, state, prev_d, last_up, last_d
     return k, state, prev_d, last_up, last_down
 
 
-def detect_edges_tracking(x: np.ndarray, start: int, lo: np.ndarray, hi: np.ndarray, mid: np.ndarray,
-                          carry: tuple) -> tuple[np.ndarray, np.ndarray, tuple]:
+def detect_edges_tracking(
+    x: np.ndarray, start: int, lo: np.ndarray, hi: np.ndarray, mid: np.ndarray, carry: tuple
+) -> tuple[np.ndarray, np.ndarray, tuple]:
     """Python wrapper of :func:`schmitt_edges_tracking`: returns ``(positions, polarity, carry)``."""
     out_pos = np.empty(x.shape[0] + 1, dtype=np.float64)
     out_pol = np.empty(x.shape[0] + 1, dtype=np.int8)
     state, prev_d, last_up, last_down = carry
     f64 = np.float64
     k, state, prev_d, last_up, last_down = schmitt_edges_tracking(
-        np.ascontiguousarray(x, dtype=f64), int(start), np.ascontiguousarray(lo, dtype=f64),
-        np.ascontiguousarray(hi, dtype=f64), np.ascontiguousarray(mid, dtype=f64),
-        int(state), float(prev_d), float(last_up), float(last_down), out_pos, out_pol,
+        np.ascontiguousarray(x, dtype=f64),
+        int(start),
+        np.ascontiguousarray(lo, dtype=f64),
+        np.ascontiguousarray(hi, dtype=f64),
+        np.ascontiguousarray(mid, dtype=f64),
+        int(state),
+        float(prev_d),
+        float(last_up),
+        float(last_down),
+        out_pos,
+        out_pol,
     )
     return out_pos[:k].copy(), out_pol[:k].copy(), (state, prev_d, last_up, last_down)

@@ -27,7 +27,9 @@ def array_blocks(x: np.ndarray, chunk_samples: int) -> BlockStream:
         yield start, np.asarray(x[start : start + chunk_samples])
 
 
-def collect(stream: BlockStream, n: int | None = None, dtype: np.dtype | type = np.float64) -> np.ndarray:
+def collect(
+    stream: BlockStream, n: int | None = None, dtype: np.dtype | type = np.float64
+) -> np.ndarray:
     """Concatenate a block stream into one array (for small signals and tests)."""
     parts = [b for _, b in stream]
     out = np.concatenate(parts) if parts else np.empty(0, dtype=dtype)
@@ -36,8 +38,14 @@ def collect(stream: BlockStream, n: int | None = None, dtype: np.dtype | type = 
     return out
 
 
-def overlap_map(stream: BlockStream, n_total: int, func: Callable[[np.ndarray, int, int], np.ndarray],
-                core: int, margin: int, align: int = 1) -> BlockStream:
+def overlap_map(
+    stream: BlockStream,
+    n_total: int,
+    func: Callable[[np.ndarray, int, int], np.ndarray],
+    core: int,
+    margin: int,
+    align: int = 1,
+) -> BlockStream:
     """Apply ``func`` on overlapping windows and keep each window's core.
 
     Output block ``k`` covers ``[k·core, (k+1)·core)`` and equals

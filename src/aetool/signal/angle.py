@@ -129,7 +129,11 @@ class CycleMatrix:
             ``"mean"``, ``"median"``, ``"std"`` and ``"p5"`` … ``"p95"`` (percentiles only when
             there is at least one cycle), each one value per bin in the matrix's unit.
         """
-        out = {"mean": self.ensemble("mean"), "median": self.ensemble("median"), "std": self.ensemble("std")}
+        out = {
+            "mean": self.ensemble("mean"),
+            "median": self.ensemble("median"),
+            "std": self.ensemble("std"),
+        }
         if self.n_cycles:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
@@ -182,8 +186,11 @@ class CycleMatrix:
         """
         import pandas as pd
 
-        return pd.DataFrame(self.values, index=pd.Index(self.cycles, name="cycle"),
-                            columns=pd.Index(np.round(self.angle_deg, 6), name="angle_deg"))
+        return pd.DataFrame(
+            self.values,
+            index=pd.Index(self.cycles, name="cycle"),
+            columns=pd.Index(np.round(self.angle_deg, 6), name="angle_deg"),
+        )
 
     def to_tree(self) -> dict[str, Any]:
         """The matrix as a flat mapping for the store or JSON.
@@ -195,14 +202,20 @@ class CycleMatrix:
             ``bin_deg``, ``ensemble_<stat>`` arrays and the scalar attributes.
         """
         tree: dict[str, Any] = {
-            "values": self.values.astype(np.float32), "angle_deg": self.angle_deg, "cycles": self.cycles,
-            "quantity": self.quantity, "unit": self.unit, "bin_deg": self.bin_deg,
+            "values": self.values.astype(np.float32),
+            "angle_deg": self.angle_deg,
+            "cycles": self.cycles,
+            "quantity": self.quantity,
+            "unit": self.unit,
+            "bin_deg": self.bin_deg,
         }
         tree.update({f"ensemble_{k}": v for k, v in self.stats().items()})
         tree.update({k: v for k, v in self.attrs.items() if not isinstance(v, np.ndarray)})
         return tree
 
-    def plot(self, ax: Any = None, xlim: tuple[float, float] | None = None, show_cycles: int = 5) -> Any:
+    def plot(
+        self, ax: Any = None, xlim: tuple[float, float] | None = None, show_cycles: int = 5
+    ) -> Any:
         """Ensemble mean, median and 5–95 % band versus crank angle, with 360° and the
         375–385° window marked.
 
@@ -226,9 +239,13 @@ class CycleMatrix:
         st = self.stats()
         a = self.angle_deg
         for i in range(min(show_cycles, self.n_cycles)):
-            ax.plot(a, self.values[i], color="0.75", lw=0.4, label="single cycles" if i == 0 else None)
+            ax.plot(
+                a, self.values[i], color="0.75", lw=0.4, label="single cycles" if i == 0 else None
+            )
         if "p5" in st:
-            ax.fill_between(a, st["p5"], st["p95"], color="C0", alpha=0.2, lw=0, label="5–95 % of cycles")
+            ax.fill_between(
+                a, st["p5"], st["p95"], color="C0", alpha=0.2, lw=0, label="5–95 % of cycles"
+            )
         ax.plot(a, st["mean"], color="C0", lw=1.0, label=f"mean of {self.n_cycles} cycles")
         ax.plot(a, st["median"], color="C1", lw=0.8, label="median")
         ax.axvline(MARK_TDC_DEG, color="k", ls="--", lw=0.8, label="combustion TDC (360°)")
@@ -243,9 +260,12 @@ class CycleMatrix:
     def _repr_html_(self) -> str:
         m = self.ensemble("mean")
         peak = int(np.nanargmax(m)) if np.isfinite(m).any() else 0
-        rows = [("quantity", f"{self.quantity} [{self.unit}]"), ("cycles", self.n_cycles),
-                ("bins", f"{self.values.shape[1]} × {self.bin_deg:g}°"),
-                ("ensemble-mean peak", f"{m[peak]:.4g} at {self.angle_deg[peak]:.2f}°")]
+        rows = [
+            ("quantity", f"{self.quantity} [{self.unit}]"),
+            ("cycles", self.n_cycles),
+            ("bins", f"{self.values.shape[1]} × {self.bin_deg:g}°"),
+            ("ensemble-mean peak", f"{m[peak]:.4g} at {self.angle_deg[peak]:.2f}°"),
+        ]
         body = "".join(f"<tr><th>{k}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows)
         return f"<b>CycleMatrix</b><table>{body}</table>"
 
@@ -257,7 +277,9 @@ class EnergyBinner:
     cycles of ``crank`` are kept.
     """
 
-    def __init__(self, crank: Any, fs_hz: float, t0_s: float = 0.0, bin_deg: float = DEFAULT_BIN_DEG):
+    def __init__(
+        self, crank: Any, fs_hz: float, t0_s: float = 0.0, bin_deg: float = DEFAULT_BIN_DEG
+    ):
         self.crank = crank
         self.fs = float(fs_hz)
         self.t0 = float(t0_s)
@@ -369,13 +391,28 @@ class EnergyBinner:
             rms = np.sqrt(self.sum / self.count)
         rms[self.masked] = np.nan  # bins of missing samples: left out, never made up
         centres = (np.arange(self.nb) + 0.5) * self.bin_deg
-        return CycleMatrix(rms, centres, np.arange(self.c0, self.c0 + self.nc), quantity, unit, self.bin_deg,
-                           attrs={"samples_per_bin_min": int(self.count.min()) if self.count.size else 0,
-                                  "masked_bins": int(self.masked.sum())})
+        return CycleMatrix(
+            rms,
+            centres,
+            np.arange(self.c0, self.c0 + self.nc),
+            quantity,
+            unit,
+            self.bin_deg,
+            attrs={
+                "samples_per_bin_min": int(self.count.min()) if self.count.size else 0,
+                "masked_bins": int(self.masked.sum()),
+            },
+        )
 
 
-def bin_energy(stream: BlockStream, crank: Any, fs_hz: float, t0_s: float = 0.0,
-               bin_deg: float = DEFAULT_BIN_DEG, unit: str = "") -> CycleMatrix:
+def bin_energy(
+    stream: BlockStream,
+    crank: Any,
+    fs_hz: float,
+    t0_s: float = 0.0,
+    bin_deg: float = DEFAULT_BIN_DEG,
+    unit: str = "",
+) -> CycleMatrix:
     """AE RMS per cycle and crank-angle bin from a block stream.
 
     Parameters
@@ -427,8 +464,14 @@ def speed_matrix(crank: Any, bin_deg: float = 1.0) -> CycleMatrix:
     return CycleMatrix(rpm, centres, cyc, "speed", "rpm", bin_deg)
 
 
-def cycles(recording: Recording, channel: str | None = None, bin_deg: float | None = None, crank: Any = None,
-           chunk_samples: int = 1 << 22, **crank_settings: Any) -> CycleMatrix:
+def cycles(
+    recording: Recording,
+    channel: str | None = None,
+    bin_deg: float | None = None,
+    crank: Any = None,
+    chunk_samples: int = 1 << 22,
+    **crank_settings: Any,
+) -> CycleMatrix:
     """Per-cycle crank-angle matrix of a channel.
 
     For an ``ae`` channel (the default) the RMS of the full-rate signal in each bin (default
@@ -461,10 +504,17 @@ def cycles(recording: Recording, channel: str | None = None, bin_deg: float | No
     ch: Channel = recording[channel] if channel is not None else recording.channel("ae")
     ca = crank if crank is not None else crank_angle(recording, **crank_settings)
     if ch.role == "ae":
-        m = bin_energy(channel_blocks(ch, chunk_samples), ca, ch.fs_hz, ch.t0_s,
-                       DEFAULT_BIN_DEG if bin_deg is None else bin_deg, unit=ch.unit)
-        return CycleMatrix(m.values, m.angle_deg, m.cycles, f"AE RMS ({ch.name})", ch.unit, m.bin_deg, m.attrs)
+        m = bin_energy(
+            channel_blocks(ch, chunk_samples),
+            ca,
+            ch.fs_hz,
+            ch.t0_s,
+            DEFAULT_BIN_DEG if bin_deg is None else bin_deg,
+            unit=ch.unit,
+        )
+        return CycleMatrix(
+            m.values, m.angle_deg, m.cycles, f"AE RMS ({ch.name})", ch.unit, m.bin_deg, m.attrs
+        )
     from aetool.signal.resample import angle_grid
 
     return angle_grid(ch, ca, 1.0 if bin_deg is None else bin_deg, chunk_samples)
-

@@ -110,8 +110,13 @@ class CrankSettings(Wheel):
         super().__post_init__()
         check_keys(self, "crank", DECODE_KEYS)
         if not self.rpm_min < self.rpm_max:
-            raise setting_error("", "crank", "rpm_min", self.rpm_min,
-                                f"expected 0 < rpm_min < rpm_max = {self.rpm_max} rpm")
+            raise setting_error(
+                "",
+                "crank",
+                "rpm_min",
+                self.rpm_min,
+                f"expected 0 < rpm_min < rpm_max = {self.rpm_max} rpm",
+            )
 
     @classmethod
     def from_recording(cls, recording: Recording, **overrides: Any) -> CrankSettings:
@@ -130,11 +135,15 @@ class CrankSettings(Wheel):
             The checked settings.
         """
         known = set(cls.__dataclass_fields__)
-        table = {k: v for k, v in dict(recording.crank or {}).items() if k in known and v is not None}
+        table = {
+            k: v for k, v in dict(recording.crank or {}).items() if k in known and v is not None
+        }
         table.update({k: v for k, v in overrides.items() if v is not None})
         unknown = sorted(set(overrides) - known)
         if unknown:
-            raise InputError(f"crank_angle: unknown setting {unknown[0]!r} (expected {sorted(known)})")
+            raise InputError(
+                f"crank_angle: unknown setting {unknown[0]!r} (expected {sorted(known)})"
+            )
         return cls(**table)
 
 
@@ -317,10 +326,15 @@ class CrankAngle:
 
         t = self.knot_times_s
         a = self.knot_angles_deg
-        return pd.DataFrame({
-            "t_s": t, "theta_deg": a, "cycle": np.floor(a / 720.0).astype(int),
-            "cycle_angle_deg": np.mod(a, 720.0), "rpm": self.speed_rpm(t),
-        })
+        return pd.DataFrame(
+            {
+                "t_s": t,
+                "theta_deg": a,
+                "cycle": np.floor(a / 720.0).astype(int),
+                "cycle_angle_deg": np.mod(a, 720.0),
+                "rpm": self.speed_rpm(t),
+            }
+        )
 
     def plot(self, ax: Any = None) -> Any:
         """Instantaneous speed versus time with cycle starts marked; returns the Figure.
@@ -353,8 +367,11 @@ class CrankAngle:
     def _repr_html_(self) -> str:
         d = self.diagnostics
         rows = [
-            ("source", self.source), ("accuracy", self.accuracy), ("phase", self.phase_method),
-            ("mean speed", f"{self.rpm_mean:.2f} rpm"), ("complete cycles", self.n_cycles),
+            ("source", self.source),
+            ("accuracy", self.accuracy),
+            ("phase", self.phase_method),
+            ("mean speed", f"{self.rpm_mean:.2f} rpm"),
+            ("complete cycles", self.n_cycles),
             ("time span", f"{self.t_start_s:.4f}–{self.t_stop_s:.4f} s"),
             ("repaired missed teeth", len(d.get("repaired_missed_s", []))),
             ("repaired extra teeth", len(d.get("repaired_extra_s", []))),
@@ -427,9 +444,13 @@ def crank_angle(recording: Recording, **settings: Any) -> CrankAngle:
         theta_p = theta_p + shift
     theta = theta_p - 720.0 * math.floor(theta_p[0] / 720.0)
     result = CrankAngle(
-        knot_times_s=t, knot_angles_deg=theta, source=source,
-        accuracy="low" if source == "speed" else "high", phase_method=phase_method,
-        settings={k: getattr(cfg, k) for k in cfg.__dataclass_fields__}, diagnostics=diag,
+        knot_times_s=t,
+        knot_angles_deg=theta,
+        source=source,
+        accuracy="low" if source == "speed" else "high",
+        phase_method=phase_method,
+        settings={k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
+        diagnostics=diag,
     )
     _check_speed(recording, result, cfg)
     if result.n_cycles < cfg.min_cycles:
@@ -443,7 +464,9 @@ def crank_angle(recording: Recording, **settings: Any) -> CrankAngle:
 # ====================================================================== encoder
 
 
-def _from_encoder(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, float, bool]:
+def _from_encoder(
+    rec: Recording, cfg: CrankSettings, diag: dict[str, Any]
+) -> tuple[np.ndarray, np.ndarray, float, bool]:
     enc = rec.channel("encoder")
     n_pos = int(cfg.teeth)
     edges, th, teeth_high = _tooth_edges(enc, cfg, diag)
@@ -472,11 +495,19 @@ def _from_encoder(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> t
             "marker channel, and there is none"
         )
     marker = rec.channel("tdc")
-    tm, _ = find_edges(marker, "rising", "auto", 0.5 * 60.0 / cfg.rpm_max, cfg.chunk_samples,
-                           min_pulse_s=_marker_glitch_s(cfg))
+    tm, _ = find_edges(
+        marker,
+        "rising",
+        "auto",
+        0.5 * 60.0 / cfg.rpm_max,
+        cfg.chunk_samples,
+        min_pulse_s=_marker_glitch_s(cfg),
+    )
     tm = tm[(tm > edges[0]) & (tm < edges[-1])]
     if tm.size < 2:
-        raise InputError(f"tdc channel {marker.name!r}: {tm.size} marker edge(s) within the encoder's span; needs ≥ 2")
+        raise InputError(
+            f"tdc channel {marker.name!r}: {tm.size} marker edge(s) within the encoder's span; needs ≥ 2"
+        )
     # marker position in edge-index space; its fractional part is fixed by the mounting
     j = np.searchsorted(edges, tm)
     u = (j - 1) + (tm - edges[j - 1]) / (edges[j] - edges[j - 1])
@@ -494,9 +525,13 @@ def _from_encoder(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> t
 
 
 def _threshold_hint(th: Any) -> str:
-    kind = "tracking 'auto'" if th.tracking else ("'auto'" if th.auto else f"threshold = {th.mid:g}")
-    return (f"thresholds {kind}, band {th.lo:.3g}..{th.hi:.3g} on levels {th.low:.3g}..{th.high:.3g}; "
-            "try threshold = \"auto\", a lower [crank] hysteresis, or check the channel's role")
+    kind = (
+        "tracking 'auto'" if th.tracking else ("'auto'" if th.auto else f"threshold = {th.mid:g}")
+    )
+    return (
+        f"thresholds {kind}, band {th.lo:.3g}..{th.hi:.3g} on levels {th.low:.3g}..{th.high:.3g}; "
+        'try threshold = "auto", a lower [crank] hysteresis, or check the channel\'s role'
+    )
 
 
 def _local_period(times: np.ndarray, polarity: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -512,12 +547,16 @@ def _local_period(times: np.ndarray, polarity: np.ndarray, at: np.ndarray) -> np
     return np.interp(at, 0.5 * (up[1:] + up[:-1]), ref)
 
 
-def _tooth_edges(enc: Channel, cfg: CrankSettings, diag: dict[str, Any]) -> tuple[np.ndarray, Any, bool]:
+def _tooth_edges(
+    enc: Channel, cfg: CrankSettings, diag: dict[str, Any]
+) -> tuple[np.ndarray, Any, bool]:
     """Edges of the declared polarity, glitches (pulses narrower than ``min_pulse_deg``)
     and bounce removed."""
     n_pos = int(cfg.teeth)
     pitch = 360.0 / n_pos
-    times, pol, th = detect_edges(enc, cfg.threshold, cfg.chunk_samples, cfg.hysteresis, tracking=True)
+    times, pol, th = detect_edges(
+        enc, cfg.threshold, cfg.chunk_samples, cfg.hysteresis, tracking=True
+    )
     diag["thresholds"] = th.to_dict(enc.unit)
     width_deg = 0.2 * pitch if cfg.min_pulse_deg is None else float(cfg.min_pulse_deg)
     if times.size > 2 and width_deg > 0:
@@ -538,7 +577,9 @@ def _tooth_edges(enc: Channel, cfg: CrankSettings, diag: dict[str, Any]) -> tupl
     return edges, th, True
 
 
-def _clean_knots(t: np.ndarray, theta: np.ndarray, fs_hz: float, diag: dict[str, Any]) -> np.ndarray:
+def _clean_knots(
+    t: np.ndarray, theta: np.ndarray, fs_hz: float, diag: dict[str, Any]
+) -> np.ndarray:
     """Re-time knots that a glitch touching a tooth's edge has displaced.
 
     Each knot time is predicted from its two neighbours on either side by the cubic through
@@ -573,7 +614,9 @@ def _clean_knots(t: np.ndarray, theta: np.ndarray, fs_hz: float, diag: dict[str,
         fixed.extend(float(t[j]) for j in bad)
         t[bad] = t[bad] - res[bad]
         if not np.all(np.diff(t) > 0):
-            raise InputError("crank angle: re-timed knots out of order (a damaged stretch of teeth)")
+            raise InputError(
+                "crank angle: re-timed knots out of order (a damaged stretch of teeth)"
+            )
     diag["retimed_knots_s"] = fixed
     return t
 
@@ -602,8 +645,14 @@ def _drop_narrow_pulses(times: np.ndarray, pol: np.ndarray) -> tuple[np.ndarray,
     return times[keep], pol[keep]
 
 
-def _check_polarity(enc: Channel, edges: np.ndarray, refs: np.ndarray, th: Any, cfg: CrankSettings,
-                    diag: dict[str, Any]) -> bool:
+def _check_polarity(
+    enc: Channel,
+    edges: np.ndarray,
+    refs: np.ndarray,
+    th: Any,
+    cfg: CrankSettings,
+    diag: dict[str, Any],
+) -> bool:
     """Whether the teeth read high: the gap (no tooth) must read low. A gap that reads high
     means a reversed pickup: the declared edge is then the teeth's other edge, and every
     angle is off by the tooth width — reported, not silent."""
@@ -624,13 +673,19 @@ def _check_polarity(enc: Channel, edges: np.ndarray, refs: np.ndarray, th: Any, 
             f"encoder channel {enc.name!r}: the gap reads high (teeth read low: reversed pickup "
             f"polarity), so the signal's {cfg.edge} edges are the teeth's trailing edges and every "
             f"angle is offset by the tooth width unless tdc_offset_deg was measured on them; "
-            f"set [crank] edge = \"{other}\" to time the teeth's leading edges"
+            f'set [crank] edge = "{other}" to time the teeth\'s leading edges'
         )
     return not high
 
 
-def _recover_weak_teeth(enc: Channel, edges: np.ndarray, th: Any, teeth_high: bool, cfg: CrankSettings,
-                        diag: dict[str, Any]) -> np.ndarray:
+def _recover_weak_teeth(
+    enc: Channel,
+    edges: np.ndarray,
+    th: Any,
+    teeth_high: bool,
+    cfg: CrankSettings,
+    diag: dict[str, Any],
+) -> np.ndarray:
     """Teeth too weak for the main thresholds (a low tooth, often the first after the gap):
     in every period longer than 1.5 pitches the known teeth are blanked and a pulse at a
     whole number of pitches is looked for and timed at its own half height."""
@@ -659,11 +714,23 @@ def _recover_weak_teeth(enc: Channel, edges: np.ndarray, th: Any, teeth_high: bo
             j = np.searchsorted(ends, s0)
             e0 = ends[j] if j < ends.size else s0 + 0.5 * p
             mask.append((s0 - guard, e0 + guard))
-        tt, pp = pulse_edges_in(enc, a, b, mask, teeth_high, min_amp, width_deg / (360.0 / cfg.teeth) * p,
-                                median_s=0.1 * p)
+        tt, pp = pulse_edges_in(
+            enc,
+            a,
+            b,
+            mask,
+            teeth_high,
+            min_amp,
+            width_deg / (360.0 / cfg.teeth) * p,
+            median_s=0.1 * p,
+        )
         tt = tt[pp == want]
         n_pitch = (tt - a) / p
-        ok = (np.abs(n_pitch - np.rint(n_pitch)) < 0.3) & (np.rint(n_pitch) >= 1) & (tt < b - 0.5 * p)
+        ok = (
+            (np.abs(n_pitch - np.rint(n_pitch)) < 0.3)
+            & (np.rint(n_pitch) >= 1)
+            & (tt < b - 0.5 * p)
+        )
         found.extend(float(x) for x in tt[ok])
     diag["recovered_weak_teeth_s"] = found
     if not found:
@@ -677,7 +744,9 @@ def _period_ratios(edges: np.ndarray) -> np.ndarray:
     return d / ref
 
 
-def _find_gaps(enc: Channel, edges: np.ndarray, seg: int, missing: int, gaps: int = 1) -> np.ndarray:
+def _find_gaps(
+    enc: Channel, edges: np.ndarray, seg: int, missing: int, gaps: int = 1
+) -> np.ndarray:
     """Period indices of the gaps (period ``g`` spans edges ``g`` → ``g+1``).
 
     Candidates are periods longer than 1.5 neighbours' median. The gaps form a lattice with
@@ -745,7 +814,9 @@ def _walk_lattice(r: np.ndarray, anchor: int, seg: int, expected: float) -> list
             if not window:
                 # lattice broken (a damaged stretch of teeth): resume at the next gap-like period
                 # beyond half a revolution; the segment in between is then reported as an error
-                ahead = np.arange(g + direction * (seg // 2), r.size if direction > 0 else -1, direction)
+                ahead = np.arange(
+                    g + direction * (seg // 2), r.size if direction > 0 else -1, direction
+                )
                 ahead = ahead[(ahead >= 0) & (ahead < r.size)]
                 like = ahead[np.abs(r[ahead] - expected) < 0.35 * expected] if ahead.size else ahead
                 if like.size == 0:
@@ -756,8 +827,15 @@ def _walk_lattice(r: np.ndarray, anchor: int, seg: int, expected: float) -> list
     return sorted(gaps)
 
 
-def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, cfg: CrankSettings,
-                  diag: dict[str, Any], gap_period: float | None) -> tuple[np.ndarray, np.ndarray]:
+def _assign_teeth(
+    enc: Channel,
+    edges: np.ndarray,
+    refs: np.ndarray,
+    seg: int,
+    cfg: CrankSettings,
+    diag: dict[str, Any],
+    gap_period: float | None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Give every edge a (segment, tooth) index; repair single missed/extra teeth.
 
     ``refs`` are period indices just before each segment's tooth 0. Returns edge times and an
@@ -807,12 +885,22 @@ def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, c
             i = spurious  # period index before the spurious edge i + 1
             extra.append(float(edges[i + 1]))
             emit(q, np.delete(seg_edges, i + 1 - (ga + 1)))
-        elif count == seg - 1 and ok.all() and gap_period is not None and max(r[ga], r[gb]) > gap_period + 0.5:
-            errors.append(f"{edges[ga + 1]:.6f} s ({_gap_cause(max(r[ga], r[gb]), gap_period, cfg)})")
+        elif (
+            count == seg - 1
+            and ok.all()
+            and gap_period is not None
+            and max(r[ga], r[gb]) > gap_period + 0.5
+        ):
+            errors.append(
+                f"{edges[ga + 1]:.6f} s ({_gap_cause(max(r[ga], r[gb]), gap_period, cfg)})"
+            )
         else:
             bad = np.flatnonzero(~ok)
-            what = (f"; period {r[ga + 1 + bad[0]]:.2f}× its neighbours at {edges[ga + 1 + bad[0]]:.6f} s"
-                    if bad.size else "")
+            what = (
+                f"; period {r[ga + 1 + bad[0]]:.2f}× its neighbours at {edges[ga + 1 + bad[0]]:.6f} s"
+                if bad.size
+                else ""
+            )
             errors.append(f"{edges[ga + 1]:.6f} s ({count} teeth where {seg} expected{what})")
     # trailing partial segment
     gl = int(refs[-1])
@@ -827,8 +915,9 @@ def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, c
     patterns = [int(p) for p, c in zip(positions, counts) if c >= 2 and c >= 0.5 * n_complete]
     in_pattern = sum(int(c) for p, c in zip(positions, counts) if int(p) in patterns)
     n_repairs = len(missed) - in_pattern + len(patterns) + len(extra)
-    diag["repaired_patterns"] = [{"tooth": p, "revolutions": int(counts[list(positions).index(p)])}
-                                 for p in patterns]
+    diag["repaired_patterns"] = [
+        {"tooth": p, "revolutions": int(counts[list(positions).index(p)])} for p in patterns
+    ]
     for p in patterns:
         diag["warnings"].append(
             f"encoder channel {enc.name!r}: tooth {p} after the gap missing in "
@@ -841,7 +930,10 @@ def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, c
         raise InputError(
             f"encoder channel {enc.name!r}: too many tooth errors: {len(errors)} unrepairable, "
             f"{len(missed)} missed and {len(extra)} extra teeth (max_repairs = {cfg.max_repairs}; "
-            f"{n_err} over the limit) at " + ", ".join(where) + "; " + _tooth_error_hint(errors, missed, extra, cfg)
+            f"{n_err} over the limit) at "
+            + ", ".join(where)
+            + "; "
+            + _tooth_error_hint(errors, missed, extra, cfg)
         )
     diag["repaired_missed_s"] = missed
     diag["repaired_extra_s"] = extra
@@ -850,38 +942,58 @@ def _assign_teeth(enc: Channel, edges: np.ndarray, refs: np.ndarray, seg: int, c
     return t, k
 
 
-def _tooth_error_hint(errors: list[str], missed: list[float], extra: list[float], cfg: CrankSettings) -> str:
+def _tooth_error_hint(
+    errors: list[str], missed: list[float], extra: list[float], cfg: CrankSettings
+) -> str:
     """The likely cause of a refused recording, and what to try."""
     counts = [int(e.split("(")[1].split()[0]) for e in errors if "teeth where" in e]
     if len(counts) >= 3 and len(set(counts)) == 1 and len(counts) == len(errors):
         n = counts[0]
-        return (f"every revolution holds {n} teeth between gaps: the wheel is not {cfg.teeth}-{cfg.missing}; "
-                f"set [crank] teeth = {n} + missing (a {n + cfg.missing}-{cfg.missing} wheel?) or run "
-                "`aetool crank STORE` to estimate it")
-    fewer = sum(1 for e in errors if "teeth where" in e and int(e.split("(")[1].split()[0]) < int(
-        e.split("where ")[1].split()[0]))
+        return (
+            f"every revolution holds {n} teeth between gaps: the wheel is not {cfg.teeth}-{cfg.missing}; "
+            f"set [crank] teeth = {n} + missing (a {n + cfg.missing}-{cfg.missing} wheel?) or run "
+            "`aetool crank STORE` to estimate it"
+        )
+    fewer = sum(
+        1
+        for e in errors
+        if "teeth where" in e
+        and int(e.split("(")[1].split()[0]) < int(e.split("where ")[1].split()[0])
+    )
     more = sum(1 for e in errors if "teeth where" in e) - fewer
     if fewer > more or (not errors and len(missed) > len(extra)):
-        return ("teeth lost: a weak or uneven tooth signal? keep threshold = \"auto\", lower [crank] hysteresis "
-                "(e.g. 0.1); `aetool crank STORE` shows the weakest tooth; check teeth/missing")
+        return (
+            'teeth lost: a weak or uneven tooth signal? keep threshold = "auto", lower [crank] hysteresis '
+            "(e.g. 0.1); `aetool crank STORE` shows the weakest tooth; check teeth/missing"
+        )
     if more or extra:
-        return ("extra edges: glitches or bounce? raise [crank] min_pulse_deg, or check teeth/missing "
-                "(`aetool crank STORE` estimates them)")
-    return ("check [crank] teeth/missing/gaps and edge (`aetool crank STORE` estimates them), or raise "
-            "max_repairs for a damaged wheel")
+        return (
+            "extra edges: glitches or bounce? raise [crank] min_pulse_deg, or check teeth/missing "
+            "(`aetool crank STORE` estimates them)"
+        )
+    return (
+        "check [crank] teeth/missing/gaps and edge (`aetool crank STORE` estimates them), or raise "
+        "max_repairs for a damaged wheel"
+    )
 
 
 def _gap_cause(ratio: float, gap_period: float, cfg: CrankSettings) -> str:
     """Why a gap period has the length it has, and the setting to try."""
     wheel = f"a {cfg.teeth}-{cfg.missing} wheel shows {gap_period:g}×"
     if abs(ratio - (gap_period + 1)) < 0.4:
-        return (f"gap period {ratio:.2f}× its neighbours: {wheel}; is the tooth next to the gap weak? "
-                "lower [crank] threshold or set hysteresis (e.g. 0.1)")
+        return (
+            f"gap period {ratio:.2f}× its neighbours: {wheel}; is the tooth next to the gap weak? "
+            "lower [crank] threshold or set hysteresis (e.g. 0.1)"
+        )
     if ratio > gap_period + 1.4:
-        return (f"gap period {ratio:.2f}× its neighbours: {wheel}; several teeth lost near the gap, or "
-                "a wheel with more missing teeth: check [crank] missing, threshold, hysteresis")
-    return (f"gap period {ratio:.2f}× its neighbours: {wheel}; a glitch inside the gap? set "
-            "[crank] min_pulse_deg, or check [crank] missing")
+        return (
+            f"gap period {ratio:.2f}× its neighbours: {wheel}; several teeth lost near the gap, or "
+            "a wheel with more missing teeth: check [crank] missing, threshold, hysteresis"
+        )
+    return (
+        f"gap period {ratio:.2f}× its neighbours: {wheel}; a glitch inside the gap? set "
+        "[crank] min_pulse_deg, or check [crank] missing"
+    )
 
 
 def _marker_glitch_s(cfg: CrankSettings) -> float:
@@ -911,11 +1023,15 @@ def _extra_tooth(r: np.ndarray, lo: int, hi: int) -> int | None:
 # ====================================================================== angle channel
 
 
-def _from_angle_channel(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, float, bool]:
+def _from_angle_channel(
+    rec: Recording, cfg: CrankSettings, diag: dict[str, Any]
+) -> tuple[np.ndarray, np.ndarray, float, bool]:
     ch = rec.channel("angle")
     step = max(1, int(ch.fs_hz // _KNOTS_PER_S))
     n = ch.n_samples
-    probe_max = max(float(np.nanmax(ch.values(s, min(n, s + 4096)))) for s in range(0, n, max(1, n // 16)))
+    probe_max = max(
+        float(np.nanmax(ch.values(s, min(n, s + 4096)))) for s in range(0, n, max(1, n // 16))
+    )
     period = 720.0 if probe_max > 400.0 else 360.0
     knots_t: list[np.ndarray] = []
     knots_a: list[np.ndarray] = []
@@ -938,22 +1054,37 @@ def _from_angle_channel(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]
     a = np.concatenate(knots_a)
     if not np.all(np.diff(a) > 0):
         bad = int(np.flatnonzero(np.diff(a) <= 0)[0])
-        raise InputError(f"angle channel {ch.name!r}: crank angle does not increase at t = {t[bad]:.6f} s")
+        raise InputError(
+            f"angle channel {ch.name!r}: crank angle does not increase at t = {t[bad]:.6f} s"
+        )
     diag["angle_period_deg"] = period
     return t, a, period, period == 720.0
 
 
 # ====================================================================== speed channel
 
-_SPEED_UNITS = {"rpm": 1.0, "1/min": 1.0, "r/min": 1.0, "min-1": 1.0, "": 1.0,
-                "hz": 60.0, "rev/s": 60.0, "1/s": 60.0, "rad/s": 60.0 / (2 * math.pi)}
+_SPEED_UNITS = {
+    "rpm": 1.0,
+    "1/min": 1.0,
+    "r/min": 1.0,
+    "min-1": 1.0,
+    "": 1.0,
+    "hz": 60.0,
+    "rev/s": 60.0,
+    "1/s": 60.0,
+    "rad/s": 60.0 / (2 * math.pi),
+}
 
 
-def _from_speed(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, float, bool]:
+def _from_speed(
+    rec: Recording, cfg: CrankSettings, diag: dict[str, Any]
+) -> tuple[np.ndarray, np.ndarray, float, bool]:
     ch = rec.channel("speed")
     unit = ch.unit.strip().lower()
     if unit not in _SPEED_UNITS:
-        raise InputError(f"speed channel {ch.name!r}: unit {ch.unit!r} not understood (expected rpm, Hz or rad/s)")
+        raise InputError(
+            f"speed channel {ch.name!r}: unit {ch.unit!r} not understood (expected rpm, Hz or rad/s)"
+        )
     to_rpm = _SPEED_UNITS[unit]
     step = max(1, int(ch.fs_hz // _KNOTS_PER_S))
     dt = 1.0 / ch.fs_hz
@@ -981,8 +1112,14 @@ def _from_speed(rec: Recording, cfg: CrankSettings, diag: dict[str, Any]) -> tup
     diag["warnings"].append("crank angle integrated from the speed channel: lower accuracy")
     if rec.has_role("tdc"):
         marker = rec.channel("tdc")
-        tm, _ = find_edges(marker, "rising", "auto", 0.5 * 60.0 / cfg.rpm_max, cfg.chunk_samples,
-                           min_pulse_s=_marker_glitch_s(cfg))
+        tm, _ = find_edges(
+            marker,
+            "rising",
+            "auto",
+            0.5 * 60.0 / cfg.rpm_max,
+            cfg.chunk_samples,
+            min_pulse_s=_marker_glitch_s(cfg),
+        )
         tm = tm[(tm >= t[0]) & (tm <= t[-1])]
         if tm.size >= 2:
             # re-anchor each revolution at the marker: removes the drift of integration
@@ -1028,24 +1165,41 @@ def _pressure_peak_phase(p: Channel, t: np.ndarray, a: np.ndarray, chunk: int) -
 # ====================================================================== phase
 
 
-def _resolve_phase(rec: Recording, cfg: CrankSettings, t: np.ndarray, theta_p: np.ndarray, period: float,
-                   diag: dict[str, Any]) -> float:
+def _resolve_phase(
+    rec: Recording,
+    cfg: CrankSettings,
+    t: np.ndarray,
+    theta_p: np.ndarray,
+    period: float,
+    diag: dict[str, Any],
+) -> float:
     """The shift (a multiple of ``period``) that puts firing TDC at 360° mod 720°."""
     candidates = period * np.arange(round(720.0 / period))
     if cfg.phase == "none":
         if candidates.size > 1:
-            diag["warnings"].append("phase = 'none': 0° and 360° not told apart; first revolution taken as 0–360°")
+            diag["warnings"].append(
+                "phase = 'none': 0° and 360° not told apart; first revolution taken as 0–360°"
+            )
         return 0.0
     interp = PchipInterpolator(t, theta_p, extrapolate=False)
     if cfg.phase == "cam":
         cam = rec.channel("cam")
-        tc, _ = find_edges(cam, "rising", "auto", 0.5 * 120.0 / cfg.rpm_max, cfg.chunk_samples,
-                           min_pulse_s=_marker_glitch_s(cfg))
+        tc, _ = find_edges(
+            cam,
+            "rising",
+            "auto",
+            0.5 * 120.0 / cfg.rpm_max,
+            cfg.chunk_samples,
+            min_pulse_s=_marker_glitch_s(cfg),
+        )
         ac = interp(tc[(tc >= t[0]) & (tc <= t[-1])])
         if ac.size == 0:
             raise InputError(f"cam channel {cam.name!r}: no cam edge within the encoder's span")
         # circular distance of each cam edge to its nominal angle, for each candidate shift
-        dist = [np.median(np.abs((ac + c - cfg.cam_angle_deg + 360.0) % 720.0 - 360.0)) for c in candidates]
+        dist = [
+            np.median(np.abs((ac + c - cfg.cam_angle_deg + 360.0) % 720.0 - 360.0))
+            for c in candidates
+        ]
         best = int(np.argmin(dist))
         diag["phase_cam_distance_deg"] = float(dist[best])
         return float(candidates[best])
@@ -1098,12 +1252,15 @@ def _check_speed(rec: Recording, ca: CrankAngle, cfg: CrankSettings) -> None:
         )
 
 
-
 # ====================================================================== wheel check
 
 
-def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresis: float | None = None,
-                chunk_samples: int = 1 << 22) -> dict[str, Any]:
+def wheel_check(
+    recording: Recording,
+    threshold: float | str = "auto",
+    hysteresis: float | None = None,
+    chunk_samples: int = 1 << 22,
+) -> dict[str, Any]:
     """What the encoder channel alone says about the wheel, and the ``[crank]`` settings to use.
 
     From the edges (tracking thresholds): the gap-to-tooth period ratio (missing teeth), the
@@ -1142,8 +1299,10 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
         times, pol = remove_glitches(times, pol, 0.2 * _local_period(times, pol, mids))
     rising = times[pol == 1]
     if rising.size < 20:
-        raise InputError(f"encoder channel {enc.name!r}: {rising.size} rising edges; too few to check the wheel "
-                         f"({_threshold_hint(th)})")
+        raise InputError(
+            f"encoder channel {enc.name!r}: {rising.size} rising edges; too few to check the wheel "
+            f"({_threshold_hint(th)})"
+        )
     r = _period_ratios(rising)
     gap = np.flatnonzero(r > 1.5)
     if gap.size < 2:
@@ -1159,8 +1318,10 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
     teeth = present + missing
     notes: list[str] = []
     if abs(ratio - (missing + 1)) > 0.25:
-        notes.append(f"gap period {ratio:.2f}× the tooth period: a {teeth}-{missing} wheel shows {missing + 1}×; "
-                     "is the tooth next to the gap weak? lower threshold or set hysteresis")
+        notes.append(
+            f"gap period {ratio:.2f}× the tooth period: a {teeth}-{missing} wheel shows {missing + 1}×; "
+            "is the tooth next to the gap weak? lower threshold or set hysteresis"
+        )
     rev_t = rising[regular + 1]
     rev_rpm = 60.0 / np.diff(rev_t) if rev_t.size > 1 else np.array([])
     # polarity: the gap's level
@@ -1175,7 +1336,10 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
     shift = 1 if inverted else 0
     for g in regular[:-1][:32]:
         for k in range(present - shift):
-            a, b = rising[g + 1 + k], rising[g + 2 + k] if g + 2 + k < rising.size else rising[g + 1 + k]
+            a, b = (
+                rising[g + 1 + k],
+                rising[g + 2 + k] if g + 2 + k < rising.size else rising[g + 1 + k],
+            )
             if b <= a:
                 continue
             i0 = int((a - enc.t0_s) * enc.fs_hz)
@@ -1188,26 +1352,51 @@ def wheel_check(recording: Recording, threshold: float | str = "auto", hysteresi
     med = {k: float(np.median(v)) for k, v in heights.items()}
     typical = float(np.median(list(med.values()))) if med else math.nan
     weakest = min(med, key=lambda k: med[k]) if med else None
-    weak: dict[str, Any] | None = None if weakest is None else {"tooth": int(weakest), "height": med[weakest], "median_height": typical,
-                                          "relative": med[weakest] / typical if typical else math.nan,
-                                          "unit": enc.unit}
+    weak: dict[str, Any] | None = (
+        None
+        if weakest is None
+        else {
+            "tooth": int(weakest),
+            "height": med[weakest],
+            "median_height": typical,
+            "relative": med[weakest] / typical if typical else math.nan,
+            "unit": enc.unit,
+        }
+    )
     edge = "falling" if inverted else "rising"
-    suggested: dict[str, Any] = {"teeth": int(teeth), "missing": int(missing), "edge": edge, "threshold": "auto"}
+    suggested: dict[str, Any] = {
+        "teeth": int(teeth),
+        "missing": int(missing),
+        "edge": edge,
+        "threshold": "auto",
+    }
     if weak is not None and weak["relative"] < 0.6:
         suggested["hysteresis"] = 0.1
-        notes.append(f"tooth {weakest} after the gap is weak ({100 * weak['relative']:.0f} % of the median tooth): "
-                     "found at its own half height; hysteresis = 0.1 helps a signal this uneven")
+        notes.append(
+            f"tooth {weakest} after the gap is weak ({100 * weak['relative']:.0f} % of the median tooth): "
+            "found at its own half height; hysteresis = 0.1 helps a signal this uneven"
+        )
     if inverted:
-        notes.append("the gap reads high: reversed pickup polarity; the teeth's leading edges are the signal's "
-                     "falling edges (edge = \"falling\")")
+        notes.append(
+            "the gap reads high: reversed pickup polarity; the teeth's leading edges are the signal's "
+            'falling edges (edge = "falling")'
+        )
     if recording.crank.get("tdc_offset_deg") is None:
-        notes.append("tdc_offset_deg is not set: measure it, or estimate it from the pressure with --tdc")
+        notes.append(
+            "tdc_offset_deg is not set: measure it, or estimate it from the pressure with --tdc"
+        )
     return {
-        "channel": enc.name, "teeth": int(teeth), "missing": int(missing), "gap_ratio": ratio,
-        "edges_per_revolution": present, "revolutions": int(max(0, rev_t.size - 1)),
+        "channel": enc.name,
+        "teeth": int(teeth),
+        "missing": int(missing),
+        "gap_ratio": ratio,
+        "edges_per_revolution": present,
+        "revolutions": int(max(0, rev_t.size - 1)),
         "rpm_mean": float(np.mean(rev_rpm)) if rev_rpm.size else None,
         "revolution_rpm": [float(x) for x in rev_rpm],
         "polarity": "inverted" if inverted else "normal",
-        "weakest_tooth": weak, "thresholds": th.to_dict(enc.unit),
-        "suggested": suggested, "notes": notes,
+        "weakest_tooth": weak,
+        "thresholds": th.to_dict(enc.unit),
+        "suggested": suggested,
+        "notes": notes,
     }

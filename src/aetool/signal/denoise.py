@@ -72,23 +72,33 @@ class DenoiseSettings:
 
     def __post_init__(self) -> None:
         if self.wavelet not in pywt.wavelist(kind="discrete"):
-            raise InputError(f"denoise wavelet = {self.wavelet!r}: not a discrete PyWavelets wavelet")
+            raise InputError(
+                f"denoise wavelet = {self.wavelet!r}: not a discrete PyWavelets wavelet"
+            )
         if not pywt.Wavelet(self.wavelet).orthogonal:
-            raise InputError(f"denoise wavelet = {self.wavelet!r}: thresholding needs an orthogonal wavelet")
+            raise InputError(
+                f"denoise wavelet = {self.wavelet!r}: thresholding needs an orthogonal wavelet"
+            )
         if self.level is not None and not 1 <= int(self.level) <= 20:
             raise InputError(f"denoise level = {self.level!r}: expected 1–20")
         if self.method not in METHODS:
-            raise InputError(f"denoise method = {self.method!r}: expected one of {', '.join(METHODS)}")
+            raise InputError(
+                f"denoise method = {self.method!r}: expected one of {', '.join(METHODS)}"
+            )
         if self.mode not in MODES:
             raise InputError(f"denoise mode = {self.mode!r}: expected one of {', '.join(MODES)}")
         if self.sigma_mode not in SIGMA_MODES:
-            raise InputError(f"denoise sigma_mode = {self.sigma_mode!r}: expected 'level' or 'finest'")
+            raise InputError(
+                f"denoise sigma_mode = {self.sigma_mode!r}: expected 'level' or 'finest'"
+            )
         if self.sigma is not None and not self.sigma > 0:
             raise InputError(f"denoise sigma = {self.sigma!r}: expected > 0 (signal unit)")
         if self.threshold is not None and not self.threshold >= 0:
             raise InputError(f"denoise threshold = {self.threshold!r}: expected ≥ 0 (signal unit)")
         if self.method == "SureShrink" and self.mode != "soft":
-            raise InputError(f"denoise mode = {self.mode!r}: SureShrink's risk estimate is for soft thresholding")
+            raise InputError(
+                f"denoise mode = {self.mode!r}: SureShrink's risk estimate is for soft thresholding"
+            )
 
 
 # ---------------------------------------------------------------------- noise and thresholds
@@ -226,7 +236,9 @@ def _levels(n: int, wavelet: pywt.Wavelet, level: int | None) -> int:
     return max(1, min(int(level), max(max_level, 1)))
 
 
-def level_thresholds(details: Sequence[np.ndarray], n: int, settings: DenoiseSettings) -> tuple[list[float], list[float]]:
+def level_thresholds(
+    details: Sequence[np.ndarray], n: int, settings: DenoiseSettings
+) -> tuple[list[float], list[float]]:
     """Per-level thresholds and noise σ.
 
     Parameters
@@ -266,7 +278,9 @@ def level_thresholds(details: Sequence[np.ndarray], n: int, settings: DenoiseSet
 # ---------------------------------------------------------------------- one-shot
 
 
-def wavelet_denoise(x: np.ndarray, settings: DenoiseSettings | None = None, **kwargs: Any) -> np.ndarray:
+def wavelet_denoise(
+    x: np.ndarray, settings: DenoiseSettings | None = None, **kwargs: Any
+) -> np.ndarray:
     """Denoise a 1-D signal in one transform.
 
     Parameters
@@ -287,8 +301,9 @@ def wavelet_denoise(x: np.ndarray, settings: DenoiseSettings | None = None, **kw
     return y
 
 
-def wavelet_denoise_info(x: np.ndarray, settings: DenoiseSettings | None = None,
-                         **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+def wavelet_denoise_info(
+    x: np.ndarray, settings: DenoiseSettings | None = None, **kwargs: Any
+) -> tuple[np.ndarray, dict[str, Any]]:
     """:func:`wavelet_denoise`, also returning what it used.
 
     Parameters
@@ -321,7 +336,9 @@ def wavelet_denoise_info(x: np.ndarray, settings: DenoiseSettings | None = None,
     # pywt divides by |coefficient|: exact zeros (digital silence, a masked dropout) are fine
     # for the result but would print a division warning
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-        out = [coeffs[0]] + [pywt.threshold(d, value=t, mode=s.mode) for d, t in zip(coeffs[1:], th)]
+        out = [coeffs[0]] + [
+            pywt.threshold(d, value=t, mode=s.mode) for d, t in zip(coeffs[1:], th)
+        ]
     y = pywt.waverec(out, w)[: x.size]
     return y.astype(x.dtype, copy=False), {"level": level, "thresholds": th, "sigmas": sig}
 
@@ -347,8 +364,9 @@ def block_margin(wavelet: str, level: int) -> int:
     return 2 * (pywt.Wavelet(wavelet).dec_len - 1) * (1 << level)
 
 
-def denoise_blocks(stream: BlockStream, n_total: int, settings: DenoiseSettings | None = None,
-                   core: int = 1 << 22) -> BlockStream:
+def denoise_blocks(
+    stream: BlockStream, n_total: int, settings: DenoiseSettings | None = None, core: int = 1 << 22
+) -> BlockStream:
     """Denoise a block stream in overlapping blocks (see the module notes).
 
     Parameters
@@ -379,8 +397,12 @@ def denoise_blocks(stream: BlockStream, n_total: int, settings: DenoiseSettings 
     return overlap_map(stream, n_total, func, core=core, margin=margin, align=1 << level)
 
 
-def denoise_array(x: np.ndarray, settings: DenoiseSettings | None = None, chunk_samples: int = 1 << 22,
-                  **kwargs: Any) -> np.ndarray:
+def denoise_array(
+    x: np.ndarray,
+    settings: DenoiseSettings | None = None,
+    chunk_samples: int = 1 << 22,
+    **kwargs: Any,
+) -> np.ndarray:
     """Denoise an array in overlapping blocks, as a long recording is streamed.
 
     Parameters
@@ -401,11 +423,19 @@ def denoise_array(x: np.ndarray, settings: DenoiseSettings | None = None, chunk_
     """
     s = settings if settings is not None else DenoiseSettings(**kwargs)
     x = np.asarray(x)
-    return collect(denoise_blocks(array_blocks(x, chunk_samples), x.shape[0], s, core=chunk_samples), x.shape[0])
+    return collect(
+        denoise_blocks(array_blocks(x, chunk_samples), x.shape[0], s, core=chunk_samples),
+        x.shape[0],
+    )
 
 
-def denoise_recording(recording: Recording, channels: Sequence[str] | None = None, chunk_samples: int = 1 << 22,
-                      out: Mapping[str, Any] | None = None, **kwargs: Any) -> Recording:
+def denoise_recording(
+    recording: Recording,
+    channels: Sequence[str] | None = None,
+    chunk_samples: int = 1 << 22,
+    out: Mapping[str, Any] | None = None,
+    **kwargs: Any,
+) -> Recording:
     """Wavelet-denoise the AE channel(s); returns a new recording.
 
     Parameters
@@ -437,10 +467,17 @@ def denoise_recording(recording: Recording, channels: Sequence[str] | None = Non
         ch = recording[name]
         target = None if out is None else out.get(name)
         data = np.empty(ch.n_samples) if target is None else target
-        for start, block in denoise_blocks(channel_blocks(ch, chunk_samples), ch.n_samples, s, core=chunk_samples):
+        for start, block in denoise_blocks(
+            channel_blocks(ch, chunk_samples), ch.n_samples, s, core=chunk_samples
+        ):
             data[start : start + block.size] = block
         new[name] = ch.with_data(data, scale=1.0, offset=0.0)
-    params = {**s.__dict__, "channels": names, "chunk_samples": chunk_samples, "pywavelets": pywt.__version__}
+    params = {
+        **s.__dict__,
+        "channels": names,
+        "chunk_samples": chunk_samples,
+        "pywavelets": pywt.__version__,
+    }
     return recording.with_channels(new, step="denoise", parameters=params)
 
 
@@ -484,10 +521,15 @@ class MultiResolution:
         import pandas as pd
 
         e = self.energy()
-        return pd.DataFrame({
-            "component": self.labels, "f_lo_Hz": [b[0] for b in self.bands_hz],
-            "f_hi_Hz": [b[1] for b in self.bands_hz], "energy": e, "energy_fraction": e / max(e.sum(), 1e-300),
-        })
+        return pd.DataFrame(
+            {
+                "component": self.labels,
+                "f_lo_Hz": [b[0] for b in self.bands_hz],
+                "f_hi_Hz": [b[1] for b in self.bands_hz],
+                "energy": e,
+                "energy_fraction": e / max(e.sum(), 1e-300),
+            }
+        )
 
     def plot(self, max_samples: int = 20000) -> Any:
         """Each component in its own panel, versus time in ms.
@@ -520,7 +562,9 @@ class MultiResolution:
         return "<b>MultiResolution</b>" + self.to_dataframe().to_html(index=False)
 
 
-def wavelet_mra(x: np.ndarray, fs_hz: float, wavelet: str = "sym4", level: int = 5) -> MultiResolution:
+def wavelet_mra(
+    x: np.ndarray, fs_hz: float, wavelet: str = "sym4", level: int = 5
+) -> MultiResolution:
     """Multi-resolution decomposition (``pywt.mra``, DWT) with the frequency band of each part.
 
     Parameters

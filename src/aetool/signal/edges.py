@@ -78,9 +78,19 @@ class Thresholds:
         dict of str to object
             Every field, ``tracking`` and ``unit``; levels in the channel's unit.
         """
-        return {"lo": self.lo, "hi": self.hi, "mid": self.mid, "auto": self.auto, "low": self.low,
-                "high": self.high, "noise": self.noise, "hysteresis": self.hysteresis,
-                "tracking": self.tracking, "window_samples": self.window_samples, "unit": unit}
+        return {
+            "lo": self.lo,
+            "hi": self.hi,
+            "mid": self.mid,
+            "auto": self.auto,
+            "low": self.low,
+            "high": self.high,
+            "noise": self.noise,
+            "hysteresis": self.hysteresis,
+            "tracking": self.tracking,
+            "window_samples": self.window_samples,
+            "unit": unit,
+        }
 
 
 #: band of tracking thresholds never narrower than this fraction of the channel's swing
@@ -93,7 +103,9 @@ HYSTERESIS_TRACKING = 0.2
 def _probe(channel: Channel) -> np.ndarray:
     n = channel.n_samples
     step = max(1, n // _LEVEL_PROBES)
-    probes = [channel.values(s, min(n, s + _LEVEL_PROBE_SAMPLES)) for s in range(0, n, step)][:_LEVEL_PROBES]
+    probes = [channel.values(s, min(n, s + _LEVEL_PROBE_SAMPLES)) for s in range(0, n, step)][
+        :_LEVEL_PROBES
+    ]
     return np.concatenate(probes)
 
 
@@ -108,8 +120,12 @@ def _pitch_samples(probe: np.ndarray, mid: float) -> float:
     return float(np.median(d)) if d.size else math.nan
 
 
-def thresholds(channel: Channel, threshold: float | str = "auto", hysteresis: float | None = None,
-               tracking: bool = False) -> Thresholds:
+def thresholds(
+    channel: Channel,
+    threshold: float | str = "auto",
+    hysteresis: float | None = None,
+    tracking: bool = False,
+) -> Thresholds:
     """Hysteresis thresholds from the channel's two levels.
 
     Parameters
@@ -139,9 +155,13 @@ def thresholds(channel: Channel, threshold: float | str = "auto", hysteresis: fl
     n = channel.n_samples
     if n < 4:
         raise InputError(f"channel {channel.name!r}: {n} samples, too few for edge detection")
-    if hysteresis is not None and not (isinstance(hysteresis, int | float) and 0 < hysteresis < 0.5):
-        raise InputError(f"channel {channel.name!r}: [crank] hysteresis = {hysteresis!r}: expected 0 < h < 0.5 "
-                         "(half-width of the band as a fraction of the swing)")
+    if hysteresis is not None and not (
+        isinstance(hysteresis, int | float) and 0 < hysteresis < 0.5
+    ):
+        raise InputError(
+            f"channel {channel.name!r}: [crank] hysteresis = {hysteresis!r}: expected 0 < h < 0.5 "
+            "(half-width of the band as a fraction of the swing)"
+        )
     probe = _probe(channel)
     probe = probe[np.isfinite(probe)]
     if probe.size == 0:
@@ -150,8 +170,12 @@ def thresholds(channel: Channel, threshold: float | str = "auto", hysteresis: fl
     low, high = np.percentile(probe, [0.1, 99.9])
     swing = float(high - low)
     if not swing > 0:
-        raise InputError(f"channel {channel.name!r}: flat signal (level {low:g} {channel.unit}), no edges")
-    noise = float(1.4826 * np.median(np.abs(np.diff(probe) - np.median(np.diff(probe)))) / math.sqrt(2.0))
+        raise InputError(
+            f"channel {channel.name!r}: flat signal (level {low:g} {channel.unit}), no edges"
+        )
+    noise = float(
+        1.4826 * np.median(np.abs(np.diff(probe) - np.median(np.diff(probe)))) / math.sqrt(2.0)
+    )
     unit = channel.unit
     if threshold == "auto":
         if tracking:
@@ -165,13 +189,31 @@ def thresholds(channel: Channel, threshold: float | str = "auto", hysteresis: fl
             # one tooth pitch: every window holds one tooth's high and low part, and a weak
             # tooth between strong ones gets thresholds of its own
             window = 0 if not math.isfinite(pitch) else max(8, round(pitch))
-            return Thresholds(mid - h * swing, mid + h * swing, mid, True, float(low), float(high), noise, h, window)
+            return Thresholds(
+                mid - h * swing,
+                mid + h * swing,
+                mid,
+                True,
+                float(low),
+                float(high),
+                noise,
+                h,
+                window,
+            )
         h = HYSTERESIS_FIXED if hysteresis is None else float(hysteresis)
         mid = 0.5 * (low + high)
-        return Thresholds(mid - h * swing, mid + h * swing, mid, True, float(low), float(high), noise, h, 0)
-    if isinstance(threshold, bool) or not isinstance(threshold, int | float) or not math.isfinite(threshold):
-        raise InputError(f"channel {channel.name!r}: [crank] threshold = {threshold!r}: expected a number "
-                         f"({unit or 'channel unit'}) or 'auto'")
+        return Thresholds(
+            mid - h * swing, mid + h * swing, mid, True, float(low), float(high), noise, h, 0
+        )
+    if (
+        isinstance(threshold, bool)
+        or not isinstance(threshold, int | float)
+        or not math.isfinite(threshold)
+    ):
+        raise InputError(
+            f"channel {channel.name!r}: [crank] threshold = {threshold!r}: expected a number "
+            f"({unit or 'channel unit'}) or 'auto'"
+        )
     mid = float(threshold)
     h = HYSTERESIS_FIXED if hysteresis is None else float(hysteresis)
     if not low < mid < high:
@@ -191,8 +233,9 @@ def thresholds(channel: Channel, threshold: float | str = "auto", hysteresis: fl
     return Thresholds(mid - half, mid + half, mid, False, float(low), float(high), noise, h, 0)
 
 
-def _tracking_levels(x: np.ndarray, a0: int, sub: int, k: int, floor: float, h: float, centre: float
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _tracking_levels(
+    x: np.ndarray, a0: int, sub: int, k: int, floor: float, h: float, centre: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-sample ``lo, hi, mid`` from the local envelope of ``x`` (first sample at absolute
     index ``a0``, a multiple of ``sub``): robust maxima/minima of ``sub``-sample sub-blocks over
     ``k`` sub-blocks, interpolated between sub-block centres. Where the local swing falls
@@ -213,9 +256,13 @@ def _tracking_levels(x: np.ndarray, a0: int, sub: int, k: int, floor: float, h: 
     return mid - h * swing, mid + h * swing, mid
 
 
-def detect_edges(channel: Channel, threshold: float | str = "auto", chunk_samples: int = 1 << 22,
-                 hysteresis: float | None = None, tracking: bool = False
-                 ) -> tuple[np.ndarray, np.ndarray, Thresholds]:
+def detect_edges(
+    channel: Channel,
+    threshold: float | str = "auto",
+    chunk_samples: int = 1 << 22,
+    hysteresis: float | None = None,
+    tracking: bool = False,
+) -> tuple[np.ndarray, np.ndarray, Thresholds]:
     """Every edge of a pulse channel, both polarities, streamed in blocks.
 
     Parameters
@@ -259,7 +306,9 @@ def detect_edges(channel: Channel, threshold: float | str = "auto", chunk_sample
                 # a running median removes glitches narrower than half its width and keeps a
                 # tooth's edge where it is (a median does not move a monotone step)
                 x = median_filter(x, size=med, mode="nearest")
-            lo, hi, mid = _tracking_levels(x, a0, sub, k, floor, th.hysteresis, 0.5 * (th.low + th.high))
+            lo, hi, mid = _tracking_levels(
+                x, a0, sub, k, floor, th.hysteresis, 0.5 * (th.low + th.high)
+            )
             c = slice(s0 - a0, s1 - a0)
             pos, pol, carry = detect_edges_tracking(x[c], s0, lo[c], hi[c], mid[c], carry)
             found_pos.append(pos)
@@ -273,7 +322,9 @@ def detect_edges(channel: Channel, threshold: float | str = "auto", chunk_sample
     polarity = np.concatenate(found_pol) if found_pol else np.empty(0, dtype=np.int8)
     if th.tracking:
         # within a window of either end the envelope sees only part of a tooth
-        inside = (positions >= th.window_samples) & (positions <= channel.n_samples - 1 - th.window_samples)
+        inside = (positions >= th.window_samples) & (
+            positions <= channel.n_samples - 1 - th.window_samples
+        )
         positions, polarity = positions[inside], polarity[inside]
     return channel.t0_s + positions / channel.fs_hz, polarity, th
 
@@ -328,9 +379,16 @@ def find_edges(
     return times, th
 
 
-def pulse_edges_in(channel: Channel, t_from_s: float, t_to_s: float, mask: list[tuple[float, float]],
-                   teeth_high: bool, min_amplitude: float, min_width_s: float,
-                   median_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def pulse_edges_in(
+    channel: Channel,
+    t_from_s: float,
+    t_to_s: float,
+    mask: list[tuple[float, float]],
+    teeth_high: bool,
+    min_amplitude: float,
+    min_width_s: float,
+    median_s: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Edges of weak pulses between ``t_from_s`` and ``t_to_s`` that the main thresholds missed.
 
     The known pulses (``mask``: time spans of the teeth already found) are blanked; in what is
@@ -398,7 +456,9 @@ def pulse_edges_in(channel: Channel, t_from_s: float, t_to_s: float, mask: list[
     return times, pol
 
 
-def remove_glitches(times: np.ndarray, polarity: np.ndarray, min_pulse_s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def remove_glitches(
+    times: np.ndarray, polarity: np.ndarray, min_pulse_s: float | np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Drop both edges of every pulse (or dropout) shorter than ``min_pulse_s``.
 
     A spike (EMI, a single bad sample) that crosses both thresholds makes a rising and a

@@ -85,7 +85,9 @@ class EventSettings:
         wins = tuple((float(lo), float(hi)) for lo, hi in self.windows)
         for lo, hi in wins:
             if not 0.0 <= lo < hi <= 720.0:
-                raise InputError(f"events window = [{lo:g}, {hi:g}] deg: expected 0 ≤ lo < hi ≤ 720")
+                raise InputError(
+                    f"events window = [{lo:g}, {hi:g}] deg: expected 0 ≤ lo < hi ≤ 720"
+                )
         object.__setattr__(self, "windows", wins)
         if not self.baseline_deg > 0:
             raise InputError(f"events baseline_deg = {self.baseline_deg!r}: expected > 0 deg")
@@ -133,7 +135,9 @@ class Event:
         return {
             "window_deg": [self.window_deg[0], self.window_deg[1]],
             "peak_deg": _num(self.peak_deg),
-            "peak_ci_deg": None if self.peak_ci_deg is None else [_num(self.peak_ci_deg[0]), _num(self.peak_ci_deg[1])],
+            "peak_ci_deg": None
+            if self.peak_ci_deg is None
+            else [_num(self.peak_ci_deg[0]), _num(self.peak_ci_deg[1])],
             "peak_method": self.peak_method,
             "ensemble_peak_deg": _num(self.ensemble_peak_deg),
             "amplitude": _num(self.amplitude),
@@ -189,7 +193,15 @@ class EventResult:
         for e in self.to_json():
             ci = e.pop("peak_ci_deg") or [None, None]
             lo, hi = e.pop("window_deg")
-            rows.append({"window_lo_deg": lo, "window_hi_deg": hi, **e, "ci_lo_deg": ci[0], "ci_hi_deg": ci[1]})
+            rows.append(
+                {
+                    "window_lo_deg": lo,
+                    "window_hi_deg": hi,
+                    **e,
+                    "ci_lo_deg": ci[0],
+                    "ci_hi_deg": ci[1],
+                }
+            )
         return pd.DataFrame(rows)
 
     def to_tree(self) -> dict[str, Any]:
@@ -206,10 +218,15 @@ class EventResult:
             sub: dict[str, Any] = {k: v for k, v in e.to_json().items() if v is not None}
             sub.update({f"cycle_{k}": np.asarray(v) for k, v in e.per_cycle.items()})
             tree[f"window_{i}"] = sub
-        tree["settings"] = {"windows": [list(w) for w in self.settings.windows],
-                            "baseline_deg": self.settings.baseline_deg, "min_snr_db": self.settings.min_snr_db,
-                            "n_boot": self.settings.n_boot, "ci": self.settings.ci, "seed": self.settings.seed,
-                            "statistic": self.settings.statistic}
+        tree["settings"] = {
+            "windows": [list(w) for w in self.settings.windows],
+            "baseline_deg": self.settings.baseline_deg,
+            "min_snr_db": self.settings.min_snr_db,
+            "n_boot": self.settings.n_boot,
+            "ci": self.settings.ci,
+            "seed": self.settings.seed,
+            "statistic": self.settings.statistic,
+        }
         return tree
 
     def plot(self, matrix: CycleMatrix, ax: Any = None, gain_dB: float | None = None) -> Any:
@@ -244,12 +261,22 @@ class EventResult:
         for e in self.events:
             ax.axvspan(*e.window_deg, color="0.5", alpha=0.08)
             # a detected event always has its peak, CI and amplitude; the checks narrow the types
-            if e.detected and e.peak_deg is not None and e.peak_ci_deg is not None and e.amplitude is not None:
+            if (
+                e.detected
+                and e.peak_deg is not None
+                and e.peak_ci_deg is not None
+                and e.amplitude is not None
+            ):
                 ax.plot([e.peak_deg], [e.amplitude], "v", color="C3", ms=7)
-                ax.errorbar([e.peak_deg], [e.amplitude], xerr=[[e.peak_deg - e.peak_ci_deg[0]],
-                            [e.peak_ci_deg[1] - e.peak_deg]], color="C3", capsize=3,
-                            label=f"peak {e.peak_deg:.2f}°, {amplitude_text(e.amplitude, self.unit, gain_dB)}, "
-                                  f"SNR {e.snr_db:.1f} dB")
+                ax.errorbar(
+                    [e.peak_deg],
+                    [e.amplitude],
+                    xerr=[[e.peak_deg - e.peak_ci_deg[0]], [e.peak_ci_deg[1] - e.peak_deg]],
+                    color="C3",
+                    capsize=3,
+                    label=f"peak {e.peak_deg:.2f}°, {amplitude_text(e.amplitude, self.unit, gain_dB)}, "
+                    f"SNR {e.snr_db:.1f} dB",
+                )
         ax.legend(loc="upper right", fontsize=8)
         return fig
 
@@ -276,28 +303,47 @@ def events_html(result: EventResult, gain_dB: float | None = None) -> str:
     from aetool._plotting import db_ae
 
     u = result.unit or "-"
-    head = ["window [deg]", "detected", "peak [deg]", f"{result.settings.ci:.0%} CI [deg]",
-            f"amplitude [{u}]"]
+    head = [
+        "window [deg]",
+        "detected",
+        "peak [deg]",
+        f"{result.settings.ci:.0%} CI [deg]",
+        f"amplitude [{u}]",
+    ]
     if gain_dB is not None:
         head.append("amplitude [dB_AE]")
     head += [f"prominence [{u}]", "SNR [dB]", "cycles detected"]
 
     def f(v: Any, fmt: str = ".4g") -> str:
-        return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+        return (
+            "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+        )
 
     rows = []
     for e in result.events:
         ci = "–" if e.peak_ci_deg is None else f"{e.peak_ci_deg[0]:.2f}–{e.peak_ci_deg[1]:.2f}"
-        cells = [f"{e.window_deg[0]:g}–{e.window_deg[1]:g}", "yes" if e.detected else "no",
-                 f(e.peak_deg, ".2f"), ci, f(e.amplitude)]
+        cells = [
+            f"{e.window_deg[0]:g}–{e.window_deg[1]:g}",
+            "yes" if e.detected else "no",
+            f(e.peak_deg, ".2f"),
+            ci,
+            f(e.amplitude),
+        ]
         if gain_dB is not None:
-            cells.append(f(None if e.amplitude is None else db_ae(e.amplitude, result.unit, gain_dB), ".1f"))
+            cells.append(
+                f(None if e.amplitude is None else db_ae(e.amplitude, result.unit, gain_dB), ".1f")
+            )
         cells += [f(e.prominence), f(e.snr_db, ".1f"), f"{e.cycles_detected} of {e.n_cycles}"]
         rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     gain = "" if gain_dB is None else f", preamplifier gain {gain_dB:g} dB"
-    return (f"<b>Events ({html.escape(result.quantity)})</b> — SNR = 20·log10(prominence / baseline noise)"
-            f"{html.escape(gain)}<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head)
-            + "</tr>" + "".join(rows) + "</table>")
+    return (
+        f"<b>Events ({html.escape(result.quantity)})</b> — SNR = 20·log10(prominence / baseline noise)"
+        f"{html.escape(gain)}<table><tr>"
+        + "".join(f"<th>{html.escape(h)}</th>" for h in head)
+        + "</tr>"
+        + "".join(rows)
+        + "</table>"
+    )
 
 
 # ---------------------------------------------------------------------- peak geometry
@@ -332,7 +378,9 @@ def parabolic_peak(y: np.ndarray, i: int) -> tuple[float, float]:
     return delta, b - 0.25 * (a - c) * delta
 
 
-def _regions(angle: np.ndarray, lo: float, hi: float, settings: EventSettings) -> tuple[np.ndarray, np.ndarray]:
+def _regions(
+    angle: np.ndarray, lo: float, hi: float, settings: EventSettings
+) -> tuple[np.ndarray, np.ndarray]:
     win = (angle >= lo) & (angle <= hi)
     b = settings.baseline_deg
     base = ((angle >= lo - b) & (angle < lo)) | ((angle > hi) & (angle <= hi + b))
@@ -359,8 +407,14 @@ def _baseline_noise(y: np.ndarray, base: np.ndarray, angle: np.ndarray) -> tuple
     return level, noise
 
 
-def _measure(y: np.ndarray, win: np.ndarray, base: np.ndarray, angle: np.ndarray, bin_deg: float,
-             min_snr_db: float) -> tuple[bool, float, float, float, float, float, float]:
+def _measure(
+    y: np.ndarray,
+    win: np.ndarray,
+    base: np.ndarray,
+    angle: np.ndarray,
+    bin_deg: float,
+    min_snr_db: float,
+) -> tuple[bool, float, float, float, float, float, float]:
     """(detected, peak_deg, amplitude, prominence, snr_db, baseline, noise) of one curve."""
     level, noise = _baseline_noise(y, base, angle)
     yw = np.where(np.isfinite(y[win]), y[win], -np.inf)
@@ -380,8 +434,9 @@ def _measure(y: np.ndarray, win: np.ndarray, base: np.ndarray, angle: np.ndarray
     return detected, peak, amp, prom, snr, level, noise
 
 
-def _boot_peaks(values: np.ndarray, win: np.ndarray, angle: np.ndarray, bin_deg: float,
-                settings: EventSettings) -> np.ndarray:
+def _boot_peaks(
+    values: np.ndarray, win: np.ndarray, angle: np.ndarray, bin_deg: float, settings: EventSettings
+) -> np.ndarray:
     nc = values.shape[0]
     rng = np.random.default_rng(settings.seed)
     idx = rng.integers(0, nc, size=(settings.n_boot, nc))
@@ -404,8 +459,11 @@ def _boot_peaks(values: np.ndarray, win: np.ndarray, angle: np.ndarray, bin_deg:
     return peaks
 
 
-def detect_events(matrix: CycleMatrix, settings: EventSettings | None = None,
-                  windows: Sequence[Sequence[float]] | None = None) -> EventResult:
+def detect_events(
+    matrix: CycleMatrix,
+    settings: EventSettings | None = None,
+    windows: Sequence[Sequence[float]] | None = None,
+) -> EventResult:
     """Events in each window of ``settings`` (or ``windows``) on an AE RMS cycle matrix.
 
     Parameters
@@ -440,8 +498,12 @@ def detect_events(matrix: CycleMatrix, settings: EventSettings | None = None,
     for lo, hi in s.windows:
         win, base = _regions(angle, lo, hi, s)
         if win.size < 3:
-            raise InputError(f"events window [{lo:g}, {hi:g}] deg: narrower than 3 bins of {matrix.bin_deg:g}°")
-        det, peak, amp, prom, snr, level, noise = _measure(ens, win, base, angle, matrix.bin_deg, s.min_snr_db)
+            raise InputError(
+                f"events window [{lo:g}, {hi:g}] deg: narrower than 3 bins of {matrix.bin_deg:g}°"
+            )
+        det, peak, amp, prom, snr, level, noise = _measure(
+            ens, win, base, angle, matrix.bin_deg, s.min_snr_db
+        )
         per = [_measure(row, win, base, angle, matrix.bin_deg, s.min_snr_db) for row in v]
         per_cycle = {
             "cycle": matrix.cycles.astype(np.int64),
@@ -464,17 +526,29 @@ def detect_events(matrix: CycleMatrix, settings: EventSettings | None = None,
             peak = float(np.median(angles))
             method = "cycle_median"
             rng = np.random.default_rng(s.seed)
-            boots = np.median(angles[rng.integers(0, angles.size, size=(s.n_boot, angles.size))], axis=1)
+            boots = np.median(
+                angles[rng.integers(0, angles.size, size=(s.n_boot, angles.size))], axis=1
+            )
             ci = (float(np.percentile(boots, a)), float(np.percentile(boots, 100.0 - a)))
         elif det:
             boots = _boot_peaks(v, win, angle, matrix.bin_deg, s)
             ci = (float(np.percentile(boots, a)), float(np.percentile(boots, 100.0 - a)))
-        out.append(Event(
-            window_deg=(lo, hi), detected=det,
-            peak_deg=peak if det else None, peak_ci_deg=ci,
-            ensemble_peak_deg=ens_peak if det else None, peak_method=method,
-            amplitude=amp if det else None, prominence=prom if det else None,
-            snr_db=snr, baseline=level, noise=noise, n_cycles=matrix.n_cycles,
-            cycles_detected=int(per_cycle["detected"].sum()), per_cycle=per_cycle,
-        ))
+        out.append(
+            Event(
+                window_deg=(lo, hi),
+                detected=det,
+                peak_deg=peak if det else None,
+                peak_ci_deg=ci,
+                ensemble_peak_deg=ens_peak if det else None,
+                peak_method=method,
+                amplitude=amp if det else None,
+                prominence=prom if det else None,
+                snr_db=snr,
+                baseline=level,
+                noise=noise,
+                n_cycles=matrix.n_cycles,
+                cycles_detected=int(per_cycle["detected"].sum()),
+                per_cycle=per_cycle,
+            )
+        )
     return EventResult(tuple(out), s, matrix.quantity, matrix.unit)

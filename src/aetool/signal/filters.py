@@ -137,8 +137,13 @@ def causal_blocks(stream: BlockStream, sos: np.ndarray) -> BlockStream:
         yield start, y
 
 
-def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
-                      core: int = 1 << 22, lookahead: int | None = None) -> BlockStream:
+def zero_phase_blocks(
+    stream: BlockStream,
+    n_total: int,
+    sos: np.ndarray,
+    core: int = 1 << 22,
+    lookahead: int | None = None,
+) -> BlockStream:
     """``sosfiltfilt`` over a block stream (see the module notes for the error bound).
 
     Parameters
@@ -167,7 +172,9 @@ def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
     """
     padlen = _padlen(sos)
     if n_total <= padlen:
-        raise InputError(f"highpass: {n_total} samples; zero-phase filtering needs more than {padlen}")
+        raise InputError(
+            f"highpass: {n_total} samples; zero-phase filtering needs more than {padlen}"
+        )
     look = lookahead_samples(sos) if lookahead is None else int(lookahead)
     zi0 = sps.sosfilt_zi(sos)
     it = iter(stream)
@@ -206,7 +213,7 @@ def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
             yf.append(y)
             fed += block.size
             # only the last padlen+1 raw samples are needed (for the end extension)
-            tail = np.concatenate((tail, block[-(padlen + 1):]))[-(padlen + 1):]
+            tail = np.concatenate((tail, block[-(padlen + 1) :]))[-(padlen + 1) :]
         x_buf.clear()
 
     forward_all_buffered()
@@ -248,8 +255,15 @@ def zero_phase_blocks(stream: BlockStream, n_total: int, sos: np.ndarray,
         return
 
 
-def highpass_blocks(stream: BlockStream, n_total: int, fs_hz: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
-                    order: int = DEFAULT_ORDER, zero_phase: bool = True, core: int = 1 << 22) -> BlockStream:
+def highpass_blocks(
+    stream: BlockStream,
+    n_total: int,
+    fs_hz: float,
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    order: int = DEFAULT_ORDER,
+    zero_phase: bool = True,
+    core: int = 1 << 22,
+) -> BlockStream:
     """High-pass a block stream (zero-phase by default).
 
     Parameters
@@ -280,8 +294,14 @@ def highpass_blocks(stream: BlockStream, n_total: int, fs_hz: float, cutoff_hz: 
     return causal_blocks(stream, sos)
 
 
-def highpass_array(x: np.ndarray, fs_hz: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ, order: int = DEFAULT_ORDER,
-                   zero_phase: bool = True, chunk_samples: int = 1 << 22) -> np.ndarray:
+def highpass_array(
+    x: np.ndarray,
+    fs_hz: float,
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    order: int = DEFAULT_ORDER,
+    zero_phase: bool = True,
+    chunk_samples: int = 1 << 22,
+) -> np.ndarray:
     """High-pass a 1-D array, processed in blocks as a long recording is streamed.
 
     Parameters
@@ -307,14 +327,27 @@ def highpass_array(x: np.ndarray, fs_hz: float, cutoff_hz: float = DEFAULT_CUTOF
     from aetool.signal._stream import array_blocks
 
     x = np.asarray(x, dtype=np.float64)
-    stream = highpass_blocks(array_blocks(x, chunk_samples), x.size, fs_hz, cutoff_hz, order, zero_phase,
-                             core=chunk_samples)
+    stream = highpass_blocks(
+        array_blocks(x, chunk_samples),
+        x.size,
+        fs_hz,
+        cutoff_hz,
+        order,
+        zero_phase,
+        core=chunk_samples,
+    )
     return collect(stream, x.size)
 
 
-def highpass_recording(recording: Recording, cutoff_hz: float = DEFAULT_CUTOFF_HZ, order: int = DEFAULT_ORDER,
-                       zero_phase: bool = True, channels: Sequence[str] | None = None,
-                       chunk_samples: int = 1 << 22, out: Mapping[str, Any] | None = None) -> Recording:
+def highpass_recording(
+    recording: Recording,
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    order: int = DEFAULT_ORDER,
+    zero_phase: bool = True,
+    channels: Sequence[str] | None = None,
+    chunk_samples: int = 1 << 22,
+    out: Mapping[str, Any] | None = None,
+) -> Recording:
     """High-pass the AE channel(s) of a recording; returns a new recording.
 
     Parameters
@@ -349,13 +382,26 @@ def highpass_recording(recording: Recording, cutoff_hz: float = DEFAULT_CUTOFF_H
         ch: Channel = recording[name]
         target = None if out is None else out.get(name)
         data = np.empty(ch.n_samples) if target is None else target
-        stream = highpass_blocks(channel_blocks(ch, chunk_samples), ch.n_samples, ch.fs_hz, cutoff_hz, order,
-                                 zero_phase, core=chunk_samples)
+        stream = highpass_blocks(
+            channel_blocks(ch, chunk_samples),
+            ch.n_samples,
+            ch.fs_hz,
+            cutoff_hz,
+            order,
+            zero_phase,
+            core=chunk_samples,
+        )
         for start, block in stream:
             data[start : start + block.size] = block
         new[name] = ch.with_data(data, scale=1.0, offset=0.0)
-    params = {"cutoff_hz": cutoff_hz, "order": order, "zero_phase": zero_phase, "channels": names,
-              "design": "butterworth sos", "scipy": _scipy_version()}
+    params = {
+        "cutoff_hz": cutoff_hz,
+        "order": order,
+        "zero_phase": zero_phase,
+        "channels": names,
+        "design": "butterworth sos",
+        "scipy": _scipy_version(),
+    }
     return recording.with_channels(new, step="highpass", parameters=params)
 
 

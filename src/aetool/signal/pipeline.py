@@ -84,7 +84,9 @@ def _whole_bins(section: str, key: str, value: float) -> None:
     try:
         bins_per_cycle(value)
     except InputError:
-        raise setting_error("", section, key, value, "expected > 0 deg dividing 720° into whole bins") from None
+        raise setting_error(
+            "", section, key, value, "expected > 0 deg dividing 720° into whole bins"
+        ) from None
 
 
 HIGHPASS_KEYS = (
@@ -132,7 +134,9 @@ PIPELINE_KEYS = (
     Key("threads", "boolean"),
 )
 #: the pipeline's ``[crank]`` table: overrides of the recording's wheel and decoding settings
-CRANK_KEYS = tuple(replace(k, default=OMIT) for k in (*WHEEL_KEYS, *DECODE_KEYS) if k.name != "chunk_samples")
+CRANK_KEYS = tuple(
+    replace(k, default=OMIT) for k in (*WHEEL_KEYS, *DECODE_KEYS) if k.name != "chunk_samples"
+)
 
 
 def _optional(keys: tuple[Key, ...]) -> tuple[Key, ...]:
@@ -239,10 +243,14 @@ class StftConfig:
     bands_hz: tuple[tuple[float, float], ...] = ((100e3, 300e3), (300e3, 500e3))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "bands_hz", tuple((float(lo), float(hi)) for lo, hi in self.bands_hz))
+        object.__setattr__(
+            self, "bands_hz", tuple((float(lo), float(hi)) for lo, hi in self.bands_hz)
+        )
         check_keys(self, "stft", STFT_KEYS)
         if not self.hop <= self.nperseg:
-            raise setting_error("", "stft", "hop", self.hop, f"expected 1 ≤ hop ≤ nperseg = {self.nperseg} samples")
+            raise setting_error(
+                "", "stft", "hop", self.hop, f"expected 1 ≤ hop ≤ nperseg = {self.nperseg} samples"
+            )
         _whole_bins("stft", "bin_deg", self.bin_deg)
 
 
@@ -316,8 +324,12 @@ class PipelineConfig:
         """
         if not windows:
             return self
-        ev = EventSettings(**{**self.events.__dict__, "windows": tuple(tuple(map(float, w)) for w in windows)})
-        return PipelineConfig(**{**{f.name: getattr(self, f.name) for f in fields(self)}, "events": ev})
+        ev = EventSettings(
+            **{**self.events.__dict__, "windows": tuple(tuple(map(float, w)) for w in windows)}
+        )
+        return PipelineConfig(
+            **{**{f.name: getattr(self, f.name) for f in fields(self)}, "events": ev}
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (the crank overrides as a dict).
@@ -333,8 +345,11 @@ class PipelineConfig:
 
 
 _SECTIONS: dict[str, tuple[type, tuple[Key, ...]]] = {
-    "highpass": (HighpassConfig, HIGHPASS_KEYS), "denoise": (DenoiseConfig, DENOISE_KEYS),
-    "angle": (AngleConfig, ANGLE_KEYS), "stft": (StftConfig, STFT_KEYS), "events": (EventSettings, EVENT_KEYS),
+    "highpass": (HighpassConfig, HIGHPASS_KEYS),
+    "denoise": (DenoiseConfig, DENOISE_KEYS),
+    "angle": (AngleConfig, ANGLE_KEYS),
+    "stft": (StftConfig, STFT_KEYS),
+    "events": (EventSettings, EVENT_KEYS),
     "clipping": (ClippingConfig, CLIPPING_KEYS),
 }
 
@@ -362,12 +377,17 @@ def parse_config(text: str, path: Path | None = None) -> PipelineConfig:
     where = str(path) if path else "pipeline config"
     doc = Document(text, where, ("pipeline", "crank", *_SECTIONS))
     doc.done()
-    sections = {name: doc.table(name, {}).build(cls, _optional(keys))
-                for name, (cls, keys) in _SECTIONS.items() if name in doc.data}
+    sections = {
+        name: doc.table(name, {}).build(cls, _optional(keys))
+        for name, (cls, keys) in _SECTIONS.items()
+        if name in doc.data
+    }
     crank = doc.table("crank", {})
     overrides = crank.read(CRANK_KEYS)
     crank.done()
-    return doc.table("pipeline", {}).build(PipelineConfig, _optional(PIPELINE_KEYS), crank=overrides, **sections)
+    return doc.table("pipeline", {}).build(
+        PipelineConfig, _optional(PIPELINE_KEYS), crank=overrides, **sections
+    )
 
 
 def load_config(path: str | Path | None) -> PipelineConfig:
@@ -491,12 +511,17 @@ class ProcessResult:
             JSON-able: id, mean speed (rpm), cycles, events, clipped fraction, warnings, ...
         """
         _, rpm_rev = self.crank.revolution_rpm()
-        out = {"id": self.recording_id, "rpm_mean": self.crank.rpm_mean, "cycles": self.crank.n_cycles,
-               "events": self.events.to_json() if self.events is not None else [],
-               "clipped_fraction": self.clipped_fraction,
-               "crank_source": self.crank.source, "crank_accuracy": self.crank.accuracy,
-               "revolution_rpm": [float(x) for x in rpm_rev],
-               "warnings": list(self.warnings)}
+        out = {
+            "id": self.recording_id,
+            "rpm_mean": self.crank.rpm_mean,
+            "cycles": self.crank.n_cycles,
+            "events": self.events.to_json() if self.events is not None else [],
+            "clipped_fraction": self.clipped_fraction,
+            "crank_source": self.crank.source,
+            "crank_accuracy": self.crank.accuracy,
+            "revolution_rpm": [float(x) for x in rpm_rev],
+            "warnings": list(self.warnings),
+        }
         if self.combustion is not None:
             out["combustion"] = self.combustion.summary()
         if self.skipped:
@@ -512,8 +537,12 @@ class ProcessResult:
             Arrays and attributes as :func:`aetool.store.write_tree` writes them.
         """
         tree: dict[str, Any] = {
-            "crank": self.crank.to_tree(), "speed": self.speed.to_tree(), "clipped_fraction": self.clipped_fraction,
-            "warnings": list(self.warnings), "history": list(self.history), "config": self.config.to_dict(),
+            "crank": self.crank.to_tree(),
+            "speed": self.speed.to_tree(),
+            "clipped_fraction": self.clipped_fraction,
+            "warnings": list(self.warnings),
+            "history": list(self.history),
+            "config": self.config.to_dict(),
             "summary": _json_tree(self.summary()),
         }
         t_rev, rpm_rev = self.crank.revolution_rpm()
@@ -529,10 +558,14 @@ class ProcessResult:
         if self.stft is not None:
             st = self.stft
             tree["stft"] = {
-                "angle_deg": st["angle_deg"], "freqs_hz": st["freqs_hz"],
-                "mean_psd": st["mean_psd"].astype(np.float32), "segments_per_bin": st["segments_per_bin"],
+                "angle_deg": st["angle_deg"],
+                "freqs_hz": st["freqs_hz"],
+                "mean_psd": st["mean_psd"].astype(np.float32),
+                "segments_per_bin": st["segments_per_bin"],
                 **{f"band_{i}": b.to_tree() for i, b in enumerate(st["bands"])},
-                "nperseg": self.config.stft.nperseg, "hop": self.config.stft.hop, "window": self.config.stft.window,
+                "nperseg": self.config.stft.nperseg,
+                "hop": self.config.stft.hop,
+                "window": self.config.stft.window,
             }
         return tree
 
@@ -570,15 +603,20 @@ class ProcessResult:
         return self.events.to_dataframe()
 
     def _repr_html_(self) -> str:
-        head = (f"<b>Processed {html.escape(self.recording_id)}</b>: {self.crank.n_cycles} cycles, "
-                f"{self.crank.rpm_mean:.1f} rpm, clipped {100 * self.clipped_fraction:.3g} %<br>")
+        head = (
+            f"<b>Processed {html.escape(self.recording_id)}</b>: {self.crank.n_cycles} cycles, "
+            f"{self.crank.rpm_mean:.1f} rpm, clipped {100 * self.clipped_fraction:.3g} %<br>"
+        )
         if self.events is None:
             return head + html.escape("; ".join(self.skipped))
         from aetool.signal.events import events_html
 
         steps = " → ".join(html.escape(str(h.get("step", "?"))) for h in self.history)
-        return (head + f"applied: {steps or 'nothing'}<br>"
-                + events_html(self.events, None if self.ae is None else self.ae.attrs.get("gain_dB")))
+        return (
+            head
+            + f"applied: {steps or 'nothing'}<br>"
+            + events_html(self.events, None if self.ae is None else self.ae.attrs.get("gain_dB"))
+        )
 
 
 def _json_tree(d: Any) -> Any:
@@ -600,8 +638,12 @@ def _versions() -> dict[str, str]:
     return {"numpy": np.__version__, "scipy": scipy.__version__, "pywavelets": pywt.__version__}
 
 
-def run(recording: Recording, config: PipelineConfig | None = None, progress: bool = True,
-        windows: Sequence[Sequence[float]] | None = None) -> ProcessResult:
+def run(
+    recording: Recording,
+    config: PipelineConfig | None = None,
+    progress: bool = True,
+    windows: Sequence[Sequence[float]] | None = None,
+) -> ProcessResult:
     """Run the pipeline on one recording (see the module notes).
 
     Parameters
@@ -633,13 +675,22 @@ def run(recording: Recording, config: PipelineConfig | None = None, progress: bo
     pool = ThreadPoolExecutor(1, thread_name_prefix="aetool-crank")
     crank_future = pool.submit(crank_angle, recording, **{**cfg.crank, "chunk_samples": chunk})
     try:
-        return _run_with_crank(recording, cfg, crank_future, progress, versions, history, warn, chunk)
+        return _run_with_crank(
+            recording, cfg, crank_future, progress, versions, history, warn, chunk
+        )
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _mask_gaps(binner: EnergyBinner, gaps: list[tuple[int, int]], ae: Channel, cfg: PipelineConfig,
-               fs: float, dn_settings: Any, warn: list[str]) -> None:
+def _mask_gaps(
+    binner: EnergyBinner,
+    gaps: list[tuple[int, int]],
+    ae: Channel,
+    cfg: PipelineConfig,
+    fs: float,
+    dn_settings: Any,
+    warn: list[str],
+) -> None:
     """Leave the bins of non-finite AE runs out of the angle-domain products, widened by how
     far the high-pass and the wavelet transform carry a sample, and say so."""
     reach = 0
@@ -649,16 +700,25 @@ def _mask_gaps(binner: EnergyBinner, gaps: list[tuple[int, int]], ae: Channel, c
         reach += block_margin(dn_settings.wavelet, dn_settings.level)
     masked = sum(binner.mask_samples(a - reach, b + reach) for a, b in gaps)
     missing = sum(b - a for a, b in gaps)
-    msg = (f"AE channel {ae.name!r}: {missing} non-finite samples in {len(gaps)} run(s) "
-           f"({1e3 * missing / fs:.3g} ms) left out of the angle-domain products: {masked} "
-           f"cycle×angle bins masked")
+    msg = (
+        f"AE channel {ae.name!r}: {missing} non-finite samples in {len(gaps)} run(s) "
+        f"({1e3 * missing / fs:.3g} ms) left out of the angle-domain products: {masked} "
+        f"cycle×angle bins masked"
+    )
     warn.append(msg)
     warnings.warn(msg, stacklevel=3)
 
 
-def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Future, progress: bool,
-                    versions: dict[str, str], history: list[dict[str, Any]], warn: list[str],
-                    chunk: int) -> ProcessResult:
+def _run_with_crank(
+    recording: Recording,
+    cfg: PipelineConfig,
+    crank_future: Future,
+    progress: bool,
+    versions: dict[str, str],
+    history: list[dict[str, Any]],
+    warn: list[str],
+    chunk: int,
+) -> ProcessResult:
     ae: Channel = recording[cfg.channel] if cfg.channel else recording.channel("ae")
     n = ae.n_samples
     fs = ae.fs_hz
@@ -689,8 +749,15 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
 
     stream = source()
     if cfg.highpass.enabled:
-        stream = highpass_blocks(stream, n, fs, cfg.highpass.cutoff_hz, cfg.highpass.order,
-                                 cfg.highpass.zero_phase, core=chunk)
+        stream = highpass_blocks(
+            stream,
+            n,
+            fs,
+            cfg.highpass.cutoff_hz,
+            cfg.highpass.order,
+            cfg.highpass.zero_phase,
+            core=chunk,
+        )
     if cfg.dtype == "float32":
         # after the recursive filter (kept in float64), the wavelet transform and the STFT run in
         # float32: its 24-bit mantissa is finer than a 16-bit ADC's steps, and halves their cost
@@ -719,7 +786,9 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
         sft = make_stft(fs, cfg.stft.nperseg, cfg.stft.hop, cfg.stft.window)
         stft_stream = StftStream(sft, n)
         spectrum = AngleSpectrum(ca, sft, ae.t0_s, cfg.stft.bin_deg, cfg.stft.bands_hz)
-    with progress_bar(total=n, desc=f"process {recording.id}", unit="S", unit_scale=True, enabled=progress) as bar:
+    with progress_bar(
+        total=n, desc=f"process {recording.id}", unit="S", unit_scale=True, enabled=progress
+    ) as bar:
         for start, block in stream:
             binner.add(start, block)
             if stft_stream is not None and spectrum is not None:
@@ -733,21 +802,45 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
                 spectrum.add(p, power)
     if cfg.highpass.enabled:
         sos = design_highpass(cfg.highpass.cutoff_hz, fs, cfg.highpass.order)
-        history.append(history_entry("highpass", {**asdict(cfg.highpass), "channel": ae.name,
-                                                  "lookahead_samples": lookahead_samples(sos), **versions}))
+        history.append(
+            history_entry(
+                "highpass",
+                {
+                    **asdict(cfg.highpass),
+                    "channel": ae.name,
+                    "lookahead_samples": lookahead_samples(sos),
+                    **versions,
+                },
+            )
+        )
     if cfg.denoise.enabled:
-        history.append(history_entry("denoise", {**asdict(cfg.denoise), "channel": ae.name,
-                                                 "block_margin": block_margin(cfg.denoise.wavelet, cfg.denoise.level),
-                                                 "chunk_samples": chunk, **versions}))
+        history.append(
+            history_entry(
+                "denoise",
+                {
+                    **asdict(cfg.denoise),
+                    "channel": ae.name,
+                    "block_margin": block_margin(cfg.denoise.wavelet, cfg.denoise.level),
+                    "chunk_samples": chunk,
+                    **versions,
+                },
+            )
+        )
     if gaps:
         _mask_gaps(binner, gaps, ae, cfg, fs, dn_settings, warn)
     matrix = binner.result(quantity=f"AE RMS ({ae.name})", unit=ae.unit)
-    history.append(history_entry("angle_bins", {"bin_deg": cfg.angle.bin_deg, "channel": ae.name,
-                                                "statistic": "rms", **versions}))
+    history.append(
+        history_entry(
+            "angle_bins",
+            {"bin_deg": cfg.angle.bin_deg, "channel": ae.name, "statistic": "rms", **versions},
+        )
+    )
     stft_products = None
     if spectrum is not None:
         stft_products = spectrum.result(unit=ae.unit)
-        history.append(history_entry("stft", {**asdict(cfg.stft), "scaling": "psd onesided2X", **versions}))
+        history.append(
+            history_entry("stft", {**asdict(cfg.stft), "scaling": "psd onesided2X", **versions})
+        )
     events = detect_events(matrix, cfg.events)
     history.append(history_entry("events", {**asdict(cfg.events), **versions}))
 
@@ -757,45 +850,95 @@ def _run_with_crank(recording: Recording, cfg: PipelineConfig, crank_future: Fut
         warn.append(msg)
         warnings.warn(msg, stacklevel=2)
     pressure, speed, combustion = _angle_channels(recording, ca, cfg, chunk, history, warn)
-    return ProcessResult(recording.id, ca, matrix, events, pressure, speed, stft_products, frac, tuple(warn),
-                         tuple(history), cfg, combustion)
+    return ProcessResult(
+        recording.id,
+        ca,
+        matrix,
+        events,
+        pressure,
+        speed,
+        stft_products,
+        frac,
+        tuple(warn),
+        tuple(history),
+        cfg,
+        combustion,
+    )
 
 
 # ---------------------------------------------------------------------- without AE, combustion
 
 
-def _run_without_ae(recording: Recording, cfg: PipelineConfig, versions: dict[str, str],
-                    history: list[dict[str, Any]], warn: list[str], chunk: int) -> ProcessResult:
+def _run_without_ae(
+    recording: Recording,
+    cfg: PipelineConfig,
+    versions: dict[str, str],
+    history: list[dict[str, Any]],
+    warn: list[str],
+    chunk: int,
+) -> ProcessResult:
     """Encoder (+ pressure) recordings: crank angle, speed, pressure per cycle and the
     combustion analysis; the AE products are skipped with one line saying why."""
     have = ", ".join(f"{c.name} ({c.role})" for c in recording.channels.values())
-    skipped = (f"AE products (RMS per crank angle, STFT, events) skipped: recording {recording.id!r} "
-               f"has no 'ae' channel ({have})",)
+    skipped = (
+        f"AE products (RMS per crank angle, STFT, events) skipped: recording {recording.id!r} "
+        f"has no 'ae' channel ({have})",
+    )
     ca = crank_angle(recording, **{**cfg.crank, "chunk_samples": chunk})
     history.append(history_entry("crank_angle", {**ca.settings, "source": ca.source, **versions}))
     warn.extend(ca.diagnostics.get("warnings", []))
     for w in ca.diagnostics.get("warnings", []):
         warnings.warn(w, stacklevel=2)
     pressure, speed, combustion = _angle_channels(recording, ca, cfg, chunk, history, warn)
-    return ProcessResult(recording.id, ca, None, None, pressure, speed, None, 0.0, tuple(warn), tuple(history),
-                         cfg, combustion, skipped)
+    return ProcessResult(
+        recording.id,
+        ca,
+        None,
+        None,
+        pressure,
+        speed,
+        None,
+        0.0,
+        tuple(warn),
+        tuple(history),
+        cfg,
+        combustion,
+        skipped,
+    )
 
 
-def _angle_channels(recording: Recording, ca: CrankAngle, cfg: PipelineConfig, chunk: int,
-                    history: list[dict[str, Any]], warn: list[str]) -> tuple[CycleMatrix | None, Any, Any]:
+def _angle_channels(
+    recording: Recording,
+    ca: CrankAngle,
+    cfg: PipelineConfig,
+    chunk: int,
+    history: list[dict[str, Any]],
+    warn: list[str],
+) -> tuple[CycleMatrix | None, Any, Any]:
     """The pressure (if any) and the speed on the crank-angle grid, and the combustion
     analysis of the pressure."""
     pressure = None
     if recording.has_role("pressure"):
         pressure = angle_grid(recording.channel("pressure"), ca, cfg.angle.channel_bin_deg, chunk)
-        history.append(history_entry("resample_pressure", {"bin_deg": cfg.angle.channel_bin_deg,
-                                                           "antialias_taps": pressure.attrs["antialias_taps"]}))
+        history.append(
+            history_entry(
+                "resample_pressure",
+                {
+                    "bin_deg": cfg.angle.channel_bin_deg,
+                    "antialias_taps": pressure.attrs["antialias_taps"],
+                },
+            )
+        )
     speed = speed_matrix(ca, cfg.angle.channel_bin_deg)
     return pressure, speed, _combustion(recording, pressure, history, warn)
 
 
-def _combustion(recording: Recording, pressure: CycleMatrix | None, history: list[dict[str, Any]],
-                warn: list[str]) -> Any:
+def _combustion(
+    recording: Recording,
+    pressure: CycleMatrix | None,
+    history: list[dict[str, Any]],
+    warn: list[str],
+) -> Any:
     """Combustion metrics of the pressure per cycle; a pressure that cannot be analysed (a
     voltage without a scale, no compression peak) is a warning, not a failed run."""
     if pressure is None or pressure.n_cycles == 0:
@@ -803,12 +946,23 @@ def _combustion(recording: Recording, pressure: CycleMatrix | None, history: lis
     from aetool.engine.combustion import CombustionSettings, EngineGeometry, analyse_cycles
 
     name = recording.channel("pressure").name
-    engine_table = dict(recording.attrs.get("engine", {}) or {}) if isinstance(recording.attrs, Mapping) else {}
+    engine_table = (
+        dict(recording.attrs.get("engine", {}) or {})
+        if isinstance(recording.attrs, Mapping)
+        else {}
+    )
     try:
         geometry = EngineGeometry.from_table(engine_table)
         settings = CombustionSettings()
-        result = analyse_cycles(pressure.angle_deg, pressure.values, pressure.unit, pressure.cycles, geometry,
-                                settings, name)
+        result = analyse_cycles(
+            pressure.angle_deg,
+            pressure.values,
+            pressure.unit,
+            pressure.cycles,
+            geometry,
+            settings,
+            name,
+        )
     except InputError as exc:
         msg = f"combustion metrics skipped: {exc}"
         warn.append(msg)
@@ -817,7 +971,11 @@ def _combustion(recording: Recording, pressure: CycleMatrix | None, history: lis
     warn.extend(result.warnings)
     for w in result.warnings:
         warnings.warn(w, stacklevel=3)
-    history.append(history_entry("combustion", {**asdict(settings), **asdict(geometry), "model": result.method}))
+    history.append(
+        history_entry(
+            "combustion", {**asdict(settings), **asdict(geometry), "model": result.method}
+        )
+    )
     return result
 
 
@@ -899,10 +1057,12 @@ def process_store(
                 check_name(rec_id, "--id")
                 store.generation(rec_id)  # an unknown id: refused before a cluster starts
         with batch_client(client, workers, scheduler) as c:
-            results, read_generation, trees = process_batch(store_path, ids, cfg, c, retries, progress)
+            results, read_generation, trees = process_batch(
+                store_path, ids, cfg, c, retries, progress
+            )
     else:
         with open_store(store_path) as store:
-            for rec_id in (list(rec_ids) if rec_ids else store.ids):
+            for rec_id in list(rec_ids) if rec_ids else store.ids:
                 check_name(rec_id, "--id")
                 read_generation[rec_id] = store.generation(rec_id)
                 with warnings.catch_warnings(record=True) as caught:
@@ -913,7 +1073,9 @@ def process_store(
                 results.append(result)
         trees = [result.to_tree() for result in results]
     need = sum(tree_nbytes(tree) for tree in trees)  # space reserved before anything is written
-    with transaction(store_path, DEFAULT_WAIT_S if wait_s is None else wait_s, need_bytes=need) as writer:
+    with transaction(
+        store_path, DEFAULT_WAIT_S if wait_s is None else wait_s, need_bytes=need
+    ) as writer:
         for result in results:
             rec_id = result.recording_id
             generation = writer.generation(rec_id)

@@ -42,7 +42,9 @@ def antialias_taps(fs_hz: float, grid_rate_hz: float) -> np.ndarray | None:
     return sps.firwin(max(numtaps, 31), cutoff, fs=fs_hz)
 
 
-def angle_grid(channel: Channel, crank, bin_deg: float = 1.0, chunk_samples: int = 1 << 22) -> CycleMatrix:
+def angle_grid(
+    channel: Channel, crank, bin_deg: float = 1.0, chunk_samples: int = 1 << 22
+) -> CycleMatrix:
     """Values of ``channel`` at the centres of the crank-angle bins of every complete cycle.
 
     Parameters
@@ -76,12 +78,18 @@ def angle_grid(channel: Channel, crank, bin_deg: float = 1.0, chunk_samples: int
         def lowpass(window: np.ndarray, a: int, n: int) -> np.ndarray:
             # odd-symmetric edge extension keeps the level at the channel's ends
             pad_l = 2 * window[0] - window[half:0:-1] if a == 0 else np.empty(0)
-            pad_r = 2 * window[-1] - window[-2 : -half - 2 : -1] if a + window.size == n else np.empty(0)
+            pad_r = (
+                2 * window[-1] - window[-2 : -half - 2 : -1]
+                if a + window.size == n
+                else np.empty(0)
+            )
             ext = np.concatenate((pad_l, window, pad_r))
             y = sps.oaconvolve(ext, taps, mode="same")
             return y[pad_l.size : pad_l.size + window.size]
 
-        stream = overlap_map(stream, channel.n_samples, lowpass, core=chunk_samples, margin=taps.size)
+        stream = overlap_map(
+            stream, channel.n_samples, lowpass, core=chunk_samples, margin=taps.size
+        )
     prev: tuple[float, float] | None = None  # (time, value) of the previous block's last sample
     for start, block in stream:
         tt = channel.t0_s + (start + np.arange(block.size)) / channel.fs_hz
@@ -95,5 +103,12 @@ def angle_grid(channel: Channel, crank, bin_deg: float = 1.0, chunk_samples: int
         prev = (float(tt[-1]), float(block[-1]))
     values = out.reshape(cyc.size, nb)
     attrs = {"antialias_taps": 0 if taps is None else int(taps.size), "grid_rate_hz": grid_rate}
-    return CycleMatrix(values, centres, cyc, channel.role if channel.role != "other" else channel.name,
-                       channel.unit, float(bin_deg), attrs)
+    return CycleMatrix(
+        values,
+        centres,
+        cyc,
+        channel.role if channel.role != "other" else channel.name,
+        channel.unit,
+        float(bin_deg),
+        attrs,
+    )

@@ -34,7 +34,9 @@ from aetool.signal._stream import BlockStream, array_blocks
 from aetool.signal.angle import CycleMatrix, bins_per_cycle
 
 
-def make_stft(fs_hz: float, nperseg: int = 1024, hop: int | None = None, window: str = "hann") -> sps.ShortTimeFFT:
+def make_stft(
+    fs_hz: float, nperseg: int = 1024, hop: int | None = None, window: str = "hann"
+) -> sps.ShortTimeFFT:
     """A ``ShortTimeFFT`` with PSD scaling (one-sided, doubled).
 
     Parameters
@@ -69,7 +71,9 @@ def make_stft(fs_hz: float, nperseg: int = 1024, hop: int | None = None, window:
         raise InputError(f"stft window = {window!r}: {exc}") from None
     # phase_shift=None: no per-segment np.roll (the phase is irrelevant to |S|², and the roll
     # dominated the cost)
-    return sps.ShortTimeFFT(win, hop, float(fs_hz), fft_mode="onesided2X", scale_to="psd", phase_shift=None)
+    return sps.ShortTimeFFT(
+        win, hop, float(fs_hz), fft_mode="onesided2X", scale_to="psd", phase_shift=None
+    )
 
 
 class StftStream:
@@ -91,7 +95,9 @@ class StftStream:
 
     def _compute(self, p0: int, p1: int) -> tuple[np.ndarray, np.ndarray]:
         sft, h, m = self.sft, self.sft.hop, self.sft.m_num
-        first = np.arange(p0, p1) * h - sft.m_num_mid - self.b0  # buffer index of each segment's start
+        first = (
+            np.arange(p0, p1) * h - sft.m_num_mid - self.b0
+        )  # buffer index of each segment's start
         inside = np.flatnonzero((first >= 0) & (first + m <= self.buf.size))
         if inside.size == 0:
             return np.arange(p0, p1), self._stft_power(p0, p1)
@@ -124,7 +130,9 @@ class StftStream:
         from scipy import fft
 
         sft, h, m = self.sft, self.sft.hop, self.sft.m_num
-        frames = np.lib.stride_tricks.sliding_window_view(self.buf[start : start + (count - 1) * h + m], m)[::h]
+        frames = np.lib.stride_tricks.sliding_window_view(
+            self.buf[start : start + (count - 1) * h + m], m
+        )[::h]
         spec = fft.rfft(frames * sft.win.astype(frames.dtype, copy=False), n=sft.mfft, axis=-1)
         power = np.empty((spec.shape[1], spec.shape[0]), dtype=np.float32)
         np.square(spec.real.T, out=power, casting="same_kind")
@@ -183,7 +191,9 @@ class StftStream:
             The blocks added do not sum to ``n_total`` samples.
         """
         if self.b0 + self.buf.size != self.n_total:
-            raise RuntimeError(f"stft: stream gave {self.b0 + self.buf.size} samples, expected {self.n_total}")
+            raise RuntimeError(
+                f"stft: stream gave {self.b0 + self.buf.size} samples, expected {self.n_total}"
+            )
         if self.p_end > self.p_next:
             out = self._compute(self.p_next, self.p_end)
             self.p_next = self.p_end
@@ -191,7 +201,9 @@ class StftStream:
         return np.empty(0, dtype=np.int64), np.empty((self.sft.f.size, 0), dtype=np.float32)
 
 
-def stft_segments(stream: BlockStream, n_total: int, sft: sps.ShortTimeFFT) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def stft_segments(
+    stream: BlockStream, n_total: int, sft: sps.ShortTimeFFT
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Power spectra of every STFT segment of a block stream, in order (see :class:`StftStream`).
 
     Parameters
@@ -270,7 +282,9 @@ class Spectrogram:
         """
         sel = (self.freqs_hz >= f_lo_hz) & (self.freqs_hz <= f_hi_hz)
         if not sel.any():
-            raise InputError(f"band {f_lo_hz:g}–{f_hi_hz:g} Hz: no frequency bin of this spectrogram in it")
+            raise InputError(
+                f"band {f_lo_hz:g}–{f_hi_hz:g} Hz: no frequency bin of this spectrogram in it"
+            )
         df = self.freqs_hz[1] - self.freqs_hz[0]
         return self.power[sel].sum(axis=0, dtype=np.float64) * df
 
@@ -286,8 +300,11 @@ class Spectrogram:
         import pandas as pd
 
         nf, ns = self.power.shape
-        data = {"time_s": np.repeat(self.times_s, nf), "freq_Hz": np.tile(self.freqs_hz, ns),
-                "psd": self.power.T.reshape(-1)}
+        data = {
+            "time_s": np.repeat(self.times_s, nf),
+            "freq_Hz": np.tile(self.freqs_hz, ns),
+            "psd": self.power.T.reshape(-1),
+        }
         if self.angle_deg is not None:
             data["angle_deg"] = np.repeat(self.angle_deg, nf)
         return pd.DataFrame(data)
@@ -320,7 +337,9 @@ class Spectrogram:
         power = self.power
         if axis == "angle":
             if self.angle_deg is None:
-                raise InputError("spectrogram has no crank-angle axis (computed without a crank angle)")
+                raise InputError(
+                    "spectrogram has no crank-angle axis (computed without a crank angle)"
+                )
             ok = np.isfinite(self.angle_deg)
             if ok.sum() < 2:
                 raise InputError(
@@ -338,7 +357,13 @@ class Spectrogram:
         if axis == "angle":
             tdcs = range(math.ceil((x[0] - 360) / 720), math.floor((x[-1] - 360) / 720) + 1)
             for j, k in enumerate(tdcs):
-                ax.axvline(360 + 720 * k, color="w", ls="--", lw=0.7, label="combustion TDC" if j == 0 else None)
+                ax.axvline(
+                    360 + 720 * k,
+                    color="w",
+                    ls="--",
+                    lw=0.7,
+                    label="combustion TDC" if j == 0 else None,
+                )
             if len(tdcs):
                 ax.legend(loc="upper right", fontsize=8)
         ax.set_xlabel(xlabel)
@@ -347,15 +372,26 @@ class Spectrogram:
         return fig
 
     def _repr_html_(self) -> str:
-        rows = [("segments", self.power.shape[1]), ("frequencies", f"{self.power.shape[0]} up to {self.freqs_hz[-1]:g} Hz"),
-                ("window", f"{self.window}, {self.nperseg} samples, hop {self.hop}"),
-                ("time span", f"{self.times_s[0]:.6f}–{self.times_s[-1]:.6f} s")]
+        rows = [
+            ("segments", self.power.shape[1]),
+            ("frequencies", f"{self.power.shape[0]} up to {self.freqs_hz[-1]:g} Hz"),
+            ("window", f"{self.window}, {self.nperseg} samples, hop {self.hop}"),
+            ("time span", f"{self.times_s[0]:.6f}–{self.times_s[-1]:.6f} s"),
+        ]
         body = "".join(f"<tr><th>{k}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows)
         return f"<b>Spectrogram</b><table>{body}</table>"
 
 
-def stft_of_series(values: np.ndarray, fs_hz: float, nperseg: int = 256, hop: int | None = None,
-                   window: str = "hann", t0_s: float = 0.0, unit: str = "", chunk_samples: int = 1 << 22) -> Spectrogram:
+def stft_of_series(
+    values: np.ndarray,
+    fs_hz: float,
+    nperseg: int = 256,
+    hop: int | None = None,
+    window: str = "hann",
+    t0_s: float = 0.0,
+    unit: str = "",
+    chunk_samples: int = 1 << 22,
+) -> Spectrogram:
     """Spectrogram of any uniformly sampled series (AE block, model friction force, ...).
 
     Parameters
@@ -392,11 +428,21 @@ def stft_of_series(values: np.ndarray, fs_hz: float, nperseg: int = 256, hop: in
         ps.append(p)
         pw.append(power)
     p = np.concatenate(ps)
-    return Spectrogram(np.concatenate(pw, axis=1), sft.f, t0_s + p * sft.hop / fs_hz, float(fs_hz),
-                       sft.m_num, sft.hop, window, unit)
+    return Spectrogram(
+        np.concatenate(pw, axis=1),
+        sft.f,
+        t0_s + p * sft.hop / fs_hz,
+        float(fs_hz),
+        sft.m_num,
+        sft.hop,
+        window,
+        unit,
+    )
 
 
-def angle_series_to_time(angle_deg: np.ndarray, values: np.ndarray, rpm: float) -> tuple[np.ndarray, np.ndarray, float]:
+def angle_series_to_time(
+    angle_deg: np.ndarray, values: np.ndarray, rpm: float
+) -> tuple[np.ndarray, np.ndarray, float]:
     """A series sampled uniformly in crank angle at constant ``rpm`` as a time series.
 
     Parameters
@@ -453,8 +499,14 @@ class AngleSpectrum:
         ``[(f_lo, f_hi), ...]`` bands whose energy is kept per cycle.
     """
 
-    def __init__(self, crank: Any, sft: sps.ShortTimeFFT, t0_s: float = 0.0, bin_deg: float = 1.0,
-                 bands_hz: Sequence[Sequence[float]] = ()):
+    def __init__(
+        self,
+        crank: Any,
+        sft: sps.ShortTimeFFT,
+        t0_s: float = 0.0,
+        bin_deg: float = 1.0,
+        bands_hz: Sequence[Sequence[float]] = (),
+    ):
         self.crank = crank
         self.sft = sft
         self.t0 = float(t0_s)
@@ -471,7 +523,9 @@ class AngleSpectrum:
         for lo, hi in self.bands:
             sel = (sft.f >= lo) & (sft.f <= hi)
             if not sel.any():
-                raise InputError(f"stft band {lo:g}–{hi:g} Hz: no frequency bin in it (fs = {sft.fs:g} Hz)")
+                raise InputError(
+                    f"stft band {lo:g}–{hi:g} Hz: no frequency bin in it (fs = {sft.fs:g} Hz)"
+                )
             self.band_sel.append(sel)
         self.df = df
         self.band_sum = np.zeros((len(self.bands), self.nc, self.nb))
@@ -498,7 +552,9 @@ class AngleSpectrum:
         idx = np.flatnonzero(ok)
         th = theta[idx]
         cyc = cyc[idx]
-        k = np.minimum(((th - 720.0 * (cyc + self.c0)) / self.bin_deg).astype(np.int64), self.nb - 1)
+        k = np.minimum(
+            ((th - 720.0 * (cyc + self.c0)) / self.bin_deg).astype(np.int64), self.nb - 1
+        )
         flat = cyc * self.nb + k  # non-decreasing: segments are in time order
         starts = np.flatnonzero(np.concatenate(([True], flat[1:] != flat[:-1])))
         ucell = flat[starts]
@@ -539,18 +595,38 @@ class AngleSpectrum:
         with np.errstate(invalid="ignore", divide="ignore"):
             mean_psd = self.psd_sum / self.psd_count[:, None]
             bands = [
-                CycleMatrix(self.band_sum[b] / self.band_count, centres, np.arange(self.c0, self.c0 + self.nc),
-                            f"band energy {lo / 1e3:g}–{hi / 1e3:g} kHz", f"{unit}²" if unit else "", self.bin_deg,
-                            {"f_lo_Hz": lo, "f_hi_Hz": hi})
+                CycleMatrix(
+                    self.band_sum[b] / self.band_count,
+                    centres,
+                    np.arange(self.c0, self.c0 + self.nc),
+                    f"band energy {lo / 1e3:g}–{hi / 1e3:g} kHz",
+                    f"{unit}²" if unit else "",
+                    self.bin_deg,
+                    {"f_lo_Hz": lo, "f_hi_Hz": hi},
+                )
                 for b, (lo, hi) in enumerate(self.bands)
             ]
-        return {"angle_deg": centres, "freqs_hz": self.sft.f, "mean_psd": mean_psd, "segments_per_bin": self.psd_count,
-                "bands": bands}
+        return {
+            "angle_deg": centres,
+            "freqs_hz": self.sft.f,
+            "mean_psd": mean_psd,
+            "segments_per_bin": self.psd_count,
+            "bands": bands,
+        }
 
 
-def stft_recording(recording: Recording, channel: str | None = None, crank: Any = None, start_s: float | None = None,
-                   stop_s: float | None = None, nperseg: int = 1024, hop: int | None = None, window: str = "hann",
-                   chunk_samples: int = 1 << 22, with_angle: bool = True) -> Spectrogram:
+def stft_recording(
+    recording: Recording,
+    channel: str | None = None,
+    crank: Any = None,
+    start_s: float | None = None,
+    stop_s: float | None = None,
+    nperseg: int = 1024,
+    hop: int | None = None,
+    window: str = "hann",
+    chunk_samples: int = 1 << 22,
+    with_angle: bool = True,
+) -> Spectrogram:
     """Spectrogram of a channel (default the AE channel) over ``[start_s, stop_s)``.
 
     The segment times are mapped to crank angle when ``crank`` is given, or, with
@@ -610,5 +686,6 @@ def stft_recording(recording: Recording, channel: str | None = None, crank: Any 
 
         ca = crank_angle(recording)
     angle = None if ca is None else ca.angle_at(t)
-    return Spectrogram(np.concatenate(pw, axis=1), sft.f, t, ch.fs_hz, sft.m_num, sft.hop, window, ch.unit, angle)
-
+    return Spectrogram(
+        np.concatenate(pw, axis=1), sft.f, t, ch.fs_hz, sft.m_num, sft.hop, window, ch.unit, angle
+    )

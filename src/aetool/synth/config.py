@@ -80,16 +80,26 @@ class EventSpec:
         table = f"synth event {self.name!r}"
         check_keys(self, table, EVENT_KEYS)
         if not self.decay_s > self.rise_s:
-            raise setting_error("", table, "decay_s", self.decay_s, f"expected > rise_s = {self.rise_s} s")
+            raise setting_error(
+                "", table, "decay_s", self.decay_s, f"expected > rise_s = {self.rise_s} s"
+            )
 
 
 #: the two events of Li et al. (2017) Fig. 19: the strong AE peak at combustion TDC and the
 #: minor asperity-friction peak in 375–385°
 DEFAULT_EVENTS: tuple[EventSpec, ...] = (
-    EventSpec("contact", 361.0, 0.40, rise_s=30e-6, decay_s=200e-6, jitter_deg=0.2,
-              scaling="pressure"),
-    EventSpec("asperity", 380.0, 0.15, rise_s=20e-6, decay_s=120e-6, jitter_deg=0.3,
-              scaling="pressure_speed"),
+    EventSpec(
+        "contact", 361.0, 0.40, rise_s=30e-6, decay_s=200e-6, jitter_deg=0.2, scaling="pressure"
+    ),
+    EventSpec(
+        "asperity",
+        380.0,
+        0.15,
+        rise_s=20e-6,
+        decay_s=120e-6,
+        jitter_deg=0.3,
+        scaling="pressure_speed",
+    ),
 )
 
 
@@ -141,8 +151,12 @@ SYNTH_KEYS: tuple[Key, ...] = (
     _n("pressure_offset_V", -10.0, 10.0),
 )
 #: simulator field → ``[crank]`` key of the wheel it draws
-WHEEL_FIELDS = {"wheel_teeth": "teeth", "wheel_missing": "missing", "tdc_offset_deg": "tdc_offset_deg",
-                "cam_edge_deg": "cam_angle_deg"}
+WHEEL_FIELDS = {
+    "wheel_teeth": "teeth",
+    "wheel_missing": "missing",
+    "tdc_offset_deg": "tdc_offset_deg",
+    "cam_edge_deg": "cam_angle_deg",
+}
 
 
 @dataclass(frozen=True)
@@ -313,34 +327,63 @@ class SynthConfig:
         try:
             wheel = self.wheel
         except InputError as exc:
-            raise InputError(f"synth wheel ({', '.join(f'{k} = {getattr(self, k)!r}' for k in WHEEL_FIELDS)}): "
-                             f"{exc}") from None
-        if not isinstance(self.events, tuple) or not all(isinstance(e, EventSpec) for e in self.events):
+            raise InputError(
+                f"synth wheel ({', '.join(f'{k} = {getattr(self, k)!r}' for k in WHEEL_FIELDS)}): "
+                f"{exc}"
+            ) from None
+        if not isinstance(self.events, tuple) or not all(
+            isinstance(e, EventSpec) for e in self.events
+        ):
             raise setting_error("", "synth", "events", self.events, "expected a tuple of EventSpec")
         names = [e.name for e in self.events]
         if len(set(names)) != len(names):
             raise setting_error("", "synth", "events", names, "expected unique event names")
         if not self.slap_modes_hz or max(self.slap_modes_hz) >= self.fs_hz / 2:
-            raise setting_error("", "synth", "slap_modes_hz", self.slap_modes_hz,
-                                f"expected one or more frequencies 10 Hz – fs/2 ({self.fs_hz / 2:g} Hz)")
+            raise setting_error(
+                "",
+                "synth",
+                "slap_modes_hz",
+                self.slap_modes_hz,
+                f"expected one or more frequencies 10 Hz – fs/2 ({self.fs_hz / 2:g} Hz)",
+            )
         for key in ("pressure_fs_hz", "speed_fs_hz"):
             if getattr(self, key) > self.fs_hz:
-                raise setting_error("", "synth", key, getattr(self, key), f"expected 100 Hz – fs_hz ({self.fs_hz:g} Hz)")
+                raise setting_error(
+                    "",
+                    "synth",
+                    key,
+                    getattr(self, key),
+                    f"expected 100 Hz – fs_hz ({self.fs_hz:g} Hz)",
+                )
         present = wheel.teeth_per_gap
         if self.weak_tooth is not None and not self.weak_tooth < present:
-            raise setting_error("", "synth", "weak_tooth", self.weak_tooth,
-                                f"expected a tooth index 0–{present - 1} (0 = first tooth after the gap) or None")
+            raise setting_error(
+                "",
+                "synth",
+                "weak_tooth",
+                self.weak_tooth,
+                f"expected a tooth index 0–{present - 1} (0 = first tooth after the gap) or None",
+            )
         # the speed channel is an int16 at 0.125 rpm/LSB: keep the whole run inside it
         end_rpm = self.rpm + self.ramp_rpm_per_s * self.cycles * 120.0 / self.rpm
         if not 100 <= end_rpm <= 4000:
-            raise setting_error("", "synth", "ramp_rpm_per_s", self.ramp_rpm_per_s,
-                                f"expected a ramp that keeps the speed in 100–4000 rpm (ends near {end_rpm:.0f} rpm)")
+            raise setting_error(
+                "",
+                "synth",
+                "ramp_rpm_per_s",
+                self.ramp_rpm_per_s,
+                f"expected a ramp that keeps the speed in 100–4000 rpm (ends near {end_rpm:.0f} rpm)",
+            )
 
     @property
     def wheel(self) -> Wheel:
         """The crank wheel drawn, as the channel map's ``[crank]`` table gives it."""
-        return Wheel(teeth=self.wheel_teeth, missing=self.wheel_missing, tdc_offset_deg=self.tdc_offset_deg,
-                     cam_angle_deg=self.cam_edge_deg)
+        return Wheel(
+            teeth=self.wheel_teeth,
+            missing=self.wheel_missing,
+            tdc_offset_deg=self.tdc_offset_deg,
+            cam_angle_deg=self.cam_edge_deg,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (events as a list of tables).

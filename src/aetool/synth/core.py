@@ -163,8 +163,9 @@ def _memory(name: str, n: int) -> NDArray:
 
 def _memmap_allocator(folder: Path) -> Allocator:
     def alloc(name: str, n: int) -> NDArray:
-        return np.lib.format.open_memmap(folder / f"{name}.npy", mode="w+", dtype=np.int16,
-                                         shape=(n,))
+        return np.lib.format.open_memmap(
+            folder / f"{name}.npy", mode="w+", dtype=np.int16, shape=(n,)
+        )
 
     return alloc
 
@@ -213,8 +214,9 @@ def synthesize(
 
 
 class _Synth:
-    def __init__(self, cfg: SynthConfig, single_rate: bool, scratch: Path | None,
-                 progress: bool) -> None:
+    def __init__(
+        self, cfg: SynthConfig, single_rate: bool, scratch: Path | None, progress: bool
+    ) -> None:
         self.cfg = cfg
         self.single_rate = single_rate
         self.alloc: Allocator = _memmap_allocator(Path(scratch)) if scratch else _memory
@@ -225,10 +227,16 @@ class _Synth:
             start = float(setup.uniform(0.0, CYCLE))
         self.start_deg = float(start)
         self.setup_rng = setup
-        self.shape = engine.speed_shape(cfg.rpm, cfg.torque_Nm, cfg.flywheel_inertia_kgm2,
-                                        cfg.piston_mass_kg, cfg.speed_fluctuation)
-        self.motion = CrankMotion(self.shape.theta_deg, self.shape.ratio, cfg.rpm,
-                                  cfg.ramp_rpm_per_s, self.start_deg)
+        self.shape = engine.speed_shape(
+            cfg.rpm,
+            cfg.torque_Nm,
+            cfg.flywheel_inertia_kgm2,
+            cfg.piston_mass_kg,
+            cfg.speed_fluctuation,
+        )
+        self.motion = CrankMotion(
+            self.shape.theta_deg, self.shape.ratio, cfg.rpm, cfg.ramp_rpm_per_s, self.start_deg
+        )
         # cycle 0 holds the start; complete cycles follow, then the tail
         self.first_full = 0 if self.start_deg == 0.0 else 1
         self.end_deg = CYCLE * (self.first_full + cfg.cycles) + cfg.tail_deg
@@ -272,8 +280,12 @@ class _Synth:
         for ie, ev in enumerate(cfg.events):
             factor = self._event_amplitude_factor(ev.scaling, ev.angle_deg)
             nominal_amp = ev.amplitude_V * factor
-            rows: dict[str, list[float]] = {"cycles": [], "per_cycle_deg": [], "per_cycle_t_s": [],
-                    "per_cycle_amplitude_V": []}
+            rows: dict[str, list[float]] = {
+                "cycles": [],
+                "per_cycle_deg": [],
+                "per_cycle_t_s": [],
+                "per_cycle_amplitude_V": [],
+            }
             for k in self._cycle_range():
                 jitter = float(rng.normal(0.0, ev.jitter_deg)) if ev.jitter_deg > 0 else 0.0
                 amp = nominal_amp * max(0.1, 1.0 + ev.amplitude_jitter * float(rng.normal()))
@@ -282,24 +294,36 @@ class _Synth:
                 if not (0.0 < t_peak < self.duration_s):
                     continue
                 t0 = t_peak - burst_envelope_peak(ev.rise_s, ev.decay_s)
-                transients.append(Transient(t0, 12.0 * ev.decay_s, "burst", amp, t_peak,
-                                            ev.rise_s, ev.decay_s, (_S_BURST, ie, k)))
+                transients.append(
+                    Transient(
+                        t0,
+                        12.0 * ev.decay_s,
+                        "burst",
+                        amp,
+                        t_peak,
+                        ev.rise_s,
+                        ev.decay_s,
+                        (_S_BURST, ie, k),
+                    )
+                )
                 rows["cycles"].append(k)
                 rows["per_cycle_deg"].append(round(theta - CYCLE * k, 6))
                 rows["per_cycle_t_s"].append(round(t_peak, 10))
                 rows["per_cycle_amplitude_V"].append(round(amp, 6))
             per = rows["per_cycle_deg"]
-            truth.append({
-                "name": ev.name,
-                "nominal_deg": ev.angle_deg,
-                "mean_deg": round(float(np.mean(per)), 6) if per else None,
-                "amplitude_V": round(nominal_amp, 6),
-                "rise_s": ev.rise_s,
-                "decay_s": ev.decay_s,
-                "jitter_deg": ev.jitter_deg,
-                "scaling": ev.scaling,
-                **rows,
-            })
+            truth.append(
+                {
+                    "name": ev.name,
+                    "nominal_deg": ev.angle_deg,
+                    "mean_deg": round(float(np.mean(per)), 6) if per else None,
+                    "amplitude_V": round(nominal_amp, 6),
+                    "rise_s": ev.rise_s,
+                    "decay_s": ev.decay_s,
+                    "jitter_deg": ev.jitter_deg,
+                    "scaling": ev.scaling,
+                    **rows,
+                }
+            )
         return transients, truth
 
     def _slaps(self) -> tuple[list[Transient], dict[str, Any]]:
@@ -323,8 +347,10 @@ class _Synth:
         # so it hits the liner at v = Ḟt²/(2m) with t = (6mc/Ḟ)^(1/3), i.e. v ∝ Ḟ^(1/3); the
         # ringing amplitude is taken ∝ impact velocity
         amps = cfg.slap_V * np.cbrt(rate / ref_rate.max())
-        weights = np.array(SLAP_MODE_WEIGHTS[: len(cfg.slap_modes_hz)]
-                           + (0.35,) * max(0, len(cfg.slap_modes_hz) - len(SLAP_MODE_WEIGHTS)))
+        weights = np.array(
+            SLAP_MODE_WEIGHTS[: len(cfg.slap_modes_hz)]
+            + (0.35,) * max(0, len(cfg.slap_modes_hz) - len(SLAP_MODE_WEIGHTS))
+        )
         weights = weights / weights.sum()
         ring_s = 8.0 / (cfg.slap_damping * 2 * np.pi * min(cfg.slap_modes_hz))
         out = []
@@ -334,8 +360,11 @@ class _Synth:
                 if math.isfinite(t0) and t0 < self.duration_s and t0 + ring_s > 0:
                     out.append(Transient(t0, ring_s, "ring", float(amp)))
         self.slap_weights = weights
-        return out, {"angles_deg": np.round(ang, 4).tolist(),
-                     "amplitude_V": np.round(amps, 6).tolist(), "modes_hz": list(cfg.slap_modes_hz)}
+        return out, {
+            "angles_deg": np.round(ang, 4).tolist(),
+            "amplitude_V": np.round(amps, 6).tolist(),
+            "modes_hz": list(cfg.slap_modes_hz),
+        }
 
     def _overrange(self, avoid: list[Transient]) -> list[Transient]:
         """Spurious bursts that clip the ADC, placed away from the configured events."""
@@ -348,8 +377,18 @@ class _Synth:
             t = float(rng.uniform(0.0, self.duration_s))
             if any(abs(t - e.t_peak_s) < 3e-3 for e in avoid + out):
                 continue
-            out.append(Transient(t - burst_envelope_peak(20e-6, 150e-6), 12 * 150e-6, "burst",
-                                 cfg.overrange_V, t, 20e-6, 150e-6, (_S_BURST, 999, len(out))))
+            out.append(
+                Transient(
+                    t - burst_envelope_peak(20e-6, 150e-6),
+                    12 * 150e-6,
+                    "burst",
+                    cfg.overrange_V,
+                    t,
+                    20e-6,
+                    150e-6,
+                    (_S_BURST, 999, len(out)),
+                )
+            )
         return out
 
     # ------------------------------------------------------------------ channels
@@ -361,8 +400,10 @@ class _Synth:
         pink = PinkNoise(np.random.default_rng([cfg.seed, _S_PINK]))
         friction = BandNoise(np.random.default_rng([cfg.seed, _S_FRICTION]), fs, 100e3, 400e3)
         mains_rng = np.random.default_rng([cfg.seed, _S_MAINS])
-        mains = [(h, cfg.mains_V * a, float(mains_rng.uniform(0, 2 * np.pi)))
-                 for h, a in ((1, 1.0), (3, 0.3), (5, 0.15))]
+        mains = [
+            (h, cfg.mains_V * a, float(mains_rng.uniform(0, 2 * np.pi)))
+            for h, a in ((1, 1.0), (3, 0.3), (5, 0.15))
+        ]
         lsb = cfg.adc_full_scale_V / 32768.0
         starts = np.array([tr.t0_s for tr in transients])
         ends = np.array([tr.t0_s + tr.duration_s for tr in transients])
@@ -390,14 +431,21 @@ class _Synth:
                 if tr.kind == "burst":
                     v[a - n0 : b - n0] += burst_waveform(tr, ts, fs, cfg.seed)
                 else:
-                    v[a - n0 : b - n0] += ring_waveform(tr, ts, cfg.slap_modes_hz,
-                                                        cfg.slap_damping, self.slap_weights)
+                    v[a - n0 : b - n0] += ring_waveform(
+                        tr, ts, cfg.slap_modes_hz, cfg.slap_damping, self.slap_weights
+                    )
             out[n0:n1], c = quantize(v, lsb)
             clipped += c
         return out, clipped
 
-    def _marker(self, name: str, stream: int, level: Callable[[NDArray, NDArray], NDArray],
-                bar: Any, spikes: bool = False) -> NDArray:
+    def _marker(
+        self,
+        name: str,
+        stream: int,
+        level: Callable[[NDArray, NDArray], NDArray],
+        bar: Any,
+        spikes: bool = False,
+    ) -> NDArray:
         cfg = self.cfg
         rng = np.random.default_rng([cfg.seed, stream])
         spike_rng = np.random.default_rng([cfg.seed, _S_SPIKES])
@@ -415,9 +463,13 @@ class _Synth:
             out[n0:n1], _ = quantize(v, LSB_MARKER_V)
         return out
 
-    def _encoder(self, all_teeth: Callable[[NDArray, NDArray], NDArray],
-                 weak: Callable[[NDArray, NDArray], NDArray] | None, first_edge: float,
-                 bar: Any) -> tuple[NDArray, list[float]]:
+    def _encoder(
+        self,
+        all_teeth: Callable[[NDArray, NDArray], NDArray],
+        weak: Callable[[NDArray, NDArray], NDArray] | None,
+        first_edge: float,
+        bar: Any,
+    ) -> tuple[NDArray, list[float]]:
         """The crank-wheel pickup with its impairments (see :class:`SynthConfig`): amplitude
         modulation along the revolution, a weak tooth, a VR sensor's speed-proportional
         bipolar output, reversed polarity, glitch pulses, hum, spikes and noise."""
@@ -514,8 +566,7 @@ class _Synth:
         if self.show_progress:
             from aetool.progress import progress
 
-            bar = progress(total=self.n * (1 + n_marker), desc="synth", unit="sa",
-                           unit_scale=True)
+            bar = progress(total=self.n * (1 + n_marker), desc="synth", unit="sa", unit_scale=True)
         ae, clipped = self._ae(events + slaps + over, bar) if cfg.ae else (None, 0)
         pitch = 360.0 / cfg.wheel_teeth
         present = np.ones(cfg.wheel_teeth, dtype=bool)
@@ -525,16 +576,33 @@ class _Synth:
         width = cfg.tooth_duty * pitch
 
         def teeth(theta: NDArray, w: NDArray) -> NDArray:
-            return pulse_train_level(theta, w, 360.0, first_edge, pitch, width, present,
-                                     cfg.encoder_rise_s)
+            return pulse_train_level(
+                theta, w, 360.0, first_edge, pitch, width, present, cfg.encoder_rise_s
+            )
 
         def cam(theta: NDArray, w: NDArray) -> NDArray:
-            return pulse_train_level(theta, w, CYCLE, cfg.cam_edge_deg, CYCLE, cfg.cam_width_deg,
-                                     np.ones(1, dtype=bool), cfg.encoder_rise_s)
+            return pulse_train_level(
+                theta,
+                w,
+                CYCLE,
+                cfg.cam_edge_deg,
+                CYCLE,
+                cfg.cam_width_deg,
+                np.ones(1, dtype=bool),
+                cfg.encoder_rise_s,
+            )
 
         def tdc(theta: NDArray, w: NDArray) -> NDArray:
-            return pulse_train_level(theta, w, 360.0, first_edge, 360.0, width,
-                                     np.ones(1, dtype=bool), cfg.encoder_rise_s)
+            return pulse_train_level(
+                theta,
+                w,
+                360.0,
+                first_edge,
+                360.0,
+                width,
+                np.ones(1, dtype=bool),
+                cfg.encoder_rise_s,
+            )
 
         weak = None
         weak_deg = None
@@ -544,8 +612,9 @@ class _Synth:
             weak_deg = (first_edge + cfg.weak_tooth * pitch) % 360.0
 
             def weak(theta: NDArray, w: NDArray) -> NDArray:
-                return pulse_train_level(theta, w, 360.0, first_edge, pitch, width, only,
-                                         cfg.encoder_rise_s)
+                return pulse_train_level(
+                    theta, w, 360.0, first_edge, pitch, width, only, cfg.encoder_rise_s
+                )
 
         fs = cfg.fs_hz
         p_fs = fs if self.single_rate else cfg.pressure_fs_hz
@@ -555,16 +624,16 @@ class _Synth:
         signals = [Signal("AE", ae, fs, "V", lsb_ae)] if ae is not None else []
         signals.append(Signal("Encoder", encoder, fs, "V", LSB_MARKER_V))
         if cfg.wheel_missing == 0:
-            signals.append(Signal("TDC", self._marker("TDC", _S_TDC, tdc, bar), fs, "V",
-                                  LSB_MARKER_V))
-        signals.append(Signal("Cam", self._marker("Cam", _S_CAM, cam, bar), fs, "V",
-                              LSB_MARKER_V))
+            signals.append(
+                Signal("TDC", self._marker("TDC", _S_TDC, tdc, bar), fs, "V", LSB_MARKER_V)
+            )
+        signals.append(Signal("Cam", self._marker("Cam", _S_CAM, cam, bar), fs, "V", LSB_MARKER_V))
         if cfg.pressure_V_per_bar is None:
-            signals.append(Signal("Pressure", self._pressure(p_fs, bar), p_fs, "bar",
-                                  LSB_PRESSURE_BAR))
+            signals.append(
+                Signal("Pressure", self._pressure(p_fs, bar), p_fs, "bar", LSB_PRESSURE_BAR)
+            )
         else:
-            signals.append(Signal("Pressure", self._pressure(p_fs, bar), p_fs, "V",
-                                  LSB_PRESSURE_V))
+            signals.append(Signal("Pressure", self._pressure(p_fs, bar), p_fs, "V", LSB_PRESSURE_V))
         signals.append(Signal("Speed", self._speed(s_fs), s_fs, "rpm", LSB_SPEED_RPM))
         if bar is not None:
             bar.close()
@@ -575,24 +644,41 @@ class _Synth:
             "tooth_amplitude_modulation": cfg.tooth_amplitude_modulation,
             "weak_tooth": cfg.weak_tooth,
             "weak_tooth_edge_deg": weak_deg,
-            "weak_tooth_amplitude": cfg.weak_tooth_amplitude if cfg.weak_tooth is not None else None,
+            "weak_tooth_amplitude": cfg.weak_tooth_amplitude
+            if cfg.weak_tooth is not None
+            else None,
             "glitch_times_s": glitches,
             "glitch_width_s": cfg.encoder_glitch_width_s,
             "noise_V": cfg.encoder_noise_V,
             "hum_V": cfg.encoder_hum_V,
         }
         truth["pressure"]["sensor"] = (
-            {"unit": "bar"} if cfg.pressure_V_per_bar is None else
-            {"unit": "V", "V_per_bar": cfg.pressure_V_per_bar, "offset_V": cfg.pressure_offset_V})
+            {"unit": "bar"}
+            if cfg.pressure_V_per_bar is None
+            else {
+                "unit": "V",
+                "V_per_bar": cfg.pressure_V_per_bar,
+                "offset_V": cfg.pressure_offset_V,
+            }
+        )
         truth["ae"] = cfg.ae
         return SynthResult(cfg, signals, truth, channel_map_toml(cfg, signals), self.motion)
 
-    def _truth(self, events: list[dict[str, Any]], slaps: dict[str, Any], clipped: int,
-               first_edge: float, signals: list[Signal]) -> dict[str, Any]:
+    def _truth(
+        self,
+        events: list[dict[str, Any]],
+        slaps: dict[str, Any],
+        clipped: int,
+        first_edge: float,
+        signals: list[Signal],
+    ) -> dict[str, Any]:
         cfg = self.cfg
         m = self.motion
-        grid = np.arange(math.ceil(self.start_deg / TABLE_STEP_DEG) * TABLE_STEP_DEG,
-                         float(m.angle_deg(self.duration_s)), TABLE_STEP_DEG)
+        grid = np.arange(
+            math.ceil(self.start_deg / TABLE_STEP_DEG) * TABLE_STEP_DEG,
+            float(m.angle_deg(self.duration_s)),
+            TABLE_STEP_DEG,
+        )
         grid = np.concatenate([[self.start_deg], grid[grid > self.start_deg]])
         t_grid = m.time_s(grid)
         grid = np.append(grid, float(m.angle_deg(self.duration_s)))
@@ -601,8 +687,11 @@ class _Synth:
             {"cycle": k, "theta_deg": CYCLE * k, "t_s": round(float(m.time_s(CYCLE * k)), 10)}
             for k in range(1, int(grid[-1] // CYCLE) + 1)
         ]
-        full = [k for k in self._cycle_range()
-                if CYCLE * k >= self.start_deg and CYCLE * (k + 1) <= grid[-1]]
+        full = [
+            k
+            for k in self._cycle_range()
+            if CYCLE * k >= self.start_deg and CYCLE * (k + 1) <= grid[-1]
+        ]
         end_deg = float(grid[-1])
         shape = self.shape
         trace = self.pressure_trace
@@ -652,15 +741,27 @@ class _Synth:
             "slaps": slaps,
             "clipping_fraction": clipped / self.n,
             "channels": [
-                {"name": s.name, "fs_hz": s.fs_hz, "unit": s.unit, "scale": s.scale,
-                 "samples": len(s.data)} for s in signals
+                {
+                    "name": s.name,
+                    "fs_hz": s.fs_hz,
+                    "unit": s.unit,
+                    "scale": s.scale,
+                    "samples": len(s.data),
+                }
+                for s in signals
             ],
             "config": cfg.to_dict(),
         }
 
 
-_ROLE = {"AE": "ae", "Encoder": "encoder", "TDC": "tdc", "Cam": "cam", "Pressure": "pressure",
-         "Speed": "speed"}
+_ROLE = {
+    "AE": "ae",
+    "Encoder": "encoder",
+    "TDC": "tdc",
+    "Cam": "cam",
+    "Pressure": "pressure",
+    "Speed": "speed",
+}
 
 
 def channel_map_toml(
@@ -711,8 +812,14 @@ def channel_map_toml(
         if sig.name == "Pressure" and sig.unit == "V" and cfg.pressure_V_per_bar:
             # the sensor's gain is known (calibration sheet), its offset is not: V → bar by
             # the gain alone, the absolute level is pegged in processing
-            lines.append(f"# pressure sensor {cfg.pressure_V_per_bar:g} V/bar; offset unknown (pegged)")
-            scale, offset, unit = scale / cfg.pressure_V_per_bar, offset / cfg.pressure_V_per_bar, "bar"
+            lines.append(
+                f"# pressure sensor {cfg.pressure_V_per_bar:g} V/bar; offset unknown (pegged)"
+            )
+            scale, offset, unit = (
+                scale / cfg.pressure_V_per_bar,
+                offset / cfg.pressure_V_per_bar,
+                "bar",
+            )
         lines.append(f"[channels.{role}]")
         lines.append(f"source = {src}" if isinstance(src, int) else f'source = "{src}"')
         lines.append(f'unit = "{unit}"')

@@ -122,4 +122,6 @@ class CrankMotion:
         disc = self.omega0**2 + 2.0 * self.alpha * x
         with np.errstate(invalid="ignore"):
             # the stable root of ½αt² + ω0 t − x = 0 (no cancellation when α → 0)
-            return np.where(disc >= 0, 2.0 * x / (self.omega0 + np.sqrt(np.maximum(disc, 0))), math.nan)
+            return np.where(
+                disc >= 0, 2.0 * x / (self.omega0 + np.sqrt(np.maximum(disc, 0))), math.nan
+            )

@@ -66,8 +66,12 @@ def cylinder_pressure(rpm: float, torque_Nm: float) -> tuple[CylinderPressure, f
     ``W(Q) = W(0) + Q·(W(Q1) − W(0))/Q1`` and the calibration is exact with two traces.
     """
     model = SingleZoneModel(
-        bore_m=BORE_M, stroke_m=STROKE_M, conrod_m=CONROD_M,
-        compression_ratio=COMPRESSION_RATIO, rpm=float(rpm), peak_Pa=1.0,
+        bore_m=BORE_M,
+        stroke_m=STROKE_M,
+        conrod_m=CONROD_M,
+        compression_ratio=COMPRESSION_RATIO,
+        rpm=float(rpm),
+        peak_Pa=1.0,
     )
     target = 4.0 * math.pi * (float(torque_Nm) + friction_torque_Nm(rpm))
     q1 = 1000.0

@@ -83,16 +83,16 @@ def smooth_step(distance_deg: NDArray, speed_deg_s: NDArray, rise_s: float) -> N
 def _bandpass(fs_hz: float, lo_hz: float, hi_hz: float, order: int) -> tuple[NDArray, float]:
     hi_hz = min(hi_hz, 0.45 * fs_hz)  # the band shrinks under Nyquist at low sample rates
     lo_hz = min(lo_hz, 0.5 * hi_hz)
-    sos = sps.butter(order, [lo_hz, hi_hz], btype="bandpass", fs=fs_hz,
-                     output="sos")
+    sos = sps.butter(order, [lo_hz, hi_hz], btype="bandpass", fs=fs_hz, output="sos")
     return sos, _noise_gain(None, sos=sos)  # type: ignore[arg-type]
 
 
 class BandNoise:
     """Gaussian noise band-passed by a Butterworth filter, unit RMS, continuous over blocks."""
 
-    def __init__(self, rng: np.random.Generator, fs_hz: float, lo_hz: float, hi_hz: float,
-                 order: int = 4) -> None:
+    def __init__(
+        self, rng: np.random.Generator, fs_hz: float, lo_hz: float, hi_hz: float, order: int = 4
+    ) -> None:
         self.rng = rng
         self.sos, self.gain = _bandpass(float(fs_hz), float(lo_hz), float(hi_hz), order)
         self.zi = np.zeros((self.sos.shape[0], 2))
@@ -221,13 +221,15 @@ def burst_waveform(tr: Transient, t_s: NDArray, fs_hz: float, base_seed: int) ->
     noise = band(n_full)
     idx = np.clip(np.rint(tau * fs_hz).astype(np.int64), 0, n_full - 1)
     carrier = 0.995 * tones + 0.1 * noise[idx]
-    env = burst_envelope(t_s - (tr.t_peak_s - burst_envelope_peak(tr.rise_s, tr.decay_s)),
-                         tr.rise_s, tr.decay_s)
+    env = burst_envelope(
+        t_s - (tr.t_peak_s - burst_envelope_peak(tr.rise_s, tr.decay_s)), tr.rise_s, tr.decay_s
+    )
     return tr.amplitude_V * env * carrier
 
 
-def ring_waveform(tr: Transient, t_s: NDArray, modes_hz: tuple[float, ...], damping: float,
-                  weights: NDArray) -> NDArray:
+def ring_waveform(
+    tr: Transient, t_s: NDArray, modes_hz: tuple[float, ...], damping: float, weights: NDArray
+) -> NDArray:
     """Liner ringing after a piston slap: damped modes starting at the impact, t ≥ t0.
 
     An impulse on a lightly damped structure: ``Σ a_m e^{−ζ ω_m τ} sin(ω_m √(1−ζ²) τ)``;
@@ -308,7 +310,11 @@ def pulse_train_level(
     k = np.minimum(k, n - 1)
     f = phi - k * pitch_deg
     pres = present.astype(float)
-    cur = pres[k] * smooth_step(f, speed_deg_s, rise_s) * smooth_step(width_deg - f, speed_deg_s, rise_s)
+    cur = (
+        pres[k]
+        * smooth_step(f, speed_deg_s, rise_s)
+        * smooth_step(width_deg - f, speed_deg_s, rise_s)
+    )
     nxt = pres[(k + 1) % n] * smooth_step(f - pitch_deg, speed_deg_s, rise_s)
     prv = pres[(k - 1) % n] * smooth_step(width_deg - pitch_deg - f, speed_deg_s, rise_s)
     # a single pulse (n = 1) is its own neighbour: the three terms then cover one period

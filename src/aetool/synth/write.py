@@ -88,8 +88,9 @@ def _measure_scaling(
     n = min(_PROBE, len(sig.data))
     raw = _first_samples(reader, header, ch.name, n)
     if raw.size != n:
-        raise FormatError(f"{header.path}: channel {ch.name!r} read back {raw.size} samples, "
-                          f"expected {n}")
+        raise FormatError(
+            f"{header.path}: channel {ch.name!r} read back {raw.size} samples, expected {n}"
+        )
     got = raw.astype(float) * ch.scale + ch.offset
     want = np.asarray(sig.data[:n], dtype=float) * sig.scale + sig.offset
     if np.array_equal(raw, np.asarray(sig.data[:n])):
@@ -156,8 +157,9 @@ def write_recording(result: SynthResult, path: Path, fmt: str) -> list[Path]:
     path = Path(path)
     reader = get_reader(fmt)
     if not reader.writable:
-        raise InputError(f"format {fmt!r} cannot be written (writable formats write with aetool "
-                         "synth --format)")
+        raise InputError(
+            f"format {fmt!r} cannot be written (writable formats write with aetool synth --format)"
+        )
     if not path.suffix and reader.extensions:
         path = path.with_name(path.name + reader.extensions[0])
     folder = path.parent

@@ -196,8 +196,9 @@ def load_run(path: str | Path, model: str | None = None) -> ModelRun:
         op = _case_op(p, text)
         case_name = _text(h5.attrs.get("case_name", p.stem))
         try:
-            slaps = tuple(float(a) for a in json.loads(
-                _text(g.attrs.get("setting_liner_impacts_deg", "[]"))))
+            slaps = tuple(
+                float(a) for a in json.loads(_text(g.attrs.get("setting_liner_impacts_deg", "[]")))
+            )
         except (ValueError, TypeError):
             slaps = ()
     crank = series.pop("crank_deg")

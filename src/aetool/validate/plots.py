@@ -87,8 +87,13 @@ def comparison_figure(result: Any, ax: Any = None, margin_deg: float | None = No
     handles.append(ax.axvline(360.0, color="k", ls=":", lw=0.8, label="combustion TDC (360°)"))
     slaps = [a for a in run.slap_deg if lo <= a <= hi]
     for j, a in enumerate(slaps):
-        line = ax.axvline(a, color="C7", ls="--", lw=0.9,
-                          label="piston slap impact (liner model)" if j == 0 else None)
+        line = ax.axvline(
+            a,
+            color="C7",
+            ls="--",
+            lw=0.9,
+            label="piston slap impact (liner model)" if j == 0 else None,
+        )
         if j == 0:
             handles.append(line)
     ax.set_xlim(lo, hi)
