@@ -22,8 +22,9 @@ BAR = "simulate original:"
 def _simulate(case_path, out, cache_dir):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir), "AETOOL_PROGRESS": "1"}
     env.pop("AETOOL_NO_JIT", None)
-    # 0.1° steps: a few seconds of stepping, so that the bar (shown after 1 s) appears
-    args = ["simulate", str(case_path), "--step-deg", "0.1", "--nodes", "101"]
+    # 0.05° steps, 201 nodes: about 5 s of stepping on a quiet machine (0.1° and 101 nodes
+    # took 1.4 s, too close to the 1 s after which the bar appears)
+    args = ["simulate", str(case_path), "--step-deg", "0.05", "--nodes", "201"]
     proc = subprocess.run(
         [sys.executable, "-c", SCRIPT, *args, "-o", str(out), "--force", "--json"],
         capture_output=True,
