@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -41,6 +42,12 @@ from aetool.store import chunk_length, compression_options
 
 FS = 1_000_000.0
 
+
+
+def remove_store(path: Path) -> None:
+    """Delete a store: its index file and, for the linked layout, its parts folder."""
+    path.unlink(missing_ok=True)
+    shutil.rmtree(path.with_name(path.name + ".d"), ignore_errors=True)
 
 def best_of(repeat: int, func: Callable[[], object], before: Callable[[], object] | None = None) -> float:
     times = []
@@ -95,8 +102,8 @@ def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp:
     base = tmp / "bare.h5"
 
     def clean() -> None:
-        for p in (store, base):
-            p.unlink(missing_ok=True)
+        remove_store(store)
+        base.unlink(missing_ok=True)
 
     t_base = best_of(repeat, lambda: bare_h5py(base, arrays), clean)
     t_nosync = best_of(repeat, lambda: bare_h5py(base, arrays, durable=False), clean)
@@ -137,7 +144,7 @@ def bench_csv(n: int, repeat: int, tmp: Path, copies: int = 10) -> list[dict]:
     pd.DataFrame({k: v[:20_000] for k, v in data.items()}).to_csv(warm, index=False, float_format="%.9g")
     ingest([warm], tmp / "warm.h5")
     warm.unlink()
-    (tmp / "warm.h5").unlink()
+    remove_store(tmp / "warm.h5")
     rows = [bench_csv_file(small, None, repeat, tmp, time_column="time_s")]
     if copies > 1:
         big = tmp / "recording.csv"
@@ -194,8 +201,8 @@ def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, time_co
     t_same = best_of(repeat, same_work, lambda: base.unlink(missing_ok=True))
     base.unlink(missing_ok=True)
     t_ingest = best_of(repeat, lambda: ingest([src], store, channel_map=cmap),
-                       lambda: store.unlink(missing_ok=True))
-    store.unlink(missing_ok=True)
+                       lambda: remove_store(store))
+    remove_store(store)
     reader = TextReader()
     header = reader.read_header(src, load_channel_map(cmap).reader_options if cmap else None)
 
@@ -265,7 +272,7 @@ def bench_memory(fmt: str, gigabytes: float, tmp: Path) -> dict:
     peak_mb = json.loads(out.stdout.strip().splitlines()[-1])["maxrss_kB"] / 1024
     src.unlink()
     src.with_name(src.name + ".toml").unlink(missing_ok=True)
-    store.unlink(missing_ok=True)
+    remove_store(store)
     return {"format": fmt, "GB": size / 1e9, "peak_rss_MB": peak_mb, "seconds": seconds, "target_MB": 500}
 
 
