@@ -60,6 +60,27 @@ def best_of(repeat: int, func: Callable[[], object], before: Callable[[], object
     return min(times)
 
 
+Job = tuple[Callable[[], object], Callable[[], object] | None]
+
+
+def best_alternated(repeat: int, jobs: dict[str, Job]) -> dict[str, float]:
+    """Best of ``repeat`` runs of each job, the jobs taking turns (a, b, c, a, b, c, ...).
+
+    A ratio is only as good as the conditions its two sides ran under: on a shared machine a
+    burst of other work during one job's runs (when each job's runs come in one stretch) moves
+    the ratio by tens of per cent. Taking turns spreads such a burst over every job.
+    """
+    times: dict[str, list[float]] = {name: [] for name in jobs}
+    for _ in range(repeat):
+        for name, (func, before) in jobs.items():
+            if before is not None:
+                before()
+            t0 = time.perf_counter()
+            func()
+            times[name].append(time.perf_counter() - t0)
+    return {name: min(t) for name, t in times.items()}
+
+
 def ae_like(n: int, rng: np.random.Generator) -> np.ndarray:
     """int16 AE-like samples: noise floor of ~150 LSB with bursts (compressibility as on a bench)."""
     x = rng.normal(0, 150, n)
@@ -105,9 +126,12 @@ def bench_format(fmt: str, suffix: str, n: int, channels: int, repeat: int, tmp:
         remove_store(store)
         base.unlink(missing_ok=True)
 
-    t_base = best_of(repeat, lambda: bare_h5py(base, arrays), clean)
-    t_nosync = best_of(repeat, lambda: bare_h5py(base, arrays, durable=False), clean)
-    t_ingest = best_of(repeat, lambda: ingest([src], store), clean)
+    best = best_alternated(repeat, {
+        "base": (lambda: bare_h5py(base, arrays), clean),
+        "nosync": (lambda: bare_h5py(base, arrays, durable=False), clean),
+        "ingest": (lambda: ingest([src], store), clean),
+    })
+    t_base, t_nosync, t_ingest = best["base"], best["nosync"], best["ingest"]
     nbytes = sum(a.nbytes for a in arrays)
     clean()
     src.unlink()
@@ -189,7 +213,7 @@ def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, time_co
         return r.ru_utime + r.ru_stime
 
     c0, w0 = cpu(), time.perf_counter()
-    t_pandas = best_of(repeat, lambda: pd.read_csv(src, engine="c"))
+    pd.read_csv(src, engine="c")
     pandas_cores = (cpu() - c0) / (time.perf_counter() - w0)  # pandas 3 parses on more than one
 
     def same_work() -> None:
@@ -198,19 +222,22 @@ def bench_csv_file(src: Path, cmap: Path | None, repeat: int, tmp: Path, time_co
         with open(src, "rb") as fh:
             hashlib.file_digest(fh, "sha256")
 
-    t_same = best_of(repeat, same_work, lambda: base.unlink(missing_ok=True))
-    base.unlink(missing_ok=True)
-    t_ingest = best_of(repeat, lambda: ingest([src], store, channel_map=cmap),
-                       lambda: remove_store(store))
-    remove_store(store)
     reader = TextReader()
-    header = reader.read_header(src, load_channel_map(cmap).reader_options if cmap else None)
+    options = load_channel_map(cmap).reader_options if cmap else None
 
-    def parse_only() -> None:
-        for _ in reader.iter_chunks(header):
+    def parse_only() -> None:  # what read_csv does: read the header, parse every row
+        for _ in reader.iter_chunks(reader.read_header(src, options)):
             pass
 
-    t_parse = best_of(repeat, parse_only)
+    best = best_alternated(repeat, {
+        "pandas": (lambda: pd.read_csv(src, engine="c"), None),
+        "parse": (parse_only, None),
+        "same": (same_work, lambda: base.unlink(missing_ok=True)),
+        "ingest": (lambda: ingest([src], store, channel_map=cmap), lambda: remove_store(store)),
+    })
+    base.unlink(missing_ok=True)
+    remove_store(store)
+    t_pandas, t_parse, t_same, t_ingest = best["pandas"], best["parse"], best["same"], best["ingest"]
     size = src.stat().st_size
     return {"format": "csv", "MB": size / 1e6, "ingest_MBps": size / 1e6 / t_ingest,
             "pandas_read_csv_MBps": size / 1e6 / t_pandas, "same_work_MBps": size / 1e6 / t_same,

@@ -34,6 +34,7 @@ from aetool.names import check_name
 from aetool.progress import progress
 from aetool.provenance import history_entry
 from aetool.recording import Channel, Recording
+from aetool.signal._stream import threaded
 from aetool.store import (
     DEFAULT_COMPRESSION,
     DEFAULT_WAIT_S,
@@ -51,6 +52,7 @@ from aetool.store import (
 )
 
 _HASH_BLOCK = 8 << 20
+_PREFETCH = 1  # source blocks read ahead of the one being written
 
 
 def sha256_of(paths: Sequence[Path]) -> str:
@@ -361,7 +363,14 @@ def _write_recording(
     written = dict.fromkeys(by_source, 0)
     gaps: dict[str, list[tuple[int, int]]] = {k: [] for k in by_source}
     invalid: dict[str, list[tuple[int, int]]] = {k: [] for k in by_source}
-    for chunk in reader.iter_chunks(header, list(by_source), chunk_samples):
+    # the next blocks are read (and de-interleaved) on a thread of their own while this one
+    # writes: one block waits in the queue, one is being read, one written, so a ring of three
+    # arrays per channel is never overwritten while in use
+    chunks = threaded(
+        reader.iter_chunks(header, list(by_source), chunk_samples, scratch=_PREFETCH + 2),
+        maxsize=_PREFETCH,
+    )
+    for chunk in chunks:
         rc, ds = by_source[chunk.channel]
         data = np.asarray(chunk.data)
         stop = chunk.start + data.shape[0]

@@ -183,3 +183,32 @@ def test_writer_rejects_unequal_signals(tmp_path: Path):
         BinaryReader().write(
             tmp_path / "x.bin", [Signal("a", np.zeros(3), 10.0), Signal("b", np.zeros(4), 10.0)]
         )
+
+
+@pytest.mark.parametrize("fmt", ["binary", "wav"])
+@pytest.mark.parametrize("byte_order", ["little", "big"])
+def test_scratch_ring_keeps_each_block_intact_until_its_turn(tmp_path: Path, fmt, byte_order):
+    """With ``scratch=k`` an interleaved file's blocks are de-interleaved into a ring of k
+    arrays per channel: the values are the file's (byte order converted), and a block a
+    consumer still holds is not overwritten before k more blocks of its channel were read."""
+    if fmt == "wav" and byte_order == "big":
+        pytest.skip("WAV is little-endian by definition")
+    rng = np.random.default_rng(3)
+    data = [rng.integers(-30000, 30000, 10_007).astype(np.int16) for _ in range(3)]
+    path = tmp_path / ("x.bin" if fmt == "binary" else "x.wav")
+    reader = registry.get_reader(fmt)
+    extra = {"byte_order": byte_order} if fmt == "binary" else {}
+    reader.write(path, [Signal(f"c{i}", d, 1000.0) for i, d in enumerate(data)], **extra)
+    header = reader.read_header(path)
+    names = [c.name for c in header.channels]
+    ring = 3
+    held: list = []  # (channel, start, array, copy at the time it was handed out)
+    for chunk in reader.iter_chunks(header, chunk_samples=1000, scratch=ring):
+        assert chunk.data.dtype.isnative
+        held.append((chunk.channel, chunk.start, chunk.data, chunk.data.copy()))
+        mine = [h for h in held if h[0] == chunk.channel][-ring:]
+        for _, _, array, seen in mine:  # the last `ring` blocks of this channel are unchanged
+            np.testing.assert_array_equal(array, seen)
+    for name, d in zip(names, data, strict=True):
+        parts = sorted((s, c) for ch, s, _, c in held if ch == name)
+        np.testing.assert_array_equal(np.concatenate([c for _, c in parts]), d)

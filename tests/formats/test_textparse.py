@@ -388,3 +388,20 @@ def test_a_line_without_end_is_refused_not_buffered(tmp_path: Path, monkeypatch)
     header = reader.read_header(path, {"time": {"fs_hz": 1.0}})
     with pytest.raises(FormatError, match=r"f\.csv: no line end in the \d+ bytes after byte 8"):
         list(reader.iter_chunks(header))
+
+
+def test_newline_count_matches_numpy_at_every_offset_and_length():
+    """The word-at-a-time count agrees with a plain comparison, also for slices that start off
+    an 8-byte boundary, lengths short of a word, and runs of newlines that fill a lane."""
+    from aetool.formats import _textparse as kernel
+
+    rng = np.random.default_rng(5)
+    alphabet = np.array([10, 11, 0, 9, 138, 255, 0x8A, 13], dtype=np.uint8)
+    for length in (0, 1, 7, 8, 9, 2039, 2040, 2041, 5000):
+        data = rng.choice(alphabet, length)
+        for offset in range(min(9, length + 1)):
+            part = data[offset:]
+            for n in {part.size, max(0, part.size - 3)}:
+                assert kernel.count_newlines(part, n) == int((part[:n] == 10).sum())
+    only_newlines = np.full(255 * 8 * 3 + 5, 10, dtype=np.uint8)
+    assert kernel.count_newlines(only_newlines, only_newlines.size) == only_newlines.size

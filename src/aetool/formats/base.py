@@ -288,6 +288,7 @@ class FormatReader:
         header: SourceHeader,
         names: Sequence[str] | None = None,
         chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
+        scratch: int = 0,
     ) -> Iterator[Chunk]:
         """Stream the named channels in bounded raw blocks (the file is opened once).
 
@@ -299,6 +300,12 @@ class FormatReader:
             Channels to read (all if ``None``); each is checked to exist before any read.
         chunk_samples : int
             Most samples per block and channel.
+        scratch : int
+            For a consumer that is done with a block soon (ingest writes each straight to the
+            store): a channel's blocks of an interleaved file are de-interleaved into a ring of
+            ``scratch`` reused arrays, so a block's array is overwritten ``scratch`` blocks of
+            that channel later. 0 (the default): every block is a fresh array. Reusing saves
+            the first touch of fresh memory for every block.
 
         Yields
         ------
@@ -313,7 +320,7 @@ class FormatReader:
             return
         with self._open(header) as state:
             if self._interleaved(header):
-                yield from self._frame_chunks(header, state, wanted, chunk_samples)
+                yield from self._frame_chunks(header, state, wanted, chunk_samples, scratch)
                 return
             # file order: a reader holding one variable or group at a time reads each once
             for ch in sorted(wanted, key=lambda c: -1 if c.index is None else c.index):
@@ -510,9 +517,17 @@ class FormatReader:
         _check_length(header, ch, position)
 
     def _frame_chunks(
-        self, header: SourceHeader, state: Any, wanted: Sequence[SourceChannel], chunk_samples: int
+        self,
+        header: SourceHeader,
+        state: Any,
+        wanted: Sequence[SourceChannel],
+        chunk_samples: int,
+        scratch: int = 0,
     ) -> Iterator[Chunk]:
         columns = sorted({_column(header, ch) for ch in wanted})
+        # per channel, the ring of arrays its blocks are de-interleaved into (``scratch``)
+        rings: dict[str, list[np.ndarray]] = {ch.name: [] for ch in wanted}
+        turn = 0
         position = 0
         for start, block in _guarded(
             header.path, "cannot read samples", self._frames(state, columns, chunk_samples)
@@ -525,9 +540,20 @@ class FormatReader:
             for lo in range(0, rows, chunk_samples):
                 for ch in wanted:
                     part = block[_column(header, ch)][lo : lo + chunk_samples]
-                    if self.reuses_buffer:  # never a view into the buffer the next read overwrites
+                    if scratch > 0:
+                        ring = rings[ch.name]
+                        if len(ring) < scratch:
+                            ring.append(np.empty(part.shape[0], ch.dtype))
+                        out = ring[turn % len(ring)]
+                        if out.shape[0] < part.shape[0]:
+                            out = ring[turn % len(ring)] = np.empty(part.shape[0], ch.dtype)
+                        np.copyto(out[: part.shape[0]], part, casting="same_kind")
+                        part = out[: part.shape[0]]
+                    elif self.reuses_buffer:
+                        # never a view into the buffer the next read overwrites
                         part = np.array(part, dtype=ch.dtype, order="C", copy=True)
                     yield Chunk(ch.name, start + lo, np.ascontiguousarray(part, dtype=ch.dtype))
+                turn += 1
             position = start + rows
         for ch in wanted:
             _check_length(header, ch, position)

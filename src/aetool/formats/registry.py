@@ -137,9 +137,10 @@ def guard(reader: FormatReader) -> FormatReader:
         header: SourceHeader,
         names: Sequence[str] | None = None,
         chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
+        scratch: int = 0,
     ) -> Iterator[Chunk]:
         try:
-            yield from cls.iter_chunks(reader, header, names, chunk_samples)
+            yield from cls.iter_chunks(reader, header, names, chunk_samples, scratch)
         except _OWN_ERRORS:
             raise
         except Exception as exc:

@@ -9,10 +9,12 @@ margins in memory; consumers (angle binning, STFT, clipping check) take one.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from typing import TypeVar
 
 import numpy as np
 
 BlockStream = Iterator[tuple[int, np.ndarray]]
+_Item = TypeVar("_Item")
 
 
 def channel_blocks(channel, chunk_samples: int, dtype: np.dtype | type = np.float64) -> BlockStream:
@@ -82,8 +84,8 @@ def overlap_map(
             buf0 = keep_from
 
 
-def threaded(stream: BlockStream, maxsize: int = 2) -> BlockStream:
-    """Run an upstream block stream in a worker thread, ``maxsize`` blocks ahead.
+def threaded(stream: Iterator[_Item], maxsize: int = 2) -> Iterator[_Item]:
+    """Run an upstream block stream (or any iterator) in a worker thread, ``maxsize`` blocks ahead.
 
     The heavy stages (``sosfilt``, PyWavelets, ``scipy.fft``) release the GIL, so stages in
     different threads overlap on a multi-core machine; the bounded queue keeps memory at
@@ -96,20 +98,31 @@ def threaded(stream: BlockStream, maxsize: int = 2) -> BlockStream:
     done = object()
     stop = threading.Event()
 
+    def offer(item: object) -> bool:
+        """Queue ``item`` unless the consumer has stopped (then never block on a full queue)."""
+        while not stop.is_set():
+            try:
+                q.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
     def work() -> None:
         try:
             for item in stream:
-                while not stop.is_set():
-                    try:
-                        q.put(item, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if stop.is_set():
-                    return
-            q.put(done)
+                if not offer(item):
+                    break
+            else:
+                offer(done)
         except BaseException as exc:  # handed to the consumer
-            q.put(exc)
+            offer(exc)
+        finally:
+            # a consumer that stopped early: the upstream's files close here, not at a later
+            # garbage collection (the upstream runs on this thread, so it is closed on it)
+            close = getattr(stream, "close", None)
+            if close is not None:
+                close()
 
     worker = threading.Thread(target=work, name="aetool-stream", daemon=True)
     worker.start()
