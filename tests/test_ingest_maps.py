@@ -59,3 +59,34 @@ def test_reingest_with_another_map_says_so(run_cli, tmp_path):
     assert code == 0, err
     with h5py.File(store) as f:
         assert f["recordings/a"].attrs["rpm"] == 1790.0
+
+
+def test_raw_binary_described_only_by_the_maps_binary_table(run_cli, tmp_path):
+    """A .bin file with no descriptor beside it is read as the channel map's [binary] table
+    says (without --format); an incomplete table is named as the thing that is wrong."""
+    import numpy as np
+
+    from aetool.store import open_store
+
+    samples = np.arange(-3000, 3000, dtype="<i2").reshape(-1, 2)  # 3000 frames × 2 channels
+    raw = tmp_path / "scope.bin"
+    raw.write_bytes(samples.tobytes())
+    full = tmp_path / "full.toml"
+    full.write_text(
+        '[binary]\ndtype = "int16"\nchannels = 2\nfs_hz = 5000.0\nnames = ["AE", "Encoder"]\n'
+    )
+    store = tmp_path / "s.h5"
+    code, out, err = run_cli("ingest", raw, "-o", store, "--channels", full, "--json")
+    assert code == 0, err
+    assert json.loads(out)["recordings"][0]["format"] == "binary"
+    with open_store(store) as st:
+        rec = st.recording("scope")
+        np.testing.assert_array_equal(rec["AE"].raw(0, 3000), samples[:, 0])
+        np.testing.assert_array_equal(rec["Encoder"].raw(0, 3000), samples[:, 1])
+        assert rec["AE"].fs_hz == 5000.0
+    partial = tmp_path / "partial.toml"
+    partial.write_text('[binary]\ndtype = "int16"\n')
+    code, _, err = run_cli("ingest", raw, "-o", tmp_path / "t.h5", "--channels", partial)
+    assert code == 2 and err.count("\n") == 1
+    assert "[binary] table" in err and "'channels' missing" in err
+    assert not (tmp_path / "t.h5").exists()

@@ -177,8 +177,8 @@ def _plan(
     try:
         for path, cmap in zip(inputs, cmaps, strict=True):
             path = Path(path)
-            reader = detect(path, fmt)
             options = cmap.reader_options if cmap is not None else {}
+            reader = detect(path, fmt, options)
             hashers.append(_Hasher([path]))
             header = reader.read_header(path, options)
             files = source_files(header)
@@ -887,8 +887,9 @@ def read(
     """
     path = Path(path)
     cmap = _as_channel_map(channels)
-    reader = detect(path, fmt)
-    header = reader.read_header(path, cmap.reader_options if cmap is not None else {})
+    options = cmap.reader_options if cmap is not None else {}
+    reader = detect(path, fmt, options)
+    header = reader.read_header(path, options)
     by_name: dict[str, Channel] = {}
     for rc in resolve(header, cmap):
         by_name[rc.name] = Channel(

@@ -165,7 +165,9 @@ def _available() -> list[FormatReader]:
     return readers
 
 
-def detect(path: Path, fmt: str | None = None) -> FormatReader:
+def detect(
+    path: Path, fmt: str | None = None, options: Mapping[str, Any] | None = None
+) -> FormatReader:
     """Choose the reader for ``path``: ``fmt`` if given, else by extension, else by content.
 
     Parameters
@@ -174,6 +176,10 @@ def detect(path: Path, fmt: str | None = None) -> FormatReader:
         The source file (must be a regular file).
     fmt : str or None
         A format name that overrides detection (``--format``).
+    options : mapping or None
+        The channel map's reader options: a file whose extension names a format but whose
+        content alone does not say enough (raw binary without a descriptor beside it) is that
+        format when these describe it (a ``[binary]`` table).
 
     Returns
     -------
@@ -206,6 +212,8 @@ def detect(path: Path, fmt: str | None = None) -> FormatReader:
         if reader.can_read(path):
             return reader
     if by_extension:
-        # the extension says what it should be: let that reader say what is wrong with it
-        by_extension[0].read_header(path)
+        # the extension says what it should be: with the channel map's options that reader
+        # reads it, or says what is wrong with it
+        by_extension[0].read_header(path, options)
+        return by_extension[0]
     raise FormatError(f"{path}: format not recognised (tried: {', '.join(tried)}); use --format")
