@@ -304,7 +304,8 @@ class FormatReader:
             For a consumer that is done with a block soon (ingest writes each straight to the
             store): a channel's blocks of an interleaved file are de-interleaved into a ring of
             ``scratch`` reused arrays, so a block's array is overwritten ``scratch`` blocks of
-            that channel later. 0 (the default): every block is a fresh array. Reusing saves
+            that channel later (readers that parse into fresh blocks hand out views of those,
+            as without ``scratch``). 0 (the default): every block is a fresh array. Reusing saves
             the first touch of fresh memory for every block.
 
         Yields
@@ -540,7 +541,7 @@ class FormatReader:
             for lo in range(0, rows, chunk_samples):
                 for ch in wanted:
                     part = block[_column(header, ch)][lo : lo + chunk_samples]
-                    if scratch > 0:
+                    if self.reuses_buffer and scratch > 0:
                         ring = rings[ch.name]
                         if len(ring) < scratch:
                             ring.append(np.empty(part.shape[0], ch.dtype))
