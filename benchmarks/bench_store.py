@@ -8,13 +8,18 @@ A small ingest is a 0.8 MB binary recording (400 000 int16 samples at 1 MS/s). I
 
 - into a linked store holding as many recordings as the big one, each of 1000 samples: what
   the number of recordings costs, apart from their bytes;
-- into an empty linked store (a new one each time) and into a linked store holding ≥ 2 GB of real samples (random
-  int16, so nothing is sparse or compressible), each ingest under a new id;
+- into an empty linked store that exists (created, holding no recording, a new one each
+  time), into a store path that does not exist yet (the ingest creates the store), and into
+  a linked store holding ≥ 2 GB of real samples (random int16, so nothing is sparse or
+  compressible), each ingest under a new id;
 - into an empty single-file store and into the same ≥ 2 GB content as one single-file store
   (made with `aetool.store.pack`), the old layout, for contrast.
 
 Each figure is the best and the median of ``--repeat`` ingests, all in the same run. Target:
-the linked store's big/empty ratio within 10 % (≤ 1.10).
+the linked store's big/empty ratio within 10 % (≤ 1.10), against the existing empty store:
+like the big one it has an index to read, check and replace, so the two differ only in what
+they hold. A store created by the ingest skips those steps but creates the index and the parts
+folder instead; its ratio is printed too (``linked_big_over_new``).
 
 On a shared machine the fsyncs (the same number in both stores: counted and printed) wait on
 other processes' disk traffic and dominate the spread, so the same ingests are timed a second
@@ -43,7 +48,7 @@ os.environ.setdefault("AETOOL_PROGRESS", "0")
 from aetool.formats.base import Signal
 from aetool.formats.registry import get_reader
 from aetool.io import ingest
-from aetool.store import SCHEMA_ATTR, SINGLE_FILE_SCHEMA, is_linked, pack
+from aetool.store import SCHEMA_ATTR, SINGLE_FILE_SCHEMA, is_linked, pack, transaction
 
 FS = 1_000_000.0
 
@@ -82,15 +87,23 @@ class SmallSources:
         return path
 
 
-def time_small_ingests(store: Path, small: SmallSources, repeat: int, tag: str) -> list[float]:
+#: CPU time of this process per timed ingest, s, by the store's label (steadier than the wall
+#: clock on a shared machine: it does not count waiting for the disk or for another process)
+CPU_S: dict[str, list[float]] = {}
+
+
+def time_small_ingests(
+    store: Path, small: SmallSources, repeat: int, tag: str, label: str = ""
+) -> list[float]:
     times = []
     for i in range(repeat):
         src = small()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = ingest(
             [src], store, rec_id=f"small-{tag}-{i}", layout="linked"
         )  # layout: a new store only
         times.append(time.perf_counter() - t0)
+        CPU_S.setdefault(label, []).append(time.process_time() - c0)
         assert result["recordings"] and not result["unchanged"], result
         src.unlink()
     return times
@@ -171,8 +184,14 @@ def main() -> None:
         (work / "empty").mkdir()
         fresh = iter(range(1_000_000))
 
-        def empty_linked() -> Path:  # a new, empty store for every ingest "into an empty store"
-            return work / "empty" / f"linked{next(fresh)}.h5"
+        def empty_linked() -> Path:  # an existing store holding nothing, a new one each time
+            path = work / "empty" / f"linked{next(fresh)}.h5"
+            with transaction(path, layout="linked"):
+                pass  # an empty write: creates the index and its parts folder
+            return path
+
+        def new_linked() -> Path:  # no store yet: the ingest creates it
+            return work / "empty" / f"new{next(fresh)}.h5"
 
         def empty_single() -> Path:
             path = work / "empty" / f"single{next(fresh)}.h5"
@@ -184,31 +203,61 @@ def main() -> None:
         # interleaved, so that a disturbance of the shared machine hits both sides alike
         runs: dict[str, list[float]] = {
             k: []
-            for k in ("linked empty", "linked few", "linked big", "single empty", "single big")
+            for k in (
+                "linked empty",
+                "linked new",
+                "linked few",
+                "linked big",
+                "single empty",
+                "single big",
+            )
         }
         for i in range(args.repeat):
-            runs["linked empty"] += time_small_ingests(empty_linked(), small, 1, f"e{i}")
-            runs["linked big"] += time_small_ingests(big, small, 1, f"b{i}")
-            runs["linked few"] += time_small_ingests(few, small, 1, f"f{i}")
-            runs["single empty"] += time_small_ingests(empty_single(), small, 1, f"e{i}")
-            runs["single big"] += time_small_ingests(big_single, small, 1, f"b{i}")
+            runs["linked empty"] += time_small_ingests(
+                empty_linked(), small, 1, f"e{i}", "linked empty"
+            )
+            runs["linked new"] += time_small_ingests(new_linked(), small, 1, f"n{i}", "linked new")
+            runs["linked big"] += time_small_ingests(big, small, 1, f"b{i}", "linked big")
+            runs["linked few"] += time_small_ingests(few, small, 1, f"f{i}", "linked few")
+            runs["single empty"] += time_small_ingests(
+                empty_single(), small, 1, f"e{i}", "single empty"
+            )
+            runs["single big"] += time_small_ingests(big_single, small, 1, f"b{i}", "single big")
         for key, times in runs.items():
-            figures[key] = {"best_s": min(times), "median_s": statistics.median(times)}
+            figures[key] = {
+                "best_s": min(times),
+                "median_s": statistics.median(times),
+                "median_cpu_s": statistics.median(CPU_S[key]),
+            }
         fsyncs = count_fsyncs(lambda: time_small_ingests(empty_linked(), small, 1, "count-e"))
         fsyncs_big = count_fsyncs(lambda: time_small_ingests(big, small, 1, "count-b"))
         quiet: dict[str, list[float]] = {k: [] for k in runs}
         with no_fsync():
             for i in range(args.repeat):
-                quiet["linked empty"] += time_small_ingests(empty_linked(), small, 1, f"qe{i}")
-                quiet["linked big"] += time_small_ingests(big, small, 1, f"qb{i}")
-                quiet["linked few"] += time_small_ingests(few, small, 1, f"qf{i}")
+                quiet["linked empty"] += time_small_ingests(
+                    empty_linked(), small, 1, f"qe{i}", "linked empty (no fsync)"
+                )
+                quiet["linked new"] += time_small_ingests(
+                    new_linked(), small, 1, f"qn{i}", "linked new (no fsync)"
+                )
+                quiet["linked big"] += time_small_ingests(
+                    big, small, 1, f"qb{i}", "linked big (no fsync)"
+                )
+                quiet["linked few"] += time_small_ingests(
+                    few, small, 1, f"qf{i}", "linked few (no fsync)"
+                )
                 if i < 2:  # each of these copies 2 GB: two are enough to show it
-                    quiet["single empty"] += time_small_ingests(empty_single(), small, 1, f"qe{i}")
-                    quiet["single big"] += time_small_ingests(big_single, small, 1, f"qb{i}")
+                    quiet["single empty"] += time_small_ingests(
+                        empty_single(), small, 1, f"qe{i}", "single empty (no fsync)"
+                    )
+                    quiet["single big"] += time_small_ingests(
+                        big_single, small, 1, f"qb{i}", "single big (no fsync)"
+                    )
         for key, times in quiet.items():
             figures[f"{key} (no fsync)"] = {
                 "best_s": min(times),
                 "median_s": statistics.median(times),
+                "median_cpu_s": statistics.median(CPU_S[f"{key} (no fsync)"]),
             }
         result = {
             "small_MB": 400_000 * 2 / 1e6,
@@ -219,7 +268,13 @@ def main() -> None:
             "linked_big_over_empty": {
                 "best": figures["linked big"]["best_s"] / figures["linked empty"]["best_s"],
                 "median": figures["linked big"]["median_s"] / figures["linked empty"]["median_s"],
+                "median_cpu": figures["linked big"]["median_cpu_s"]
+                / figures["linked empty"]["median_cpu_s"],
                 "target": 1.10,
+            },
+            "linked_big_over_new": {
+                "best": figures["linked big"]["best_s"] / figures["linked new"]["best_s"],
+                "median": figures["linked big"]["median_s"] / figures["linked new"]["median_s"],
             },
             "linked_big_over_few_tiny": {
                 "median": figures["linked big"]["median_s"] / figures["linked few"]["median_s"],

@@ -46,6 +46,8 @@ from aetool.store import (
     flush_dataset,
     locked,
     merge_runs,
+    source_entry,
+    sources_record,
     transaction,
     write_attrs,
 )
@@ -278,14 +280,14 @@ def _existing(store_path: Path) -> dict[str, dict[str, Any]]:
             raise StoreError(
                 f"{store_path}: /recordings is not a group; not a store this version can write"
             )
+        # a linked index records its sources in one attribute: reading three attributes of
+        # every recording instead would cost ~0.1 ms per recording the store holds
+        record = sources_record(f)
+        if record is None:
+            record = {rid: source_entry(g) for rid, g in recs.items()}
         return {
-            rid: {
-                "sha256": _text(g.attrs.get("source_sha256", "")),
-                "source": _text(g.attrs.get("source_path", "")),
-                "map_sha256": _text(g.attrs.get("channel_map_sha256", ""))
-                or _sha_text(_text(g.attrs.get("channel_map", ""))),
-            }
-            for rid, g in recs.items()
+            rid: {"sha256": sha, "source": source, "map_sha256": map_sha}
+            for rid, (sha, source, map_sha) in record.items()
         }
 
 
@@ -781,6 +783,13 @@ def stage_recording(
                 sha = plan.hasher.value()
                 group.attrs["source_sha256"] = sha  # set after the others, as ingest does
                 result["sha256"] = sha
+        # flushed by the task: the store's writer then only renames it and fsyncs what little
+        # it adds (its attributes), instead of waiting for every recording's bytes in turn
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, staged)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import hashlib
 import html
 import json
 import os
@@ -387,28 +388,48 @@ def _remove_stale_temporaries(path: Path) -> None:
             stale.unlink()
 
 
-def links_in(f: h5py.File) -> list[tuple[str, str]]:
+def links_in(f: h5py.File | h5py.Group) -> list[tuple[str, str]]:
     """Every soft or external link in an HDF5 file (links are not followed).
 
     Parameters
     ----------
-    f : h5py.File
-        The open file.
+    f : h5py.File or h5py.Group
+        The open file (or a group: its links, named from the file's root).
 
     Returns
     -------
     list of tuple of str
         ``(path, kind)`` per link, ``kind`` saying where it points.
     """
-    found: list[tuple[str, str]] = []
+    return [(where, kind) for where, kind, _ in _raw_links(f)]
 
-    def visit(name: str, link: Any) -> None:
-        if isinstance(link, h5py.SoftLink):
-            found.append((f"/{name}", f"soft link to {link.path}"))
-        elif isinstance(link, h5py.ExternalLink):
-            found.append((f"/{name}", f"external link to {link.filename}:{link.path}"))
 
-    f.visititems_links(visit)
+def _raw_links(f: h5py.File | h5py.Group) -> list[tuple[str, str, Any]]:
+    """``(path, kind, value)`` of every link but hard ones; ``value`` is an external link's
+    ``(file name, object path)``, else ``None``.
+
+    HDF5's own walk (H5Lvisit) with the link's type from its info: the high-level
+    ``visititems_links`` looks every link up again by name, some 0.1 ms each, which made a
+    write's checks cost a few milliseconds per recording the store holds.
+    """
+    found: list[tuple[str, str, Any]] = []
+    links = f.id.links
+    base = f.name.rstrip("/")
+
+    def visit(name: bytes, info: Any) -> None:
+        if info.type == h5py.h5l.TYPE_HARD:
+            return
+        where = f"{base}/{name.decode('utf-8', 'replace')}"
+        value = links.get_val(name)
+        if info.type == h5py.h5l.TYPE_SOFT:
+            found.append((where, f"soft link to {value.decode('utf-8', 'replace')}", None))
+        elif info.type == h5py.h5l.TYPE_EXTERNAL:
+            file_name, path = (v.decode("utf-8", "replace") for v in value)
+            found.append((where, f"external link to {file_name}:{path}", (file_name, path)))
+        else:
+            found.append((where, f"user-defined link (type {int(info.type)})", None))
+
+    links.visit(visit, info=True)
     return found
 
 
@@ -484,6 +505,29 @@ _PART_RE = re.compile(r"[A-Za-z0-9_-]{0,40}\.(rec|proc)\.g[0-9]+\.[0-9a-f]{16}\.
 #: when written, so that a write opens (to check it holds no link) only a part that changed since
 #: (parts are never written again, so one that did was changed by something else)
 PART_STATS_ATTR = "aetool_part_stats"
+#: root attribute of the index: its size in bytes when it was last rebuilt (compact); a write
+#: copies the index and changes only what it writes, and rebuilds it once it has grown past
+#: :data:`_INDEX_SLACK` times that (plus :data:`_INDEX_SLACK_BYTES`) with dead space
+INDEX_COMPACT_ATTR = "aetool_index_compact_bytes"
+_INDEX_SLACK = 2
+_INDEX_SLACK_BYTES = 64 << 10
+#: the attribute's value in an index written compact (rebuilt or new): the next write records
+#: that index's size (a file's size is only known once it is closed)
+_INDEX_JUST_REBUILT = -1
+#: root attribute of the index: JSON ``{"last_generation": g, "recordings": {id: [source
+#: sha256, source path, channel-map sha256]}}``, what a re-ingest compares, so that it reads one
+#: attribute instead of three per recording; trusted only while ``g`` is the root's
+#: ``last_generation`` and the ids are the index's (any writer adding a recording advances it)
+SOURCES_ATTR = "aetool_sources"
+#: root attributes that describe the layout rather than the content (not compared)
+_LAYOUT_ROOT_ATTRS = (
+    LAYOUT_ATTR,
+    SCHEMA_ATTR,
+    PART_STATS_ATTR,
+    INDEX_COMPACT_ATTR,
+    SOURCES_ATTR,
+    "aetool_version",
+)
 #: where each link of a recording group points inside its part file
 _LINK_TARGETS = {"channels": "/recording/channels", "processed": "/processed"}
 _PART_KIND = {"channels": "rec", "processed": "proc"}
@@ -553,19 +597,17 @@ def index_links(f: h5py.File, folder_name: str) -> dict[str, dict[str, str]]:
         only where products exist).
     """
     found: dict[str, dict[str, str]] = {}
-    for where, kind in links_in(f):
+    for where, kind, external in _raw_links(f):
         parts = where.strip("/").split("/")
-        link = f.get(where, getlink=True)
         ok = (
-            isinstance(link, h5py.ExternalLink)
+            external is not None
             and len(parts) == 3
             and parts[0] == "recordings"
             and parts[2] in _LINK_TARGETS
-            and link.path == _LINK_TARGETS[parts[2]]
+            and external[1] == _LINK_TARGETS[parts[2]]
         )
         if ok:
-            assert isinstance(link, h5py.ExternalLink)
-            folder, _, name = link.filename.partition("/")
+            folder, _, name = external[0].partition("/")
             ok = folder == folder_name and _PART_RE.fullmatch(name) is not None
             if (
                 not ok
@@ -692,15 +734,17 @@ class StoreWriter:
         """
         raise NotImplementedError
 
-    def write_processed(self, rec_id: str, tree: Mapping[str, Any]) -> None:
+    def write_processed(self, rec_id: str, tree: Mapping[str, Any] | str | Path) -> None:
         """Write (replace) a recording's ``processed`` products.
 
         Parameters
         ----------
         rec_id : str
             Recording id; the store must hold it.
-        tree : Mapping
-            What :func:`write_tree` writes as ``/recordings/<id>/processed``.
+        tree : Mapping, str or pathlib.Path
+            What :func:`write_tree` writes as ``/recordings/<id>/processed``, or a file
+            :func:`stage_processed` wrote (beside the store, a linked store takes it over as
+            the products' part file; else its ``/processed`` is copied in, byte for byte).
         """
         raise NotImplementedError
 
@@ -738,17 +782,25 @@ class _SingleFileWriter(StoreWriter):
     def drop_recording(self, rec_id: str) -> None:
         del self.file["recordings"][rec_id]
 
-    def write_processed(self, rec_id: str, tree: Mapping[str, Any]) -> None:
-        write_tree(self.file["recordings"][rec_id], "processed", tree)
+    def write_processed(self, rec_id: str, tree: Mapping[str, Any] | str | Path) -> None:
+        g = self.file["recordings"][rec_id]
+        if isinstance(tree, Mapping):
+            write_tree(g, "processed", tree)
+            return
+        _copy_staged_processed(tree, g)
 
 
 class _LinkedWriter(StoreWriter):
     """Writes new part files and a new index for a linked store.
 
-    The new index is built in a temporary file from the old one (group by group, links copied
-    as links: the old index is only read, and the new one stays compact however often it is
-    rewritten). Parts are written under temporary names beside the store, renamed into the
-    parts folder when complete, and linked from the new index, which then replaces the old.
+    The new index starts as a byte copy of the old one (a few kB), under a temporary name,
+    and only the groups of the recordings this write changes are modified in it, so that a
+    write costs next to nothing per recording the store already holds. The old index is
+    never written. Deleted and rewritten HDF5 objects leave dead space in a file, so once the
+    index has grown past twice what a rebuilt one would take it is rebuilt instead, group by
+    group (links copied as links). Parts are written under temporary names beside the store,
+    renamed into the parts folder when complete, and linked from the new index, which then
+    replaces the old.
     """
 
     def __init__(self, path: Path, target: Path, st: os.stat_result | None):
@@ -760,28 +812,66 @@ class _LinkedWriter(StoreWriter):
         self.renamed: list[Path] = []
         self.replaced = False
         self.index: h5py.File | None = None
+        #: whether the new index was rebuilt (compacted) rather than copied
+        self.rebuilt = False
+        #: recordings this write adds, replaces or drops (the others' groups are not touched)
+        self.touched: set[str] = set()
+        #: the old index's record of its sources, where it can be trusted
+        self.old_sources: dict[str, list[str]] | None = None
         if st is None:
             self.old_parts: set[str] = set()
             self._refuse_foreign_parts()
-        else:
-            with h5py.File(target, "r") as old:
-                self.old_parts = self._check_old(old)
-        _reserve_new(self.index_tmp, st.st_size if st is not None else 0)
-        self.index = h5py.File(self.index_tmp, "a")
-        if st is not None:
-            with h5py.File(target, "r") as old:
-                for key in old.attrs:
-                    _copy_attr(old, self.index, key)
-                new_recs = self.index.create_group("recordings")
-                for rec_id in old["recordings"]:
-                    # H5Ocopy copies the external links as links (expand_external is off)
-                    old.copy(old["recordings"][rec_id], new_recs, name=rec_id)
-        else:
+            _reserve_new(self.index_tmp, 0)
+            self.index = h5py.File(self.index_tmp, "a")
             self.index.attrs["created"] = datetime.now(UTC).isoformat(timespec="seconds")
             self.index.create_group("recordings")
+            self.index.attrs[INDEX_COMPACT_ATTR] = _INDEX_JUST_REBUILT
+        else:
+            try:
+                self._start_from_old(st)
+            except BaseException:
+                if self.index is not None:
+                    with contextlib.suppress(Exception):
+                        self.index.close()
+                with contextlib.suppress(OSError):
+                    self.index_tmp.unlink()
+                raise
+        assert self.index is not None
         self.index.attrs[SCHEMA_ATTR] = LINKED_SCHEMA
         self.index.attrs[LAYOUT_ATTR] = LINKED
         self.index.attrs["aetool_version"] = __version__
+
+    def _start_from_old(self, st: os.stat_result) -> None:
+        """The new index as a copy of the old one, checked; rebuilt when it has grown slack."""
+        shutil.copyfile(self.target, self.index_tmp)
+        _reserve(self.index_tmp, 0)  # what this write adds to the index: within the margin
+        self.index = h5py.File(self.index_tmp, "a")
+        self.old_parts = self._check_old(self.index)
+        self.old_sources = sources_record(self.index)
+        compact = self.index.attrs.get(INDEX_COMPACT_ATTR)
+        compact_bytes = int(compact) if isinstance(compact, int | np.integer) else 0
+        if compact_bytes == _INDEX_JUST_REBUILT:
+            # the old index was written compact by the last write: its size is the reference
+            self.index.attrs[INDEX_COMPACT_ATTR] = st.st_size
+            return
+        if compact_bytes > 0 and st.st_size <= _INDEX_SLACK * compact_bytes + _INDEX_SLACK_BYTES:
+            return
+        # an index from before the copies (no record of its compact size), or one that has
+        # grown slack: rebuilt from the old one, group by group, into a new file
+        self.index.close()
+        self.index = None
+        self.index_tmp.unlink()
+        _reserve_new(self.index_tmp, st.st_size)
+        self.index = h5py.File(self.index_tmp, "a")
+        with h5py.File(self.target, "r") as old:
+            for key in old.attrs:
+                _copy_attr(old, self.index, key)
+            for name in old:
+                # H5Ocopy copies the external links as links (expand_external is off); members
+                # other than /recordings are kept, never dropped silently
+                old.copy(old[name], self.index, name=name)
+        self.index.attrs[INDEX_COMPACT_ATTR] = _INDEX_JUST_REBUILT
+        self.rebuilt = True
 
     def _refuse_foreign_parts(self) -> None:
         if self.folder.exists() and (not self.folder.is_dir() or _part_files(self.folder)):
@@ -791,7 +881,12 @@ class _LinkedWriter(StoreWriter):
             )
 
     def _check_old(self, old: h5py.File) -> set[str]:
-        """The parts the current index refers to; its links and its parts' links checked."""
+        """The parts the current index refers to; its links and its parts' links checked.
+
+        Each part costs one ``stat``: a part whose size, mtime and inode are as the index
+        recorded them when it was written is not opened (parts are never written again, so
+        one that changed was changed by something else, and is opened and checked).
+        """
         recs = old.get("recordings")
         if recs is None or not isinstance(recs, h5py.Group):
             raise StoreError(
@@ -803,12 +898,17 @@ class _LinkedWriter(StoreWriter):
         for rec_id, parts in links.items():
             for part in parts.values():
                 names.add(part)
-                problem = missing_part(self.folder, part, rec_id)
-                if problem:
+                try:
+                    pst: os.stat_result | None = os.stat(self.folder / part)
+                except OSError:
+                    pst = None
+                if pst is None or not stat.S_ISREG(pst.st_mode):
+                    problem = missing_part(self.folder, part, rec_id) or (
+                        f"part file {self.folder.name}/{part} of recording {rec_id!r} cannot be read"
+                    )
                     raise StoreError(f"{self.path}: {problem}; the store is not written")
-                with contextlib.suppress(OSError):
-                    if known.get(part) == _part_stat(self.folder / part):
-                        continue  # as written: opening it again would only cost time
+                if known.get(part) == [pst.st_size, pst.st_mtime_ns, pst.st_ino]:
+                    continue  # as written: opening it again would only cost time
                 try:
                     with h5py.File(self.folder / part, "r") as pf:
                         found = _part_links(pf, rec_id)
@@ -861,6 +961,7 @@ class _LinkedWriter(StoreWriter):
         check_name(rec_id, "recording id")
         assert self.index is not None
         recs = self._recs()
+        self.touched.add(rec_id)
         if rec_id in recs:
             del recs[rec_id]  # its parts are removed once the new index is durable
         generation = next_generation(self.index)
@@ -874,6 +975,7 @@ class _LinkedWriter(StoreWriter):
 
     def drop_recording(self, rec_id: str) -> None:
         recs = self._recs()
+        self.touched.add(rec_id)
         link = recs[rec_id].get("channels", getlink=True)
         del recs[rec_id]
         name = link.filename.rpartition("/")[2] if isinstance(link, h5py.ExternalLink) else ""
@@ -884,11 +986,44 @@ class _LinkedWriter(StoreWriter):
             with contextlib.suppress(OSError):
                 tmp.unlink()
 
-    def write_processed(self, rec_id: str, tree: Mapping[str, Any]) -> None:
+    def write_processed(self, rec_id: str, tree: Mapping[str, Any] | str | Path) -> None:
         entry = self._recs()[rec_id]
-        name, part = self._new_part(rec_id, "proc", generation_of(entry), tree_nbytes(tree))
-        write_tree(part, "processed", tree)
+        generation = generation_of(entry)
+        if not isinstance(tree, Mapping):
+            name = self._adopt_part(Path(tree), rec_id, "proc", generation)
+            if name is not None:
+                self._link(entry, "processed", name)
+                return
+        name, part = self._new_part(rec_id, "proc", generation, tree_nbytes(tree))
+        if isinstance(tree, Mapping):
+            write_tree(part, "processed", tree)
+        else:  # on another file system: copied into a new part
+            _copy_staged_processed(tree, part)
         self._link(entry, "processed", name)
+
+    def _adopt_part(self, staged: Path, rec_id: str, kind: str, generation: int) -> str | None:
+        """Take a finished file over as a part (renamed, not copied); ``None`` when it cannot
+        be renamed beside the store (another file system) and must be copied."""
+        tmp = _temporary(self.target)
+        try:
+            os.rename(staged, tmp)
+        except OSError:
+            return None
+        try:
+            part = h5py.File(tmp, "a")
+        except BaseException:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            raise
+        name = _part_name(rec_id, kind, generation)
+        self.pending[name] = (tmp, part, _WriteBehind(tmp))
+        if self.st is not None:
+            _keep_ownership(tmp, self.st)
+        part.attrs["aetool_part"] = "recording" if kind == "rec" else "processed"
+        part.attrs["recording_id"] = rec_id
+        part.attrs[GENERATION_ATTR] = generation
+        part.attrs["aetool_version"] = __version__
+        return name
 
     def commit(self, verify: Any = None) -> None:
         """Make the parts durable, then the index that refers to them, then drop old parts.
@@ -923,6 +1058,7 @@ class _LinkedWriter(StoreWriter):
         for final in self.renamed:
             stats[final.name] = _part_stat(final)
         self.index.attrs[PART_STATS_ATTR] = json.dumps(stats, sort_keys=True)
+        self._write_sources()
         self.index.close()
         _fsync_path(self.index_tmp)
         if self.st is not None:
@@ -933,6 +1069,21 @@ class _LinkedWriter(StoreWriter):
         self.replaced = True
         _fsync_path(self.target.parent)
         _remove_orphans(self.folder, referenced)
+
+    def _write_sources(self) -> None:
+        """Update the index's record of its recordings' sources (:data:`SOURCES_ATTR`): the
+        groups this write did not touch keep their entries, read from the old record."""
+        assert self.index is not None
+        recs = self._recs()
+        old = self.old_sources
+        entries = {}
+        for rec_id in recs:
+            if old is not None and rec_id in old and rec_id not in self.touched:
+                entries[rec_id] = old[rec_id]
+            else:
+                entries[rec_id] = source_entry(recs[rec_id])
+        record = {"last_generation": _last_generation(self.index), "recordings": entries}
+        self.index.attrs[SOURCES_ATTR] = json.dumps(record, sort_keys=True)
 
     def abandon(self, exc: BaseException) -> None:
         """Throw away everything this transaction wrote; the store stays as it was."""
@@ -950,6 +1101,73 @@ class _LinkedWriter(StoreWriter):
                 _abandon(self.index, self.index_tmp, exc)
             with contextlib.suppress(OSError):
                 self.index_tmp.unlink()
+
+
+def _last_generation(f: h5py.File) -> int | None:
+    value = f.attrs.get(_LAST_GENERATION_ATTR, 0)
+    return int(value) if isinstance(value, int | np.integer) else None
+
+
+def source_entry(group: h5py.Group) -> list[str]:
+    """What a re-ingest compares of a recording: its source's sha256, path and map sha256.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        The recording's group ``/recordings/<id>``.
+
+    Returns
+    -------
+    list of str
+        ``[source sha256, source path, channel-map sha256]`` (hex digests; the map's digest
+        is computed from the ``channel_map`` text for recordings written before it was
+        stored; empty strings where absent).
+    """
+    a = group.attrs
+
+    def text(key: str) -> str:
+        value = a.get(key, "")
+        return value.decode() if isinstance(value, bytes) else str(value)
+
+    map_sha = text("channel_map_sha256")
+    if not map_sha:
+        map_text = text("channel_map").strip()
+        map_sha = hashlib.sha256(map_text.encode()).hexdigest() if map_text else ""
+    return [text("source_sha256"), text("source_path"), map_sha]
+
+
+def sources_record(f: h5py.File) -> dict[str, list[str]] | None:
+    """A linked index's record of its recordings' sources, where it can be trusted.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open index.
+
+    Returns
+    -------
+    dict or None
+        Recording id to :func:`source_entry`; ``None`` when the index has no record, or one
+        that another writer left behind (its generation or its ids are not the index's).
+    """
+    value = _decode_attr(f.attrs.get(SOURCES_ATTR, ""))
+    if not isinstance(value, dict):
+        return None
+    entries = value.get("recordings")
+    recs = f.get("recordings")
+    if (
+        not isinstance(entries, dict)
+        or value.get("last_generation") != _last_generation(f)
+        or not isinstance(recs, h5py.Group)
+        or sorted(recs) != sorted(entries)
+    ):
+        return None
+    for entry in entries.values():
+        if not (
+            isinstance(entry, list) and len(entry) == 3 and all(isinstance(x, str) for x in entry)
+        ):
+            return None
+    return entries
 
 
 def _part_stats(index: h5py.File) -> dict[str, Any]:
@@ -1151,19 +1369,22 @@ def _reserve(tmp: Path, need_bytes: int) -> None:
         os.close(fd)
 
 
-def tree_nbytes(tree: Mapping[str, Any]) -> int:
+def tree_nbytes(tree: Mapping[str, Any] | str | Path) -> int:
     """Bytes of the arrays in a :func:`write_tree` mapping (what a write of it adds, at most).
 
     Parameters
     ----------
-    tree : Mapping
-        Nested mapping of arrays, sub-mappings and attribute values.
+    tree : Mapping, str or pathlib.Path
+        Nested mapping of arrays, sub-mappings and attribute values; or a file
+        :func:`stage_processed` wrote.
 
     Returns
     -------
     int
-        Sum of ``nbytes`` of every array in it, bytes.
+        Sum of ``nbytes`` of every array in it (a staged file: its size), bytes.
     """
+    if not isinstance(tree, Mapping):
+        return Path(tree).stat().st_size
     total = 0
     for value in tree.values():
         if isinstance(value, np.ndarray):
@@ -1852,7 +2073,7 @@ def compare_stores(a: h5py.Group, b: h5py.Group, where: str = "") -> str | None:
     str or None
         Where and how they first differ, or ``None``.
     """
-    skip = (LAYOUT_ATTR, SCHEMA_ATTR, PART_STATS_ATTR, "aetool_version") if not where else ()
+    skip = _LAYOUT_ROOT_ATTRS if not where else ()
     problem = _attrs_equal(a.attrs, b.attrs, skip)
     if problem:
         return f"{where or '/'}: {problem}"
@@ -2027,7 +2248,7 @@ def pack(path: str | Path, out: str | Path) -> dict[str, Any]:
         try:
             with h5py.File(tmp, "w") as dst:
                 for key in s._file.attrs:
-                    if key not in (LAYOUT_ATTR, SCHEMA_ATTR, PART_STATS_ATTR):
+                    if key not in _LAYOUT_ROOT_ATTRS or key == "aetool_version":
                         _copy_attr(s._file, dst, key)
                 dst.attrs[SCHEMA_ATTR] = SINGLE_FILE_SCHEMA
                 recs = dst.create_group("recordings")
@@ -2061,6 +2282,47 @@ def pack(path: str | Path, out: str | Path) -> dict[str, Any]:
             "recordings": len(s),
             "bytes": out.stat().st_size,
         }
+
+
+def stage_processed(staged: str | Path, tree: Mapping[str, Any]) -> None:
+    """Write a recording's products into a file of their own, for a store's writer to take.
+
+    A batch's process tasks write their products where they run, so that the one writer of
+    the store only links them (:meth:`StoreWriter.write_processed` with the file's path) and
+    never receives or writes them. The file holds ``/processed`` exactly as
+    :func:`write_tree` writes it into the store; it is written under a temporary name and
+    renamed to ``staged`` when complete, so a task that dies leaves no ``staged`` file.
+
+    Parameters
+    ----------
+    staged : str or pathlib.Path
+        The file to write (its folder must exist; beside the store for it to be taken over
+        without a copy).
+    tree : Mapping
+        The products, as :func:`write_tree` takes them.
+    """
+    staged = Path(staged)
+    tmp = staged.with_name(f".{staged.name}.{uuid.uuid4().hex[:_TMP_HEX]}.tmp")
+    try:
+        with h5py.File(tmp, "w") as f:
+            write_tree(f, "processed", tree)
+        # flushed here, on the task's machine: the writer's fsync at commit then finds
+        # little left to write, instead of waiting for each product file in turn
+        _fsync_path(tmp)
+        os.replace(tmp, staged)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def _copy_staged_processed(staged: str | Path, parent: h5py.Group) -> None:
+    """Copy a staged file's ``/processed`` under ``parent`` (H5Ocopy: same bytes, chunks,
+    compression and attribute types as :func:`write_tree` gave it)."""
+    if "processed" in parent:
+        del parent["processed"]
+    with h5py.File(staged, "r") as f:
+        f.copy(f["processed"], parent, name="processed")
 
 
 def adopt_recording_part(w: StoreWriter, rec_id: str, staged: str | Path) -> bool:
@@ -2104,6 +2366,7 @@ def adopt_recording_part(w: StoreWriter, rec_id: str, staged: str | Path) -> boo
             tmp.unlink()
         raise
     recs = w._recs()
+    w.touched.add(rec_id)
     if rec_id in recs:
         del recs[rec_id]  # its parts are removed once the new index is durable
     generation = next_generation(w.index)
