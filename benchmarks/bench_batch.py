@@ -12,6 +12,12 @@ Prints
   batch, which copies the staged recordings into the store and writes the products) and the
   speed-up that CPU time allows, serial CPU / (busiest worker's CPU + the client's): what an
   otherwise idle machine would show, less the scheduling overhead;
+- the same serial batch in a child process pinned to one core (``os.sched_setaffinity``,
+  set before aetool is imported, so that every thread it starts shares that core), and the
+  speed-up against it: the like-for-like figure. The as-shipped serial run is not
+  single-core (the source's sha256 on a second thread, the CSV parser's threads, the
+  pipeline's), so on 2 cores 2 workers can reach at most 2 / (the cores it keeps busy) of it,
+  less the overheads;
 - the cluster's start-up and warm-up time;
 - the scheduler's overhead per task: N trivial tasks mapped and gathered (throughput), and
   sequential submit-and-wait round trips (latency).
@@ -58,6 +64,59 @@ def _warm(store: str) -> float:
     return time.perf_counter() - t
 
 
+def _serial_batch(inputs: list[Path], store: Path, layout: str | None) -> None:
+    """The in-process batch: every input ingested, then every recording processed."""
+    from aetool.io import ingest
+    from aetool.signal.pipeline import process_store
+
+    maps = [p.with_suffix(".channels.toml") for p in inputs]
+    ingest(inputs, store, channel_map=maps, layout=layout)
+    process_store(store, progress=False)
+
+
+def _pinned_child(job: str) -> int:
+    """Run the serial batch pinned to one core and print its wall and CPU time as JSON.
+
+    The affinity is set before aetool (numba, BLAS, the hash and parser threads) is
+    imported, so every thread the batch starts inherits the one core.
+    """
+    import json
+
+    spec = json.loads(job)
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    _warm(spec["warm"])  # kernels loaded, as in the parent's serial run
+    c0, t = _cpu_s(), time.perf_counter()
+    _serial_batch([Path(p) for p in spec["inputs"]], Path(spec["store"]), spec["layout"])
+    print(json.dumps({"wall_s": time.perf_counter() - t, "cpu_s": _cpu_s() - c0}))
+    return 0
+
+
+def _serial_pinned(
+    inputs: list[Path], store: Path, warm: Path, layout: str | None
+) -> tuple[float, float]:
+    """Wall and CPU time of the serial batch in a child process pinned to one core [s]."""
+    import json
+    import subprocess
+
+    job = json.dumps(
+        {
+            "inputs": [str(p) for p in inputs],
+            "store": str(store),
+            "warm": str(warm),
+            "layout": layout,
+        }
+    )
+    out = subprocess.run(
+        [sys.executable, __file__, "--pinned-child", job],
+        check=True,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    ).stdout
+    figures = json.loads(out.strip().splitlines()[-1])
+    return figures["wall_s"], figures["cpu_s"]
+
+
 def _cli(*argv: object) -> None:
     from aetool.cli import main
 
@@ -79,8 +138,11 @@ def main() -> int:
         default=None,
         help="layout of the stores written (default: a new store's default)",
     )
+    ap.add_argument("--pinned-child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ.setdefault("AETOOL_PROGRESS", "0")
+    if args.pinned_child is not None:
+        return _pinned_child(args.pinned_child)
     sys.path.insert(0, str(ROOT / "tests" / "campaign"))
 
     from batch_support import same_stores
@@ -136,14 +198,18 @@ def main() -> int:
             t_ready = time.perf_counter() - t
 
             serial_s, par_s, serial_cpu, worker_cpu, client_cpu = [], [], [], [], []
+            pinned_s, pinned_cpu = [], []
             same = True
             for i in range(args.repeat):
                 s_store, p_store = root / f"serial{i}.h5", root / f"par{i}.h5"
                 c0, t = _cpu_s(), time.perf_counter()
-                ingest(inputs, s_store, channel_map=maps, layout=args.layout)
-                process_store(s_store, progress=False)
+                _serial_batch(inputs, s_store, args.layout)
                 serial_s.append(time.perf_counter() - t)
                 serial_cpu.append(_cpu_s() - c0)
+                one_s, one_cpu = _serial_pinned(inputs, root / f"one{i}.h5", warm, args.layout)
+                pinned_s.append(one_s)
+                pinned_cpu.append(one_cpu)
+                same &= same_stores(s_store, root / f"one{i}.h5") is None
 
                 before = client.run(_cpu_s)
                 c0, t = _cpu_s(), time.perf_counter()
@@ -163,6 +229,7 @@ def main() -> int:
                 same &= same_stores(s_store, p_store) is None
                 print(
                     f"run {i + 1}: serial {serial_s[-1]:6.2f} s (CPU {serial_cpu[-1]:.2f} s), "
+                    f"serial on one core {pinned_s[-1]:6.2f} s (CPU {pinned_cpu[-1]:.2f} s), "
                     f"2 workers {par_s[-1]:6.2f} s (CPU workers "
                     f"{', '.join(f'{c:.2f}' for c in worker_cpu[-1])} s, client "
                     f"{client_cpu[-1]:.2f} s) -> {serial_s[-1] / par_s[-1]:.2f}x; "
@@ -179,7 +246,7 @@ def main() -> int:
                 client.submit(_identity, i, pure=False).result()
             t_rt = time.perf_counter() - t
 
-    best_serial, best_par = min(serial_s), min(par_s)
+    best_serial, best_par, best_pinned = min(serial_s), min(par_s), min(pinned_s)
     cpu_limit = min(
         s / (max(w) + c) for s, w, c in zip(serial_cpu, worker_cpu, client_cpu, strict=True)
     )
@@ -195,6 +262,12 @@ def main() -> int:
     # BLAS pools; this is how many cores it kept busy on average
     cores = [c / s for c, s in zip(serial_cpu, serial_s, strict=True)]
     print(f"cores the serial run used (its CPU / wall): {min(cores):.2f}-{max(cores):.2f}")
+    print(
+        f"speed-up against the serial run pinned to one core (best {best_pinned:.2f} s): "
+        f"{best_pinned / best_par:.2f}x -- the like-for-like figure: the as-shipped serial "
+        f"run keeps {max(cores):.2f} cores busy, so 2 workers on 2 cores can reach at most "
+        f"{2 / max(cores):.2f}x of it, less the client's share and the scheduling"
+    )
     print(
         f"cluster start {t_up:.2f} s + worker warm-up (import, cached JIT) "
         f"{t_ready - t_up:.2f} s; speed-up including them {best_serial / (best_par + t_ready):.2f}x"

@@ -210,6 +210,28 @@ def _remove_staging(run: Path) -> None:
         run.parent.rmdir()  # only when no other run stages into it
 
 
+@contextlib.contextmanager
+def product_staging(store_path: str | Path) -> Iterator[Path]:
+    """A staging folder beside the store for the products of a batch's process tasks.
+
+    Parameters
+    ----------
+    store_path : str or pathlib.Path
+        The store (the folder is ``.<store name>.staging/<run token>/`` beside it, so that a
+        linked store takes the staged files over by a rename).
+
+    Yields
+    ------
+    pathlib.Path
+        The folder; removed with whatever is left in it when the block ends.
+    """
+    run = _new_staging(Path(store_path))
+    try:
+        yield run
+    finally:
+        _remove_staging(run)
+
+
 def stage_task(
     path: str,
     staged: str,
@@ -533,7 +555,9 @@ def _commit(
 # ----------------------------------------------------------------------------------- process
 
 
-def process_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, list[str], Any]:
+def process_task(
+    store_path: str, rec_id: str, config: Any, staged: str | None = None
+) -> tuple[Any, int, list[str], Any]:
     """One process task: run the pipeline on one recording, reading the store (on a worker).
 
     Parameters
@@ -544,6 +568,9 @@ def process_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, l
         The recording.
     config : PipelineConfig
         The pipeline settings (windows applied).
+    staged : str or None
+        Where to write the products (:func:`aetool.store.stage_processed`, a file beside the
+        store); ``None``: they are returned.
 
     Returns
     -------
@@ -551,7 +578,8 @@ def process_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, l
         The :class:`aetool.signal.pipeline.ProcessResult`, the recording's generation as it
         was read, the warnings raised while processing (one line each), and the products as
         the store writes them (``result.to_tree()``: its statistics are work for the worker,
-        not for the one writer).
+        not for the one writer), or, with ``staged``, that file's path: the one writer then
+        only links the file into the store, it neither receives the products nor writes them.
     """
     from aetool.signal.pipeline import run
     from aetool.store import open_store
@@ -562,6 +590,11 @@ def process_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, l
             warnings.simplefilter("always")
             result = run(store.recording(rec_id), config, progress=False)
         tree = result.to_tree()
+    if staged is not None:
+        from aetool.store import stage_processed
+
+        stage_processed(staged, tree)
+        return result, generation, [str(w.message) for w in caught], staged
     return result, generation, [str(w.message) for w in caught], tree
 
 
@@ -573,6 +606,7 @@ def process_batch(
     retries: int = 2,
     show_progress: bool = True,
     on_task: TaskCallback | None = None,
+    staging: Path | None = None,
 ) -> tuple[list[Any], dict[str, int], list[Any]]:
     """Process recordings of a store, one task each; the products come back to this process.
 
@@ -592,12 +626,16 @@ def process_batch(
         Show a progress bar (recordings done) on stderr.
     on_task : callable, optional
         Called on the client after each task as ``on_task(tasks_done, client)``.
+    staging : pathlib.Path or None
+        A folder beside the store (:func:`product_staging`) where each task writes its
+        recording's products as a file; ``None``: the products come back in memory.
 
     Returns
     -------
     tuple
         The ProcessResults in ``rec_ids`` order, each recording's generation as read, and
-        their product trees (what ``write_processed`` takes), in the same order.
+        their products (what ``write_processed`` takes: a product tree, or the staged file's
+        path), in the same order.
 
     Raises
     ------
@@ -607,7 +645,10 @@ def process_batch(
     path = str(Path(store_path).resolve())
     outcomes: dict[int, Any] = {}
     with progress(total=len(rec_ids), desc="process", unit="rec", enabled=show_progress) as bar:
-        arguments = [(path, rid, config) for rid in rec_ids]
+        arguments = [
+            (path, rid, config, None if staging is None else str(staging / f"{i:05d}.proc.h5"))
+            for i, rid in enumerate(rec_ids)
+        ]
         for i, outcome in run_tasks(client, process_task, arguments, "process", retries, on_task):
             outcomes[i] = outcome
             bar.update(1)
@@ -736,6 +777,7 @@ __all__ = [
     "ingest_batch",
     "process_batch",
     "process_task",
+    "product_staging",
     "run_tasks",
     "scheduler_label",
     "stage_task",

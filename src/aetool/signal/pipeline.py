@@ -23,6 +23,7 @@ the shipped template ``aetool/data/pipeline.toml`` (:func:`aetool.resources.pipe
 
 from __future__ import annotations
 
+import contextlib
 import html
 import itertools
 import warnings
@@ -1045,8 +1046,9 @@ def process_store(
     results: list[ProcessResult] = []
     read_generation: dict[str, int] = {}
     batch = client is not None or scheduler is not None or (workers is not None and workers > 1)
+    staging = contextlib.ExitStack()  # a batch's tasks write their products beside the store
     if batch:
-        from aetool.campaign.batch import batch_client, process_batch
+        from aetool.campaign.batch import batch_client, process_batch, product_staging
         from aetool.campaign.cluster import check_request
 
         if client is None:
@@ -1056,10 +1058,12 @@ def process_store(
             for rec_id in ids:
                 check_name(rec_id, "--id")
                 store.generation(rec_id)  # an unknown id: refused before a cluster starts
-        with batch_client(client, workers, scheduler) as c:
+        folder = staging.enter_context(product_staging(store_path))
+        with staging, batch_client(client, workers, scheduler) as c:
             results, read_generation, trees = process_batch(
-                store_path, ids, cfg, c, retries, progress
+                store_path, ids, cfg, c, retries, progress, staging=folder
             )
+            staging = staging.pop_all()  # kept until the products are committed
     else:
         with open_store(store_path) as store:
             for rec_id in list(rec_ids) if rec_ids else store.ids:
@@ -1073,9 +1077,12 @@ def process_store(
                 results.append(result)
         trees = [result.to_tree() for result in results]
     need = sum(tree_nbytes(tree) for tree in trees)  # space reserved before anything is written
-    with transaction(
-        store_path, DEFAULT_WAIT_S if wait_s is None else wait_s, need_bytes=need
-    ) as writer:
+    with (
+        staging,
+        transaction(
+            store_path, DEFAULT_WAIT_S if wait_s is None else wait_s, need_bytes=need
+        ) as writer,
+    ):
         for result in results:
             rec_id = result.recording_id
             generation = writer.generation(rec_id)
