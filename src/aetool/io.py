@@ -91,7 +91,7 @@ class _Hasher(threading.Thread):
     :meth:`extend` adds them), so hashing overlaps the reader's own first pass over the file.
     """
 
-    def __init__(self, paths: Sequence[Path]):
+    def __init__(self, paths: Sequence[Path], start: bool = True):
         super().__init__(daemon=True)
         self.paths = list(paths)
         self._queue: queue.SimpleQueue[Path | None] = queue.SimpleQueue()
@@ -100,7 +100,8 @@ class _Hasher(threading.Thread):
         self.result: str | None = None
         self.error: BaseException | None = None
         self._cancelled = threading.Event()
-        self.start()
+        if start:  # not started: a check that needs no hash (cancel only)
+            self.start()
 
     def cancel(self) -> None:
         """Stop hashing (the ingest failed before it needed the value)."""
@@ -167,7 +168,11 @@ class _Plan:
 
 
 def _plan(
-    inputs: Sequence[Path], fmt: str | None, cmaps: Sequence[ChannelMap | None], rec_id: str | None
+    inputs: Sequence[Path],
+    fmt: str | None,
+    cmaps: Sequence[ChannelMap | None],
+    rec_id: str | None,
+    hash_sources: bool = True,
 ) -> list[_Plan]:
     if rec_id is not None and len(inputs) > 1:
         raise InputError(f"--id {rec_id!r} names one recording but {len(inputs)} inputs were given")
@@ -179,12 +184,12 @@ def _plan(
             path = Path(path)
             reader = detect(path, fmt)
             options = cmap.reader_options if cmap is not None else {}
-            hashers.append(_Hasher([path]))
+            hashers.append(_Hasher([path], start=hash_sources))
             header = reader.read_header(path, options)
             files = source_files(header)
             if files[0].resolve() != path.resolve():  # a sibling comes first: hash in that order
                 hashers[-1].cancel()
-                hashers[-1] = _Hasher(files)
+                hashers[-1] = _Hasher(files, start=hash_sources)
             else:
                 hashers[-1].extend(files[1:])
             if not header.channels:
@@ -687,8 +692,10 @@ def check_inputs(
     InputError
         An unreadable header, a bad channel, an impossible size or a repeated recording id.
     """
-    plans = _plan(paths, fmt, cmaps, rec_id)
-    for plan in plans:  # the hash is the task's work; only the header was needed here
+    # the hash is the task's work (the client of a batch would otherwise read every input
+    # once more, only to throw the digest away): only the headers are read here
+    plans = _plan(paths, fmt, cmaps, rec_id, hash_sources=False)
+    for plan in plans:
         plan.hasher.cancel()
     return [
         CheckedInput(

@@ -221,12 +221,13 @@ class _WriteBehind(threading.Thread):
     disk work in parallel with reading and hashing, so the final fsync has little left to do.
     """
 
-    def __init__(self, path: Path, interval_s: float = 0.05):
+    def __init__(self, path: Path, interval_s: float = 0.05, background: bool = True):
         # 50 ms: a fast ingest (a CSV streams at ~300 MB/s) leaves at most that much unflushed
         super().__init__(daemon=True)
         self.path, self.interval_s = path, interval_s
         self._stop_event = threading.Event()
-        self.start()
+        if background:  # not for a finished file taken over: its writer flushed it
+            self.start()
 
     def run(self) -> None:
         fd = os.open(self.path, os.O_RDONLY)
@@ -239,7 +240,8 @@ class _WriteBehind(threading.Thread):
 
     def stop(self) -> None:
         self._stop_event.set()
-        self.join()
+        if self.ident is not None:
+            self.join()
 
 
 #: how long a writer waits for another writer's lock by default, s (``--wait``)
@@ -1016,7 +1018,7 @@ class _LinkedWriter(StoreWriter):
                 tmp.unlink()
             raise
         name = _part_name(rec_id, kind, generation)
-        self.pending[name] = (tmp, part, _WriteBehind(tmp))
+        self.pending[name] = (tmp, part, _WriteBehind(tmp, background=False))
         if self.st is not None:
             _keep_ownership(tmp, self.st)
         part.attrs["aetool_part"] = "recording" if kind == "rec" else "processed"
@@ -2373,7 +2375,7 @@ def adopt_recording_part(w: StoreWriter, rec_id: str, staged: str | Path) -> boo
     entry = recs.create_group(rec_id)
     entry.attrs[GENERATION_ATTR] = generation
     name = _part_name(rec_id, "rec", generation)
-    w.pending[name] = (tmp, part, _WriteBehind(tmp))
+    w.pending[name] = (tmp, part, _WriteBehind(tmp, background=False))  # flushed by its task
     if w.st is not None:
         _keep_ownership(tmp, w.st)
     part.attrs["aetool_part"] = "recording"
