@@ -229,7 +229,8 @@ def main() -> None:
                 "median_s": statistics.median(times),
                 "median_cpu_s": statistics.median(CPU_S[key]),
             }
-        fsyncs = count_fsyncs(lambda: time_small_ingests(empty_linked(), small, 1, "count-e"))
+        counted = empty_linked()  # created before counting: only the ingest's own fsyncs
+        fsyncs = count_fsyncs(lambda: time_small_ingests(counted, small, 1, "count-e"))
         fsyncs_big = count_fsyncs(lambda: time_small_ingests(big, small, 1, "count-b"))
         quiet: dict[str, list[float]] = {k: [] for k in runs}
         with no_fsync():
