@@ -47,6 +47,8 @@ from aetool.store import (
     flush_dataset,
     locked,
     merge_runs,
+    source_entry,
+    sources_record,
     transaction,
     write_attrs,
 )
@@ -91,7 +93,7 @@ class _Hasher(threading.Thread):
     :meth:`extend` adds them), so hashing overlaps the reader's own first pass over the file.
     """
 
-    def __init__(self, paths: Sequence[Path]):
+    def __init__(self, paths: Sequence[Path], start: bool = True):
         super().__init__(daemon=True)
         self.paths = list(paths)
         self._queue: queue.SimpleQueue[Path | None] = queue.SimpleQueue()
@@ -100,7 +102,8 @@ class _Hasher(threading.Thread):
         self.result: str | None = None
         self.error: BaseException | None = None
         self._cancelled = threading.Event()
-        self.start()
+        if start:  # not started: a check that needs no hash (cancel only)
+            self.start()
 
     def cancel(self) -> None:
         """Stop hashing (the ingest failed before it needed the value)."""
@@ -167,7 +170,11 @@ class _Plan:
 
 
 def _plan(
-    inputs: Sequence[Path], fmt: str | None, cmaps: Sequence[ChannelMap | None], rec_id: str | None
+    inputs: Sequence[Path],
+    fmt: str | None,
+    cmaps: Sequence[ChannelMap | None],
+    rec_id: str | None,
+    hash_sources: bool = True,
 ) -> list[_Plan]:
     if rec_id is not None and len(inputs) > 1:
         raise InputError(f"--id {rec_id!r} names one recording but {len(inputs)} inputs were given")
@@ -179,12 +186,12 @@ def _plan(
             path = Path(path)
             options = cmap.reader_options if cmap is not None else {}
             reader = detect(path, fmt, options)
-            hashers.append(_Hasher([path]))
+            hashers.append(_Hasher([path], start=hash_sources))
             header = reader.read_header(path, options)
             files = source_files(header)
             if files[0].resolve() != path.resolve():  # a sibling comes first: hash in that order
                 hashers[-1].cancel()
-                hashers[-1] = _Hasher(files)
+                hashers[-1] = _Hasher(files, start=hash_sources)
             else:
                 hashers[-1].extend(files[1:])
             if not header.channels:
@@ -280,14 +287,14 @@ def _existing(store_path: Path) -> dict[str, dict[str, Any]]:
             raise StoreError(
                 f"{store_path}: /recordings is not a group; not a store this version can write"
             )
+        # a linked index records its sources in one attribute: reading three attributes of
+        # every recording instead would cost ~0.1 ms per recording the store holds
+        record = sources_record(f)
+        if record is None:
+            record = {rid: source_entry(g) for rid, g in recs.items()}
         return {
-            rid: {
-                "sha256": _text(g.attrs.get("source_sha256", "")),
-                "source": _text(g.attrs.get("source_path", "")),
-                "map_sha256": _text(g.attrs.get("channel_map_sha256", ""))
-                or _sha_text(_text(g.attrs.get("channel_map", ""))),
-            }
-            for rid, g in recs.items()
+            rid: {"sha256": sha, "source": source, "map_sha256": map_sha}
+            for rid, (sha, source, map_sha) in record.items()
         }
 
 
@@ -694,8 +701,10 @@ def check_inputs(
     InputError
         An unreadable header, a bad channel, an impossible size or a repeated recording id.
     """
-    plans = _plan(paths, fmt, cmaps, rec_id)
-    for plan in plans:  # the hash is the task's work; only the header was needed here
+    # the hash is the task's work (the client of a batch would otherwise read every input
+    # once more, only to throw the digest away): only the headers are read here
+    plans = _plan(paths, fmt, cmaps, rec_id, hash_sources=False)
+    for plan in plans:
         plan.hasher.cancel()
     return [
         CheckedInput(
@@ -790,6 +799,13 @@ def stage_recording(
                 sha = plan.hasher.value()
                 group.attrs["source_sha256"] = sha  # set after the others, as ingest does
                 result["sha256"] = sha
+        # flushed by the task: the store's writer then only renames it and fsyncs what little
+        # it adds (its attributes), instead of waiting for every recording's bytes in turn
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, staged)
     except BaseException:
         with contextlib.suppress(OSError):
