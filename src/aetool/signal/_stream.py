@@ -45,6 +45,8 @@ def overlap_map(
     core: int,
     margin: int,
     align: int = 1,
+    first: int = 0,
+    emit: tuple[int, int] | None = None,
 ) -> BlockStream:
     """Apply ``func`` on overlapping windows and keep each window's core.
 
@@ -52,15 +54,20 @@ def overlap_map(
     ``func(x[a:b], a, n_total)[c0 - a : c1 - a]`` with ``a = max(0, c0 - margin)``,
     ``b = min(n_total, c1 + margin)``. ``core`` and ``margin`` are rounded up to multiples of
     ``align`` so that every window starts on the ``align`` grid (the DWT's decimation grid).
+    A time block of a longer signal passes the stream's first sample index ``first`` and the
+    range ``emit`` it needs: only the windows of the cores overlapping ``emit`` are computed
+    (the same windows as the whole-signal run), their output cut to ``emit``; the stream must
+    then cover ``[max(0, c0 - margin), min(n_total, c1 + margin))`` of those cores.
     """
     core = -(-core // align) * align
     margin = -(-margin // align) * align
+    e0, e1 = emit if emit is not None else (0, n_total)
     buf = np.empty(0)
-    buf0 = 0  # absolute index of buf[0]
-    c0 = 0
+    buf0 = first  # absolute index of buf[0]
+    c0 = (e0 // core) * core
     exhausted = False
     it = iter(stream)
-    while c0 < n_total:
+    while c0 < e1:
         c1 = min(c0 + core, n_total)
         need = min(n_total, c1 + margin)
         while buf0 + buf.size < need and not exhausted:
@@ -71,15 +78,32 @@ def overlap_map(
                 break
             buf = np.concatenate((buf, block)) if buf.size else np.asarray(block)
         a = max(0, c0 - margin)
+        if a < buf0:
+            raise RuntimeError(f"overlap_map: window from {a} before the stream's start {buf0}")
         b = min(need, buf0 + buf.size)
         window = buf[a - buf0 : b - buf0]
         y = func(window, a, n_total)
-        yield c0, y[c0 - a : c1 - a]
+        lo, hi = max(c0, e0), min(c1, e1)
+        yield lo, y[lo - a : hi - a]
         c0 = c1
         keep_from = max(0, c0 - margin)
         if keep_from > buf0:
             buf = buf[keep_from - buf0 :]
             buf0 = keep_from
+
+
+def clip_stream(stream: BlockStream, lo: int, hi: int) -> BlockStream:
+    """The part of a block stream within samples ``[lo, hi)`` (blocks cut at the ends)."""
+    for start, block in stream:
+        end = start + block.size
+        if end <= lo:
+            continue
+        if start >= hi:
+            return
+        a, b = max(lo - start, 0), min(hi - start, block.size)
+        yield start + a, (block if a == 0 and b == block.size else block[a:b])
+        if end >= hi:
+            return
 
 
 def threaded(stream: BlockStream, maxsize: int = 2) -> BlockStream:

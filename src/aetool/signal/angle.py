@@ -292,6 +292,42 @@ class EnergyBinner:
         self.masked = np.zeros((self.nc, self.nb), dtype=bool)
         self.theta_lo = 720.0 * self.c0
         self.theta_hi = 720.0 * (self.c0 + self.nc)
+        # flat (cycle, bin) range that add() has touched: a time block returns only that
+        self.f_lo = self.sum.size
+        self.f_hi = 0
+
+    def partial(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """The sums and counts added so far, over the bins they touch (a time block's share).
+
+        Returns
+        -------
+        f0 : int
+            Flat index (row-major cycle × bin) of the first bin touched.
+        sums : ndarray
+            Sums of x² of the bins ``f0 …`` [unit²].
+        counts : ndarray of int64
+            Their sample counts.
+        """
+        lo, hi = (self.f_lo, self.f_hi) if self.f_hi > self.f_lo else (0, 0)
+        return lo, self.sum.reshape(-1)[lo:hi].copy(), self.count.reshape(-1)[lo:hi].copy()
+
+    def add_partial(self, f0: int, sums: np.ndarray, counts: np.ndarray) -> None:
+        """Add another binner's :meth:`partial` (the same crank angle, channel and bins).
+
+        Parameters
+        ----------
+        f0 : int
+            Flat index of the first bin.
+        sums : ndarray
+            Sums of x² [unit²].
+        counts : ndarray of int64
+            Sample counts.
+        """
+        if sums.size:
+            self.sum.reshape(-1)[f0 : f0 + sums.size] += sums
+            self.count.reshape(-1)[f0 : f0 + counts.size] += counts
+            self.f_lo = min(self.f_lo, f0)
+            self.f_hi = max(self.f_hi, f0 + sums.size)
 
     def mask_samples(self, s0: int, s1: int) -> int:
         """Leave the bins that a run of samples falls in out of the result (NaN).
@@ -370,6 +406,8 @@ class EnergyBinner:
         f0 = g0 - self.c0 * self.nb
         self.sum.reshape(-1)[f0 : f0 + sums.size] += sums
         self.count.reshape(-1)[f0 : f0 + counts.size] += counts
+        self.f_lo = min(self.f_lo, f0)
+        self.f_hi = max(self.f_hi, f0 + sums.size)
 
     def result(self, quantity: str = "AE RMS", unit: str = "") -> CycleMatrix:
         """RMS per (cycle, bin) of everything added so far.

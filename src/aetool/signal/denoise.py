@@ -365,7 +365,12 @@ def block_margin(wavelet: str, level: int) -> int:
 
 
 def denoise_blocks(
-    stream: BlockStream, n_total: int, settings: DenoiseSettings | None = None, core: int = 1 << 22
+    stream: BlockStream,
+    n_total: int,
+    settings: DenoiseSettings | None = None,
+    core: int = 1 << 22,
+    first: int = 0,
+    emit: tuple[int, int] | None = None,
 ) -> BlockStream:
     """Denoise a block stream in overlapping blocks (see the module notes).
 
@@ -379,6 +384,12 @@ def denoise_blocks(
         Settings (default :class:`DenoiseSettings`); the level is fixed once for all blocks.
     core : int
         Samples produced per block; each is transformed with :func:`block_margin` either side.
+    first : int
+        Sample index of the stream's first sample (a time block of a longer signal).
+    emit : (int, int) or None
+        Only the output within ``[emit[0], emit[1])`` is computed (default all): the blocks
+        the whole-signal run transforms there, from the same windows (see
+        :func:`aetool.signal._stream.overlap_map` for the samples the stream must cover).
 
     Returns
     -------
@@ -394,7 +405,9 @@ def denoise_blocks(
     def func(window: np.ndarray, a: int, n: int) -> np.ndarray:
         return wavelet_denoise(window, fixed)
 
-    return overlap_map(stream, n_total, func, core=core, margin=margin, align=1 << level)
+    return overlap_map(
+        stream, n_total, func, core=core, margin=margin, align=1 << level, first=first, emit=emit
+    )
 
 
 def denoise_array(

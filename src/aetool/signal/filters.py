@@ -116,7 +116,9 @@ def lookahead_samples(sos: np.ndarray, tol: float = 1e-12) -> int:
     return _lookahead_cached(sos.tobytes(), sos.shape[0], tol)
 
 
-def causal_blocks(stream: BlockStream, sos: np.ndarray) -> BlockStream:
+def causal_blocks(
+    stream: BlockStream, sos: np.ndarray, first: int = 0, emit: tuple[int, int] | None = None
+) -> BlockStream:
     """``sosfilt`` over a block stream with carried state (zero initial state, as ``sosfilt``).
 
     Parameters
@@ -125,16 +127,54 @@ def causal_blocks(stream: BlockStream, sos: np.ndarray) -> BlockStream:
         ``(start sample, block)`` pairs in order.
     sos : ndarray
         Second-order sections.
+    first : int
+        Sample index of the stream's first sample. Above 0 (a time block of a longer
+        signal, read from a warm-up margin before what it must give), the filter starts from
+        the steady state of that first sample, and the margin must be long enough
+        (:func:`warmup_samples`) for the start to be forgotten.
+    emit : (int, int) or None
+        Only the output within ``[emit[0], emit[1])`` is yielded (default all).
 
     Returns
     -------
     iterator of (int, ndarray)
-        The filtered blocks, same starts and lengths as the input.
+        The filtered blocks, same starts and lengths as the input (cut to ``emit``).
     """
-    zi = np.zeros((sos.shape[0], 2))
+    zi = None if first > 0 else np.zeros((sos.shape[0], 2))
+    lo, hi = emit if emit is not None else (0, None)
     for start, block in stream:
+        if zi is None:
+            zi = sps.sosfilt_zi(sos) * block[0]
         y, zi = sps.sosfilt(sos, block, zi=zi)
-        yield start, y
+        a = max(lo - start, 0)
+        b = y.size if hi is None else min(hi - start, y.size)
+        if b > a:
+            yield start + a, (y if a == 0 and b == y.size else y[a:b])
+        if hi is not None and start + y.size >= hi:
+            return
+
+
+def warmup_samples(sos: np.ndarray) -> int:
+    """Samples before a time block after which the filter has forgotten how it started.
+
+    A time block of a long recording runs the forward (causal) pass from the steady state of
+    its first read sample instead of the state the whole-signal pass reaches there; the
+    difference decays as the filter's homogeneous response. At the ℓ¹ tail 1e-20 of the
+    impulse response it is far below the float64 rounding of the output, so the block's output
+    equals the whole-signal pass to rounding (the 1e-12 of the backward lookahead would give
+    differences of 1e-12 that a float32 cast can turn into one-ulp steps).
+
+    Parameters
+    ----------
+    sos : ndarray
+        Second-order sections.
+
+    Returns
+    -------
+    int
+        Warm-up length, samples.
+    """
+    return lookahead_samples(sos, tol=1e-20)
 
 
 def zero_phase_blocks(
@@ -143,27 +183,38 @@ def zero_phase_blocks(
     sos: np.ndarray,
     core: int = 1 << 22,
     lookahead: int | None = None,
+    first: int = 0,
+    emit: tuple[int, int] | None = None,
 ) -> BlockStream:
     """``sosfiltfilt`` over a block stream (see the module notes for the error bound).
 
     Parameters
     ----------
     stream
-        Input blocks (any sizes) covering ``n_total`` samples.
+        Input blocks (any sizes) covering ``n_total`` samples (from ``first``).
     n_total
         Samples in the whole signal.
     sos
         Second-order sections.
     core
-        Output block length.
+        Output block length; the blocks lie on the grid ``k·core`` of the whole signal.
     lookahead
         Samples the backward pass starts beyond each block (default :func:`lookahead_samples`).
+    first
+        Sample index of the stream's first sample (a time block of a longer signal, read from
+        a :func:`warmup_samples` margin before ``emit``): the forward pass starts from that
+        sample's steady state instead of ``sosfiltfilt``'s left extension. The stream need
+        only reach the lookahead beyond ``emit[1]`` (or the end).
+    emit
+        Only the output within ``[emit[0], emit[1])`` is computed and yielded (default all);
+        each piece is the one the whole-signal run gives there (same backward passes).
 
     Returns
     -------
     iterator of (int, ndarray)
-        ``(start sample, block)`` of the zero-phase output in blocks of ``core`` samples,
-        equal to ``sosfiltfilt`` of the whole signal within the module's error bound.
+        ``(start sample, block)`` of the zero-phase output in blocks of ``core`` samples (cut
+        to ``emit``), equal to ``sosfiltfilt`` of the whole signal within the module's error
+        bound.
 
     Raises
     ------
@@ -176,6 +227,7 @@ def zero_phase_blocks(
             f"highpass: {n_total} samples; zero-phase filtering needs more than {padlen}"
         )
     look = lookahead_samples(sos) if lookahead is None else int(lookahead)
+    e0, e1 = emit if emit is not None else (0, n_total)
     zi0 = sps.sosfilt_zi(sos)
     it = iter(stream)
     x_buf: list[np.ndarray] = []
@@ -197,14 +249,21 @@ def zero_phase_blocks(
         pass
     head = np.concatenate(x_buf)
     x_buf = [head]
-    left = 2.0 * head[0] - head[padlen:0:-1]
-    yl, zf = sps.sosfilt(sos, left, zi=zi0 * left[0])
-    # forward output buffer: yf[i] is at absolute position yf0 + i (start pad is negative)
-    yf = [yl]
-    yf0 = -padlen
+    if first == 0:
+        left = 2.0 * head[0] - head[padlen:0:-1]
+        yl, zf = sps.sosfilt(sos, left, zi=zi0 * left[0])
+        # forward output buffer: yf[i] is at absolute position yf0 + i (start pad is negative)
+        yf = [yl]
+        yf0 = -padlen
+    else:
+        # a time block: the steady state of its first sample; the warm-up margin before
+        # ``emit`` lets the difference to the whole-signal state die out
+        zf = zi0 * head[0]
+        yf = []
+        yf0 = first
     tail = np.empty(0)  # last padlen+1 raw samples (for the end extension)
-    c0 = 0
-    fed = 0  # raw samples pushed through the forward pass
+    c0 = (e0 // core) * core
+    fed = first  # raw samples pushed through the forward pass (absolute end)
 
     def forward_all_buffered() -> None:
         nonlocal zf, tail, fed
@@ -216,8 +275,13 @@ def zero_phase_blocks(
             tail = np.concatenate((tail, block[-(padlen + 1) :]))[-(padlen + 1) :]
         x_buf.clear()
 
+    def piece(yb: np.ndarray, ya: int, c0: int, c1: int) -> tuple[int, np.ndarray] | None:
+        # the part of core [c0, c1) inside emit, from a backward pass whose yb[0] is at ya
+        a, b = max(c0, e0), min(c1, e1)
+        return (a, yb[a - ya : b - ya]) if b > a else None
+
     forward_all_buffered()
-    while c0 < n_total:
+    while c0 < e1:
         c1 = min(c0 + core, n_total)
         if c1 + look < n_total:
             while fed < c1 + look and (x_buf or not exhausted):
@@ -230,7 +294,9 @@ def zero_phase_blocks(
             seg = buf[:stop][::-1]
             yb, _ = sps.sosfilt(sos, seg, zi=zi0 * seg[0])
             yb = yb[::-1]
-            yield c0, yb[c0 - yf0 : c1 - yf0]
+            out = piece(yb, yf0, c0, c1)
+            if out is not None:
+                yield out
             keep = c1 - yf0
             yf[:] = [buf[keep:]]
             yf0 = c1
@@ -248,9 +314,11 @@ def zero_phase_blocks(
         seg = buf[::-1]
         yb, _ = sps.sosfilt(sos, seg, zi=zi0 * seg[0])
         yb = yb[::-1]
-        while c0 < n_total:
+        while c0 < e1:
             c1 = min(c0 + core, n_total)
-            yield c0, yb[c0 - yf0 : c1 - yf0]
+            out = piece(yb, yf0, c0, c1)
+            if out is not None:
+                yield out
             c0 = c1
         return
 
@@ -263,6 +331,8 @@ def highpass_blocks(
     order: int = DEFAULT_ORDER,
     zero_phase: bool = True,
     core: int = 1 << 22,
+    first: int = 0,
+    emit: tuple[int, int] | None = None,
 ) -> BlockStream:
     """High-pass a block stream (zero-phase by default).
 
@@ -282,6 +352,11 @@ def highpass_blocks(
         Forward-backward (no delay) rather than causal filtering.
     core : int
         Output block length (zero-phase only).
+    first : int
+        Sample index of the stream's first sample (a time block read from a warm-up margin
+        of :func:`warmup_samples` before ``emit``; see :func:`zero_phase_blocks`).
+    emit : (int, int) or None
+        Only the output within ``[emit[0], emit[1])`` is yielded (default all).
 
     Returns
     -------
@@ -290,8 +365,8 @@ def highpass_blocks(
     """
     sos = design_highpass(cutoff_hz, fs_hz, order)
     if zero_phase:
-        return zero_phase_blocks(stream, n_total, sos, core=core)
-    return causal_blocks(stream, sos)
+        return zero_phase_blocks(stream, n_total, sos, core=core, first=first, emit=emit)
+    return causal_blocks(stream, sos, first=first, emit=emit)
 
 
 def highpass_array(

@@ -417,12 +417,141 @@ def load_config(path: str | Path | None) -> PipelineConfig:
 # ---------------------------------------------------------------------- clipping
 
 
+@dataclass(frozen=True)
+class ExtremeRuns:
+    """Samples of a stretch of signal equal to its extreme value, as runs.
+
+    The runs touching the stretch's two ends are kept apart (``lead``, ``trail``): joined
+    with the next stretch's (:func:`join_runs`), a run crossing the boundary is judged
+    against ``min_run`` whole, so the count does not depend on how the signal was cut.
+
+    Attributes
+    ----------
+    value : float
+        The extreme (largest or smallest) raw value; NaN when the stretch has no
+        comparable sample (all NaN).
+    n : int
+        Samples of the stretch.
+    lead, trail : int
+        Lengths of the runs of ``value`` starting at the first and ending at the last sample
+        (both ``n`` when every sample equals ``value``), samples.
+    inner : int
+        Samples in the runs of at least ``min_run`` that touch neither end.
+    """
+
+    value: float
+    n: int
+    lead: int = 0
+    trail: int = 0
+    inner: int = 0
+
+    @property
+    def full(self) -> bool:
+        """Whether every sample of the stretch equals the extreme."""
+        return self.n > 0 and self.lead == self.n
+
+    def clipped(self, min_run: int) -> int:
+        """Samples in runs of at least ``min_run``, the end runs included.
+
+        Parameters
+        ----------
+        min_run : int
+            Shortest run counted, samples.
+
+        Returns
+        -------
+        int
+            Clipped samples.
+        """
+        if self.value != self.value:  # NaN: nothing to count
+            return 0
+        if self.full:
+            return self.n if self.n >= min_run else 0
+        return self.inner + sum(r for r in (self.lead, self.trail) if r >= min_run)
+
+
+def extreme_runs(raw: np.ndarray, largest: bool, min_run: int) -> ExtremeRuns:
+    """The runs of a block's largest (or smallest) value.
+
+    Parameters
+    ----------
+    raw : ndarray
+        Raw float samples (NaN ignored).
+    largest : bool
+        The largest value rather than the smallest.
+    min_run : int
+        Shortest inner run counted, samples.
+
+    Returns
+    -------
+    ExtremeRuns
+        The extreme and its runs.
+    """
+    n = raw.size
+    value = raw.max() if largest else raw.min()
+    if value != value:  # NaN in the block: the extreme of the other samples
+        ok = raw[~np.isnan(raw)]
+        if ok.size == 0:
+            return ExtremeRuns(float("nan"), n)
+        value = ok.max() if largest else ok.min()
+    padded = np.concatenate(([False], raw == value, [False]))
+    edges = np.flatnonzero(np.diff(padded.view(np.int8)))
+    starts, stops = edges[::2], edges[1::2]
+    lengths = stops - starts
+    lead = int(lengths[0]) if starts[0] == 0 else 0
+    trail = int(lengths[-1]) if stops[-1] == n else 0
+    inner = (starts > 0) & (stops < n) & (lengths >= min_run)
+    return ExtremeRuns(float(value), n, lead, trail, int(lengths[inner].sum()))
+
+
+def join_runs(
+    a: ExtremeRuns | None, b: ExtremeRuns, largest: bool, min_run: int
+) -> ExtremeRuns:
+    """The runs of two consecutive stretches joined (``a`` before ``b``).
+
+    Parameters
+    ----------
+    a : ExtremeRuns or None
+        The earlier stretch (``None``: nothing before ``b``).
+    b : ExtremeRuns
+        The stretch right after it.
+    largest : bool
+        Runs of the largest value rather than the smallest.
+    min_run : int
+        Shortest run counted, samples.
+
+    Returns
+    -------
+    ExtremeRuns
+        The runs of the joined stretch, at its extreme value.
+    """
+    if a is None:
+        return b
+    va, vb = a.value, b.value
+    if vb != vb or (va == va and (va > vb if largest else va < vb)):
+        b = ExtremeRuns(va, b.n)  # b holds none of a's extreme
+    elif va != va or (vb > va if largest else vb < va):
+        a = ExtremeRuns(vb, a.n)
+    n = a.n + b.n
+    if a.full and b.full:
+        return ExtremeRuns(a.value, n, n, n)
+    if a.full:
+        return ExtremeRuns(a.value, n, a.n + b.lead, b.trail, b.inner)
+    if b.full:
+        return ExtremeRuns(a.value, n, a.lead, a.trail + b.n, a.inner)
+    mid = a.trail + b.lead
+    inner = a.inner + b.inner + (mid if mid >= min_run else 0)
+    return ExtremeRuns(a.value, n, a.lead, b.trail, inner)
+
+
 class ClipMeter:
     """Counts AE samples stuck at the channel's extremes (raw codes).
 
     Integer channels: samples at the dtype's limits (the ADC's full-scale codes). Float
     channels: samples in runs of at least ``min_run`` equal values at the largest or smallest
-    value seen (a flat top).
+    value seen (a flat top); a run that continues from one block into the next counts as one
+    run, so the count is the same however the signal is cut (in-process blocks, or the time
+    blocks of a cluster run merged with :meth:`merge`).
     """
 
     def __init__(self, dtype: np.dtype, min_run: int = 3):
@@ -430,10 +559,8 @@ class ClipMeter:
         self.min_run = int(min_run)
         self.n = 0
         self.count = 0
-        self.hi = -np.inf
-        self.lo = np.inf
-        self.hi_count = 0
-        self.lo_count = 0
+        self.hi: ExtremeRuns | None = None
+        self.lo: ExtremeRuns | None = None
 
     def add(self, raw: np.ndarray) -> None:
         """Count the clipped samples of the next block of raw codes.
@@ -441,7 +568,7 @@ class ClipMeter:
         Parameters
         ----------
         raw : ndarray
-            Raw samples in the channel's stored dtype.
+            Raw samples in the channel's stored dtype, following the blocks added before.
         """
         self.n += raw.size
         if raw.size == 0:
@@ -450,31 +577,34 @@ class ClipMeter:
             info = np.iinfo(self.dtype)
             self.count += int(np.count_nonzero((raw == info.max) | (raw == info.min)))
             return
-        for attr in ("hi", "lo"):
-            value = raw.max() if attr == "hi" else raw.min()
-            runs = _run_samples(raw == value, self.min_run)
-            current = getattr(self, attr)
-            better = value > current if attr == "hi" else value < current
-            if better:
-                setattr(self, attr, value)
-                setattr(self, f"{attr}_count", runs)
-            elif value == current:
-                setattr(self, f"{attr}_count", getattr(self, f"{attr}_count") + runs)
+        m = self.min_run
+        self.hi = join_runs(self.hi, extreme_runs(raw, True, m), True, m)
+        self.lo = join_runs(self.lo, extreme_runs(raw, False, m), False, m)
+
+    def merge(self, later: ClipMeter) -> None:
+        """Append the count of the samples right after these (a later time block's meter).
+
+        Parameters
+        ----------
+        later : ClipMeter
+            A meter of the same channel and ``min_run`` over the samples that follow.
+        """
+        self.n += later.n
+        self.count += later.count
+        m = self.min_run
+        if later.hi is not None:
+            self.hi = join_runs(self.hi, later.hi, True, m)
+        if later.lo is not None:
+            self.lo = join_runs(self.lo, later.lo, False, m)
 
     @property
     def fraction(self) -> float:
         """Fraction of the samples seen so far that are clipped (0–1)."""
-        c = self.count if self.dtype.kind in "iu" else self.hi_count + self.lo_count
+        if self.dtype.kind in "iu":
+            c = self.count
+        else:
+            c = sum(r.clipped(self.min_run) for r in (self.hi, self.lo) if r is not None)
         return c / self.n if self.n else 0.0
-
-
-def _run_samples(mask: np.ndarray, min_run: int) -> int:
-    if min_run <= 1:
-        return int(mask.sum())
-    padded = np.concatenate(([False], mask, [False]))
-    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
-    lengths = edges[1::2] - edges[::2]
-    return int(lengths[lengths >= min_run].sum())
 
 
 # ---------------------------------------------------------------------- result
@@ -709,28 +839,140 @@ def _mask_gaps(
     warnings.warn(msg, stacklevel=3)
 
 
-def _run_with_crank(
-    recording: Recording,
+@dataclass(frozen=True)
+class Span:
+    """The sample ranges one pass of the AE path covers (the whole recording, or a time block).
+
+    Attributes
+    ----------
+    core : (int, int)
+        Samples whose products the pass returns: the angle bins' sums, the clipping and the
+        non-finite runs.
+    out : (int, int)
+        Samples the last stages give: ``core`` and what the STFT segments centred in it need.
+    denoise : (int, int)
+        Samples the high-pass gives: ``out`` and the denoising windows' margins.
+    read : (int, int)
+        Samples read: ``denoise``, the forward filter's warm-up before it and the backward
+        pass's lookahead after it.
+    stft : (int, int, int) or None
+        Segments ``p0 … p1 − 1`` the pass computes (those centred in ``core``; the first and
+        last blocks take the zero-padded ones at the ends) and the sample the STFT's input
+        starts at (on the hop grid); ``None``: the whole-signal transform.
+    """
+
+    core: tuple[int, int]
+    out: tuple[int, int]
+    denoise: tuple[int, int]
+    read: tuple[int, int]
+    stft: tuple[int, int, int] | None = None
+
+    @classmethod
+    def whole(cls, n: int) -> Span:
+        """The span of a one-pass run over all ``n`` samples.
+
+        Parameters
+        ----------
+        n : int
+            Samples of the AE channel.
+
+        Returns
+        -------
+        Span
+            Every range ``(0, n)``.
+        """
+        return cls((0, n), (0, n), (0, n), (0, n))
+
+
+@dataclass
+class AeProducts:
+    """What one pass of the AE path accumulated over its span's core.
+
+    Attributes
+    ----------
+    binner : EnergyBinner
+        Sums of x² and counts per (cycle, angle bin).
+    spectrum : AngleSpectrum or None
+        STFT sums per angle bin (``None``: STFT disabled).
+    clip : ClipMeter
+        The clipped samples.
+    gaps : list of (int, int)
+        Runs of non-finite samples ``(start, stop)``, channel sample indices.
+    """
+
+    binner: EnergyBinner
+    spectrum: AngleSpectrum | None
+    clip: ClipMeter
+    gaps: list[tuple[int, int]]
+
+
+def ae_channel(recording: Recording, cfg: PipelineConfig) -> Channel:
+    """The AE channel the pipeline processes.
+
+    Parameters
+    ----------
+    recording : Recording
+        The recording.
+    cfg : PipelineConfig
+        Its ``channel`` names it; empty: the recording's ``ae`` role.
+
+    Returns
+    -------
+    Channel
+        The channel.
+    """
+    return recording[cfg.channel] if cfg.channel else recording.channel("ae")
+
+
+def ae_pass(
+    ae: Channel,
     cfg: PipelineConfig,
-    crank_future: Future,
-    progress: bool,
-    versions: dict[str, str],
-    history: list[dict[str, Any]],
-    warn: list[str],
-    chunk: int,
-) -> ProcessResult:
-    ae: Channel = recording[cfg.channel] if cfg.channel else recording.channel("ae")
+    span: Span,
+    crank: Any,
+    update: Any = None,
+) -> AeProducts:
+    """The AE path over a span: read, clipping, high-pass, denoising, angle bins and STFT.
+
+    The one stage code of the in-process run (the whole span) and of a time block of a
+    cluster run: the blocks, windows and backward passes lie on the whole signal's grids, so
+    a time block's products are the whole run's over its core.
+
+    Parameters
+    ----------
+    ae : Channel
+        The AE channel.
+    cfg : PipelineConfig
+        The settings.
+    span : Span
+        The sample ranges to cover.
+    crank : callable
+        Returns the :class:`CrankAngle` (called once the filter threads have started, so a
+        decoding on another thread overlaps them).
+    update : callable or None
+        Called with the samples of each block consumed (a progress bar's ``update``).
+
+    Returns
+    -------
+    AeProducts
+        The accumulated products of ``span.core``.
+    """
+    chunk = int(cfg.chunk_samples)
     n = ae.n_samples
     fs = ae.fs_hz
     clip = ClipMeter(ae.raw_dtype, cfg.clipping.min_run)
     dn_settings = cfg.denoise.settings()
-
+    b0, b1 = span.core
+    r0, r1 = span.read
     gaps: list[tuple[int, int]] = []  # runs of non-finite AE samples (start, stop)
 
     def source() -> Any:
-        for s in range(0, n, chunk):
-            raw = ae.raw(s, min(n, s + chunk))
-            clip.add(raw)
+        s = r0
+        while s < r1:
+            e = min(r1, (s // chunk + 1) * chunk)  # on the whole run's chunk grid
+            raw = ae.raw(s, e)
+            c0, c1 = max(b0, s), min(b1, e)
+            if c1 > c0:
+                clip.add(raw if (c0, c1) == (s, e) else raw[c0 - s : c1 - s])
             x = np.multiply(raw, ae.scale, dtype=np.float64)  # widen and scale in one pass
             if ae.offset != 0.0:
                 x += ae.offset
@@ -739,13 +981,17 @@ def _run_with_crank(
                 # later sample: zero it for the filters, remember it, mask its bins after
                 bad = ~np.isfinite(x)
                 edges = np.flatnonzero(np.diff(np.concatenate(([0], bad.view(np.int8), [0]))))
-                for a, b in zip(edges[::2], edges[1::2], strict=True):
-                    if gaps and gaps[-1][1] == s + a:
-                        gaps[-1] = (gaps[-1][0], s + b)
+                for ga, gb in zip(edges[::2] + s, edges[1::2] + s, strict=True):
+                    ga, gb = max(int(ga), b0), min(int(gb), b1)
+                    if gb <= ga:
+                        continue
+                    if gaps and gaps[-1][1] == ga:
+                        gaps[-1] = (gaps[-1][0], gb)
                     else:
-                        gaps.append((s + a, s + b))
+                        gaps.append((ga, gb))
                 x[bad] = 0.0
             yield s, x
+            s = e
 
     stream = source()
     if cfg.highpass.enabled:
@@ -757,6 +1003,8 @@ def _run_with_crank(
             cfg.highpass.order,
             cfg.highpass.zero_phase,
             core=chunk,
+            first=r0,
+            emit=span.denoise,
         )
     if cfg.dtype == "float32":
         # after the recursive filter (kept in float64), the wavelet transform and the STFT run in
@@ -765,41 +1013,139 @@ def _run_with_crank(
     if cfg.threads:
         stream = threaded(stream)
     if cfg.denoise.enabled:
-        stream = denoise_blocks(stream, n, dn_settings, core=chunk)
+        stream = denoise_blocks(
+            stream, n, dn_settings, core=chunk, first=span.denoise[0], emit=span.out
+        )
         if cfg.threads:
             stream = threaded(stream)
     first = next(stream, None)  # starts the filter threads; they run ahead while the crank decodes
     try:
-        ca = crank_future.result()
+        ca = crank()
     except BaseException:
         stream.close()
         raise
-    history.append(history_entry("crank_angle", {**ca.settings, "source": ca.source, **versions}))
-    warn.extend(ca.diagnostics.get("warnings", []))
-    for w in ca.diagnostics.get("warnings", []):
-        warnings.warn(w, stacklevel=2)
     if first is not None:
         stream = itertools.chain([first], stream)
     binner = EnergyBinner(ca, fs, ae.t0_s, cfg.angle.bin_deg)
     stft_stream = spectrum = None
+    s0 = span.out[0]
     if cfg.stft.enabled:
         sft = make_stft(fs, cfg.stft.nperseg, cfg.stft.hop, cfg.stft.window)
-        stft_stream = StftStream(sft, n)
         spectrum = AngleSpectrum(ca, sft, ae.t0_s, cfg.stft.bin_deg, cfg.stft.bands_hz)
+        if span.stft is None:
+            stft_stream = StftStream(sft, n)
+        else:
+            p0, p1, s0 = span.stft
+            stft_stream = StftStream(sft, n, (p0, p1), s0) if p1 > p0 else None
+    whole = span.core == (0, n) and span.out == (0, n)
+    for start, block in stream:
+        end = start + block.size
+        if whole or (start >= b0 and end <= b1):
+            binner.add(start, block)
+        elif end > b0 and start < b1:
+            a, b = max(b0, start), min(b1, end)
+            binner.add(a, block[a - start : b - start])
+        if stft_stream is not None and spectrum is not None and end > s0:
+            p, power = stft_stream.add(block if start >= s0 else block[s0 - start :])
+            if p.size:
+                spectrum.add(p, power)
+        if update is not None:
+            update(block.size)
+    if stft_stream is not None and spectrum is not None:
+        p, power = stft_stream.finish()
+        if p.size:
+            spectrum.add(p, power)
+    return AeProducts(binner, spectrum, clip, gaps)
+
+
+def crank_entry(
+    ca: CrankAngle, versions: dict[str, str], history: list[dict[str, Any]], warn: list[str]
+) -> None:
+    """Record the crank-angle step in the history and re-issue its warnings.
+
+    Parameters
+    ----------
+    ca : CrankAngle
+        The decoded crank angle.
+    versions : dict
+        Library versions for the history entry.
+    history : list of dict
+        The run's history, appended to.
+    warn : list of str
+        The run's warnings, appended to.
+    """
+    history.append(history_entry("crank_angle", {**ca.settings, "source": ca.source, **versions}))
+    warn.extend(ca.diagnostics.get("warnings", []))
+    for w in ca.diagnostics.get("warnings", []):
+        warnings.warn(w, stacklevel=3)
+
+
+def _run_with_crank(
+    recording: Recording,
+    cfg: PipelineConfig,
+    crank_future: Future,
+    progress: bool,
+    versions: dict[str, str],
+    history: list[dict[str, Any]],
+    warn: list[str],
+    chunk: int,
+) -> ProcessResult:
+    ae = ae_channel(recording, cfg)
+    n = ae.n_samples
+    got: list[CrankAngle] = []
+
+    def crank() -> CrankAngle:
+        ca = crank_future.result()
+        crank_entry(ca, versions, history, warn)
+        got.append(ca)
+        return ca
+
     with progress_bar(
         total=n, desc=f"process {recording.id}", unit="S", unit_scale=True, enabled=progress
     ) as bar:
-        for start, block in stream:
-            binner.add(start, block)
-            if stft_stream is not None and spectrum is not None:
-                p, power = stft_stream.add(block)
-                if p.size:
-                    spectrum.add(p, power)
-            bar.update(block.size)
-        if stft_stream is not None and spectrum is not None:
-            p, power = stft_stream.finish()
-            if p.size:
-                spectrum.add(p, power)
+        products = ae_pass(ae, cfg, Span.whole(n), crank, bar.update)
+    return finish_run(recording, cfg, got[0], products, versions, history, warn)
+
+
+def finish_run(
+    recording: Recording,
+    cfg: PipelineConfig,
+    ca: CrankAngle,
+    products: AeProducts,
+    versions: dict[str, str],
+    history: list[dict[str, Any]],
+    warn: list[str],
+) -> ProcessResult:
+    """From the AE path's products to the result: masked gaps, RMS, STFT products, events,
+    the clipping warning, pressure, speed and combustion, and their history.
+
+    Parameters
+    ----------
+    recording : Recording
+        The recording (its pressure channel is read here).
+    cfg : PipelineConfig
+        The settings.
+    ca : CrankAngle
+        The crank angle (its history entry already in ``history``).
+    products : AeProducts
+        The AE path's products over the whole recording (one pass, or merged time blocks).
+    versions : dict
+        Library versions for the history entries.
+    history : list of dict
+        The run's history so far, appended to.
+    warn : list of str
+        The run's warnings so far, appended to.
+
+    Returns
+    -------
+    ProcessResult
+        The run's result.
+    """
+    ae = ae_channel(recording, cfg)
+    fs = ae.fs_hz
+    chunk = int(cfg.chunk_samples)
+    dn_settings = cfg.denoise.settings()
+    binner, spectrum, clip, gaps = products.binner, products.spectrum, products.clip, products.gaps
     if cfg.highpass.enabled:
         sos = design_highpass(cfg.highpass.cutoff_hz, fs, cfg.highpass.order)
         history.append(

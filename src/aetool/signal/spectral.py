@@ -83,15 +83,28 @@ class StftStream:
     segment indices (centre sample ``p·hop``) and ``|S|²`` as ``(n_freq, len(p))`` float32
     (PSD, unit²/Hz). The segments and values are those of one ``sft.stft`` over the whole
     signal of ``n_total`` samples.
+
+    A time block of a longer signal asks for the segments ``p_range = (p0, p1)`` only and
+    feeds the samples from ``first`` (a multiple of the hop, at or before segment ``p0``'s
+    first sample) up to segment ``p1 − 1``'s last one or the end: the segments and values are
+    those of the whole-signal transform.
     """
 
-    def __init__(self, sft: sps.ShortTimeFFT, n_total: int):
+    def __init__(
+        self,
+        sft: sps.ShortTimeFFT,
+        n_total: int,
+        p_range: tuple[int, int] | None = None,
+        first: int = 0,
+    ):
         self.sft = sft
         self.n_total = int(n_total)
-        self.p_next = sft.p_min
-        self.p_end = sft.p_max(self.n_total)
+        self.p_next = sft.p_min if p_range is None else int(p_range[0])
+        self.p_end = sft.p_max(self.n_total) if p_range is None else int(p_range[1])
+        if first % sft.hop:
+            raise ValueError(f"stft: a stream's first sample {first} is not on the hop grid")
         self.buf = np.empty(0)
-        self.b0 = 0
+        self.b0 = int(first)
 
     def _compute(self, p0: int, p1: int) -> tuple[np.ndarray, np.ndarray]:
         sft, h, m = self.sft, self.sft.hop, self.sft.m_num
@@ -190,7 +203,16 @@ class StftStream:
         RuntimeError
             The blocks added do not sum to ``n_total`` samples.
         """
-        if self.b0 + self.buf.size != self.n_total:
+        end = self.b0 + self.buf.size
+        sft = self.sft
+        if end < self.n_total and (self.p_end - 1) * sft.hop - sft.m_num_mid + sft.m_num <= end:
+            # a time block: its last segment lies wholly before the signal's end
+            out = (np.empty(0, dtype=np.int64), np.empty((sft.f.size, 0), dtype=np.float32))
+            if self.p_end > self.p_next:
+                out = self._compute(self.p_next, self.p_end)
+                self.p_next = self.p_end
+            return out
+        if end != self.n_total:
             raise RuntimeError(
                 f"stft: stream gave {self.b0 + self.buf.size} samples, expected {self.n_total}"
             )
@@ -575,6 +597,42 @@ class AngleSpectrum:
             e = sums[:, sel].sum(axis=1) * self.df
             self.band_sum[b, uc, uk] += e
         self.band_count[uc, uk] += counts
+
+    def partial(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The sums added so far (a time block's share, for :meth:`add_partial`).
+
+        Returns
+        -------
+        tuple of ndarray
+            PSD sums per bin ``(bins, freqs)`` [unit²/Hz], segments per bin, band-energy sums
+            ``(bands, cycles, bins)`` [unit²] and segments per (cycle, bin).
+        """
+        return self.psd_sum, self.psd_count, self.band_sum, self.band_count
+
+    def add_partial(
+        self,
+        psd_sum: np.ndarray,
+        psd_count: np.ndarray,
+        band_sum: np.ndarray,
+        band_count: np.ndarray,
+    ) -> None:
+        """Add another consumer's :meth:`partial` (same crank angle, transform and bins).
+
+        Parameters
+        ----------
+        psd_sum : ndarray
+            PSD sums per bin ``(bins, freqs)`` [unit²/Hz].
+        psd_count : ndarray of int64
+            Segments per bin.
+        band_sum : ndarray
+            Band-energy sums ``(bands, cycles, bins)`` [unit²].
+        band_count : ndarray of int64
+            Segments per (cycle, bin).
+        """
+        self.psd_sum += psd_sum
+        self.psd_count += psd_count
+        self.band_sum += band_sum
+        self.band_count += band_count
 
     def result(self, unit: str = "") -> dict[str, Any]:
         """The angle-domain spectrum of everything added so far.
