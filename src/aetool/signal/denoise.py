@@ -364,6 +364,32 @@ def block_margin(wavelet: str, level: int) -> int:
     return 2 * (pywt.Wavelet(wavelet).dec_len - 1) * (1 << level)
 
 
+def block_grid(n_total: int, settings: DenoiseSettings, core: int) -> tuple[int, int]:
+    """The block length and margin :func:`denoise_blocks` uses (both on the DWT's grid).
+
+    Parameters
+    ----------
+    n_total : int
+        Length of the whole signal, samples.
+    settings : DenoiseSettings
+        The settings (wavelet and level).
+    core : int
+        Requested block length, samples.
+
+    Returns
+    -------
+    core : int
+        Samples per block (``core`` rounded up to a multiple of 2^level).
+    margin : int
+        Overlap each side, samples (:func:`block_margin`, rounded up the same way).
+    """
+    w = pywt.Wavelet(settings.wavelet)
+    level = _levels(min(n_total, core), w, settings.level)
+    align = 1 << level
+    margin = block_margin(settings.wavelet, level)
+    return -(-core // align) * align, -(-margin // align) * align
+
+
 def denoise_blocks(
     stream: BlockStream,
     n_total: int,

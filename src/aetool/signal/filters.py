@@ -159,7 +159,7 @@ def warmup_samples(sos: np.ndarray) -> int:
 
     A time block of a long recording runs the forward (causal) pass from the steady state of
     its first read sample instead of the state the whole-signal pass reaches there; the
-    difference decays as the filter's homogeneous response. At the ℓ¹ tail 1e-20 of the
+    difference decays as the filter's homogeneous response. At the ℓ¹ tail 1e-24 of the
     impulse response it is far below the float64 rounding of the output, so the block's output
     equals the whole-signal pass to rounding (the 1e-12 of the backward lookahead would give
     differences of 1e-12 that a float32 cast can turn into one-ulp steps).
@@ -174,7 +174,7 @@ def warmup_samples(sos: np.ndarray) -> int:
     int
         Warm-up length, samples.
     """
-    return lookahead_samples(sos, tol=1e-20)
+    return lookahead_samples(sos, tol=1e-24)
 
 
 def zero_phase_blocks(

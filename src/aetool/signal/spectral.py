@@ -85,9 +85,9 @@ class StftStream:
     signal of ``n_total`` samples.
 
     A time block of a longer signal asks for the segments ``p_range = (p0, p1)`` only and
-    feeds the samples from ``first`` (a multiple of the hop, at or before segment ``p0``'s
-    first sample) up to segment ``p1 − 1``'s last one or the end: the segments and values are
-    those of the whole-signal transform.
+    feeds the samples from ``first`` (at or before segment ``p0``'s first sample, or 0) up to
+    segment ``p1 − 1``'s last one or the end: the segments and values are those of the
+    whole-signal transform.
     """
 
     def __init__(
@@ -101,8 +101,6 @@ class StftStream:
         self.n_total = int(n_total)
         self.p_next = sft.p_min if p_range is None else int(p_range[0])
         self.p_end = sft.p_max(self.n_total) if p_range is None else int(p_range[1])
-        if first % sft.hop:
-            raise ValueError(f"stft: a stream's first sample {first} is not on the hop grid")
         self.buf = np.empty(0)
         self.b0 = int(first)
 
@@ -125,7 +123,10 @@ class StftStream:
 
     def _stft_power(self, p0: int, p1: int) -> np.ndarray:
         h = self.sft.hop
-        s = self.sft.stft(self.buf, p0=p0 - self.b0 // h, p1=p1 - self.b0 // h)
+        buf, b0 = self.buf, self.b0
+        if b0 % h:  # a time block's stream off the hop grid: zeros before it put it on
+            buf, b0 = np.concatenate((np.zeros(b0 % h, dtype=buf.dtype), buf)), b0 - b0 % h
+        s = self.sft.stft(buf, p0=p0 - b0 // h, p1=p1 - b0 // h)
         power = np.empty(s.shape, dtype=np.float32)
         np.square(s.real, out=power, casting="same_kind")
         power += np.square(s.imag).astype(np.float32)
