@@ -573,8 +573,13 @@ def process_batch(
     retries: int = 2,
     show_progress: bool = True,
     on_task: TaskCallback | None = None,
+    block_s: float | None = None,
 ) -> tuple[list[Any], dict[str, int], list[Any]]:
     """Process recordings of a store, one task each; the products come back to this process.
+
+    A recording whose AE channel is longer than ``block_s`` is processed in time blocks
+    instead: a crank-angle task, one task per block and a finish task that merges them
+    (:mod:`aetool.campaign.blocks`); its result is the one-task result.
 
     Parameters
     ----------
@@ -591,7 +596,9 @@ def process_batch(
     show_progress : bool
         Show a progress bar (recordings done) on stderr.
     on_task : callable, optional
-        Called on the client after each task as ``on_task(tasks_done, client)``.
+        Called on the client after each recording as ``on_task(recordings_done, client)``.
+    block_s : float or None
+        Time-block length [s of AE signal]; ``None``: every recording in one task.
 
     Returns
     -------
@@ -604,13 +611,58 @@ def process_batch(
     Exception
         The first failure (in ``rec_ids`` order) after the retries: nothing is written then.
     """
+    from aetool.campaign.blocks import run_blocks_here, submit_blocks
+
     path = str(Path(store_path).resolve())
+    plans = _block_plans(path, rec_ids, config, block_s)
     outcomes: dict[int, Any] = {}
     with progress(total=len(rec_ids), desc="process", unit="rec", enabled=show_progress) as bar:
-        arguments = [(path, rid, config) for rid in rec_ids]
-        for i, outcome in run_tasks(client, process_task, arguments, "process", retries, on_task):
-            outcomes[i] = outcome
-            bar.update(1)
+        whole = [i for i in range(len(rec_ids)) if i not in plans]
+        arguments = [(path, rec_ids[i], config) for i in whole]
+        if client is None:
+            for j, outcome in run_tasks(None, process_task, arguments, "process", retries):
+                outcomes[whole[j]] = outcome
+                bar.update(1)
+                if on_task is not None:
+                    on_task(len(outcomes), None)
+            for i, blocks in plans.items():
+                try:
+                    outcomes[i] = run_blocks_here(path, rec_ids[i], config, blocks)
+                except Exception as exc:  # reported in order below, as a task's failure
+                    outcomes[i] = exc
+                bar.update(1)
+                if on_task is not None:
+                    on_task(len(outcomes), None)
+        else:
+            from distributed import as_completed
+
+            token = uuid.uuid4().hex[:8]
+            futures = {
+                i: client.submit(
+                    process_task,
+                    *arguments[j],
+                    key=f"aetool-process-{i}-{token}",
+                    retries=retries,
+                    pure=False,
+                )
+                for j, i in enumerate(whole)
+            }
+            for i, blocks in plans.items():
+                futures[i] = submit_blocks(
+                    client, path, rec_ids[i], config, blocks, retries, f"aetool-process-{i}"
+                )
+            index = {fut.key: i for i, fut in futures.items()}
+            try:
+                for fut in as_completed(list(futures.values())):
+                    try:
+                        outcomes[index[fut.key]] = fut.result()
+                    except Exception as exc:  # retries used up, or the workers kept dying
+                        outcomes[index[fut.key]] = exc
+                    bar.update(1)
+                    if on_task is not None:
+                        on_task(len(outcomes), client)
+            finally:
+                client.cancel([f for f in futures.values() if not f.done()])
     for i in range(len(rec_ids)):
         if isinstance(outcomes[i], BaseException):
             raise outcomes[i]
@@ -623,6 +675,26 @@ def process_batch(
         generations[rid] = generation
         trees.append(tree)
     return results, generations, trees
+
+
+def _block_plans(
+    path: str, rec_ids: Sequence[str], config: Any, block_s: float | None
+) -> dict[int, list[tuple[int, int]]]:
+    """The time blocks of the recordings longer than ``block_s`` (by index in ``rec_ids``)."""
+    if block_s is None:
+        return {}
+    from aetool.signal.blocks import needs_blocks, plan_blocks
+    from aetool.signal.pipeline import ae_channel
+    from aetool.store import open_store
+
+    plans: dict[int, list[tuple[int, int]]] = {}
+    with open_store(path) as store:
+        for i, rid in enumerate(rec_ids):
+            rec = store.recording(rid)
+            if needs_blocks(rec, config, block_s):
+                ae = ae_channel(rec, config)
+                plans[i] = plan_blocks(ae.n_samples, ae.fs_hz, config, block_s)
+    return plans
 
 
 # ---------------------------------------------------------------------------------- validate

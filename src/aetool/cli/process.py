@@ -65,6 +65,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_cluster_arguments(
         p, "process each recording in its own task (this process writes the products)"
     )
+    from aetool.signal.pipeline import DEFAULT_BLOCK_S
+
+    p.add_argument(
+        "--block-s",
+        type=float,
+        default=DEFAULT_BLOCK_S,
+        metavar="SECONDS",
+        help="with --workers/--scheduler: a recording with more than SECONDS of AE signal is "
+        "processed in time blocks of about SECONDS, one task each, with the same results as "
+        f"in one task (default {DEFAULT_BLOCK_S:g} s; at least two chunk_samples per block)",
+    )
     add_json_flag(p)
     p.set_defaults(run=run)
 
@@ -146,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
             wait_s=args.wait,
             workers=args.workers,
             scheduler=args.scheduler,
+            block_s=args.block_s,
         )
     for w in caught:
         print(f"aetool: warning: {w.message}", file=sys.stderr)

@@ -47,6 +47,7 @@ from aetool.signal.crank import CrankAngle, crank_angle
 from aetool.signal.denoise import block_grid
 from aetool.signal.filters import design_highpass, lookahead_samples, warmup_samples
 from aetool.signal.pipeline import (
+    DEFAULT_BLOCK_S,
     AeProducts,
     ClipMeter,
     PipelineConfig,
@@ -59,11 +60,6 @@ from aetool.signal.pipeline import (
     finish_run,
 )
 from aetool.signal.spectral import AngleSpectrum, make_stft
-
-#: default time-block length of a cluster run, s of AE signal: long enough that a block's
-#: warm-up and lookahead (about one ``chunk_samples`` block) cost a few per cent, short enough
-#: that a recording of minutes spreads over the workers
-DEFAULT_BLOCK_S = 30.0
 
 
 def block_grid_samples(n: int, cfg: PipelineConfig) -> int:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import html
 import itertools
+import math
 import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -57,6 +58,12 @@ from aetool.signal.spectral import AngleSpectrum, StftStream, make_stft
 from aetool.wheel import WHEEL_KEYS
 
 DEFAULT_CHUNK = 1 << 20
+
+#: default time-block length of a cluster run (``aetool process --block-s``), s of AE signal:
+#: long enough that a block's extra reading and filtering (about one ``chunk_samples`` block
+#: of lookahead) costs a few per cent, short enough that a recording of minutes spreads over
+#: the workers
+DEFAULT_BLOCK_S = 30.0
 
 
 #: documented bounds of the settings whose size sets the work and memory of a run (values
@@ -1336,6 +1343,7 @@ def process_store(
     scheduler: str | None = None,
     client: Any = None,
     retries: int = 2,
+    block_s: float | None = DEFAULT_BLOCK_S,
 ) -> list[ProcessResult]:
     """Run the pipeline on recordings of a store and write ``/recordings/<id>/processed``.
 
@@ -1373,6 +1381,10 @@ def process_store(
         An already connected client to use instead of ``workers`` / ``scheduler``.
     retries : int
         Times the scheduler retries a recording whose task raised.
+    block_s : float or None
+        On a cluster, a recording whose AE channel is longer than this [s] is processed in
+        time blocks of about this length, one task each (:mod:`aetool.signal.blocks`), with
+        the one-task result; ``None``: one task per recording. Not used in this process.
 
     Returns
     -------
@@ -1397,6 +1409,8 @@ def process_store(
 
         if client is None:
             check_request(workers, scheduler)
+        if block_s is not None and not (math.isfinite(block_s) and block_s > 0):
+            raise InputError(f"--block-s {block_s!r}: expected a block length > 0 s")
         with open_store(store_path) as store:
             ids = list(rec_ids) if rec_ids else store.ids
             for rec_id in ids:
@@ -1404,7 +1418,7 @@ def process_store(
                 store.generation(rec_id)  # an unknown id: refused before a cluster starts
         with batch_client(client, workers, scheduler) as c:
             results, read_generation, trees = process_batch(
-                store_path, ids, cfg, c, retries, progress
+                store_path, ids, cfg, c, retries, progress, block_s=block_s
             )
     else:
         with open_store(store_path) as store:
