@@ -64,8 +64,10 @@ def block_task(
         The pipeline settings.
     crank : tuple
         What :func:`crank_task` returned.
-    b0, b1 : int
-        The block's AE samples.
+    b0 : int
+        First AE sample of the block.
+    b1 : int
+        One past its last AE sample.
 
     Returns
     -------

@@ -132,8 +132,10 @@ def block_span(n: int, fs_hz: float, cfg: PipelineConfig, b0: int, b1: int) -> S
         Its sample rate [Hz].
     cfg : PipelineConfig
         The settings.
-    b0, b1 : int
-        The block's core (on :func:`block_grid_samples`, or the channel's end).
+    b0 : int
+        First sample of the block's core (on :func:`block_grid_samples`).
+    b1 : int
+        One past its last sample (on the grid, or the channel's end).
 
     Returns
     -------
@@ -278,8 +280,10 @@ def process_block(
         The settings.
     crank : CrankAngle
         The whole recording's crank angle.
-    b0, b1 : int
-        The block's samples (from :func:`plan_blocks`).
+    b0 : int
+        First sample of the block (from :func:`plan_blocks`).
+    b1 : int
+        One past its last sample.
 
     Returns
     -------
