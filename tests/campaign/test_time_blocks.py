@@ -191,7 +191,7 @@ def test_clip_runs_joined_across_blocks():
     ids=["zero-phase", "causal"],
 )
 def test_blocks_in_this_process_equal_one_run(bench, text):
-    from aetool.signal.blocks import plan_blocks, run_in_blocks
+    from aetool.signal.blocks import plan_blocks, process_block, run_in_blocks
     from aetool.signal.pipeline import parse_config, run
     from aetool.store import open_store
 
@@ -204,6 +204,16 @@ def test_blocks_in_this_process_equal_one_run(bench, text):
         one = run(rec, cfg, progress=False)
         blocks = run_in_blocks(rec, cfg, block_s=BLOCK_S)
     _same_results(one, blocks)
+    # a block returns the rows of the cycles it reaches, not the whole matrix: 30 ms of a
+    # 67 ms cycle at 1800 rpm reach two cycles at most
+    with open_store(store) as s, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        part = process_block(
+            s.recording("long"), cfg, one.crank, *plan_blocks(n, 1e6, cfg, BLOCK_S)[2]
+        )
+    nb = one.ae.values.shape[1]
+    assert 0 < part.bins[1].size <= 2 * nb < one.ae.values.size
+    assert 0 < part.spectrum[3].shape[1] <= 2 < one.crank.n_cycles
     # the impairments are seen once each: one NaN run across the edge, one clipped run across
     # the other (counted with min_run = 3 only when its two halves are joined)
     assert blocks.clipped_fraction == pytest.approx(clipped / n, rel=1e-12)

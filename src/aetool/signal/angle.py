@@ -274,11 +274,17 @@ class EnergyBinner:
     """Streaming consumer: sums of x² and sample counts per (cycle, angle bin).
 
     Feed ``(start, block)`` of a channel sampled at ``fs_hz`` from ``t0_s``; only complete
-    cycles of ``crank`` are kept.
+    cycles of ``crank`` are kept, or those of them in ``cycles = (first, stop)`` (a time
+    block's rows).
     """
 
     def __init__(
-        self, crank: Any, fs_hz: float, t0_s: float = 0.0, bin_deg: float = DEFAULT_BIN_DEG
+        self,
+        crank: Any,
+        fs_hz: float,
+        t0_s: float = 0.0,
+        bin_deg: float = DEFAULT_BIN_DEG,
+        cycles: tuple[int, int] | None = None,
     ):
         self.crank = crank
         self.fs = float(fs_hz)
@@ -287,6 +293,12 @@ class EnergyBinner:
         self.nb = bins_per_cycle(bin_deg)
         self.c0 = crank.first_cycle
         self.nc = crank.n_cycles
+        if cycles is not None:
+            # a time block's binner: only the rows of the cycles its samples reach (an hour of
+            # cycles × 7200 bins would be gigabytes per block otherwise)
+            end = min(self.c0 + self.nc, int(cycles[1]))
+            self.c0 = max(self.c0, int(cycles[0]))
+            self.nc = max(0, end - self.c0)
         self.sum = np.zeros((self.nc, self.nb))
         self.count = np.zeros((self.nc, self.nb), dtype=np.int64)
         self.masked = np.zeros((self.nc, self.nb), dtype=bool)
@@ -302,14 +314,17 @@ class EnergyBinner:
         Returns
         -------
         f0 : int
-            Flat index (row-major cycle × bin) of the first bin touched.
+            Flat index (row-major cycle × bin, from the crank angle's first complete cycle)
+            of the first bin touched.
         sums : ndarray
             Sums of x² of the bins ``f0 …`` [unit²].
         counts : ndarray of int64
             Their sample counts.
         """
         lo, hi = (self.f_lo, self.f_hi) if self.f_hi > self.f_lo else (0, 0)
-        return lo, self.sum.reshape(-1)[lo:hi].copy(), self.count.reshape(-1)[lo:hi].copy()
+        shift = (self.c0 - self.crank.first_cycle) * self.nb
+        sums, counts = self.sum.reshape(-1)[lo:hi].copy(), self.count.reshape(-1)[lo:hi].copy()
+        return lo + shift, sums, counts
 
     def add_partial(self, f0: int, sums: np.ndarray, counts: np.ndarray) -> None:
         """Add another binner's :meth:`partial` (the same crank angle, channel and bins).
@@ -324,6 +339,7 @@ class EnergyBinner:
             Sample counts.
         """
         if sums.size:
+            f0 -= (self.c0 - self.crank.first_cycle) * self.nb
             self.sum.reshape(-1)[f0 : f0 + sums.size] += sums
             self.count.reshape(-1)[f0 : f0 + counts.size] += counts
             self.f_lo = min(self.f_lo, f0)

@@ -1033,18 +1033,23 @@ def ae_pass(
         raise
     if first is not None:
         stream = itertools.chain([first], stream)
-    binner = EnergyBinner(ca, fs, ae.t0_s, cfg.angle.bin_deg)
+    whole = span.core == (0, n) and span.out == (0, n)
+    cycles = None
+    if not whole:  # a time block: the cycles from its first sample to its last one given
+        t = ae.t0_s + np.array([b0, max(b0, span.out[1] - 1)]) / fs
+        th = ca.angle_at(np.clip(t, ca.t_start_s, ca.t_stop_s))
+        cycles = (math.floor(float(th[0]) / 720.0), math.floor(float(th[1]) / 720.0) + 1)
+    binner = EnergyBinner(ca, fs, ae.t0_s, cfg.angle.bin_deg, cycles)
     stft_stream = spectrum = None
     s0 = span.out[0]
     if cfg.stft.enabled:
         sft = make_stft(fs, cfg.stft.nperseg, cfg.stft.hop, cfg.stft.window)
-        spectrum = AngleSpectrum(ca, sft, ae.t0_s, cfg.stft.bin_deg, cfg.stft.bands_hz)
+        spectrum = AngleSpectrum(ca, sft, ae.t0_s, cfg.stft.bin_deg, cfg.stft.bands_hz, cycles)
         if span.stft is None:
             stft_stream = StftStream(sft, n)
         else:
             p0, p1, s0 = span.stft
             stft_stream = StftStream(sft, n, (p0, p1), s0) if p1 > p0 else None
-    whole = span.core == (0, n) and span.out == (0, n)
     for start, block in stream:
         end = start + block.size
         if whole or (start >= b0 and end <= b1):

@@ -520,6 +520,9 @@ class AngleSpectrum:
         Angle bin, deg.
     bands_hz
         ``[(f_lo, f_hi), ...]`` bands whose energy is kept per cycle.
+    cycles
+        Cycles ``[first, stop)`` whose band energies are kept (a time block's rows); default
+        every complete cycle.
     """
 
     def __init__(
@@ -529,6 +532,7 @@ class AngleSpectrum:
         t0_s: float = 0.0,
         bin_deg: float = 1.0,
         bands_hz: Sequence[Sequence[float]] = (),
+        cycles: tuple[int, int] | None = None,
     ):
         self.crank = crank
         self.sft = sft
@@ -537,6 +541,10 @@ class AngleSpectrum:
         self.nb = bins_per_cycle(bin_deg)
         self.c0 = crank.first_cycle
         self.nc = crank.n_cycles
+        if cycles is not None:  # a time block's: the rows of the cycles it reaches only
+            end = min(self.c0 + self.nc, int(cycles[1]))
+            self.c0 = max(self.c0, int(cycles[0]))
+            self.nc = max(0, end - self.c0)
         nf = sft.f.size
         self.psd_sum = np.zeros((self.nb, nf))
         self.psd_count = np.zeros(self.nb, dtype=np.int64)
@@ -599,21 +607,24 @@ class AngleSpectrum:
             self.band_sum[b, uc, uk] += e
         self.band_count[uc, uk] += counts
 
-    def partial(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def partial(self) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
         """The sums added so far (a time block's share, for :meth:`add_partial`).
 
         Returns
         -------
-        tuple of ndarray
-            PSD sums per bin ``(bins, freqs)`` [unit²/Hz], segments per bin, band-energy sums
-            ``(bands, cycles, bins)`` [unit²] and segments per (cycle, bin).
+        tuple
+            PSD sums per bin ``(bins, freqs)`` [unit²/Hz], segments per bin, the row of the
+            first cycle kept (counted from the crank angle's first complete cycle),
+            band-energy sums ``(bands, cycles, bins)`` [unit²] and segments per (cycle, bin).
         """
-        return self.psd_sum, self.psd_count, self.band_sum, self.band_count
+        row = self.c0 - self.crank.first_cycle
+        return self.psd_sum, self.psd_count, row, self.band_sum, self.band_count
 
     def add_partial(
         self,
         psd_sum: np.ndarray,
         psd_count: np.ndarray,
+        row: int,
         band_sum: np.ndarray,
         band_count: np.ndarray,
     ) -> None:
@@ -625,6 +636,8 @@ class AngleSpectrum:
             PSD sums per bin ``(bins, freqs)`` [unit²/Hz].
         psd_count : ndarray of int64
             Segments per bin.
+        row : int
+            Row of its first cycle, counted from the crank angle's first complete cycle.
         band_sum : ndarray
             Band-energy sums ``(bands, cycles, bins)`` [unit²].
         band_count : ndarray of int64
@@ -632,8 +645,10 @@ class AngleSpectrum:
         """
         self.psd_sum += psd_sum
         self.psd_count += psd_count
-        self.band_sum += band_sum
-        self.band_count += band_count
+        r0 = row - (self.c0 - self.crank.first_cycle)
+        rows = band_count.shape[0]
+        self.band_sum[:, r0 : r0 + rows] += band_sum
+        self.band_count[r0 : r0 + rows] += band_count
 
     def result(self, unit: str = "") -> dict[str, Any]:
         """The angle-domain spectrum of everything added so far.
