@@ -196,7 +196,7 @@ class BlockProducts:
 
     core: tuple[int, int]
     bins: tuple[int, np.ndarray, np.ndarray]
-    spectrum: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None
+    spectrum: tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray] | None
     clip: ClipMeter
     gaps: list[tuple[int, int]]
 
