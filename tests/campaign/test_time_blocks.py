@@ -290,5 +290,6 @@ def test_cli_workers_block_s_writes_the_in_process_store(bench, tmp_path):
         _same_processed(
             fa["recordings/long/processed"], fb["recordings/long/processed"], "processed"
         )
-    code, _, err = cli("process", there, "--workers", 2, "--block-s", "0", "--json")
-    assert code == 2 and "--block-s" in err
+    for argv in (("--workers", 2, "--block-s", "0"), ("--block-s", "nan")):
+        code, out, err = cli("process", there, *argv, "--json")
+        assert code == 2 and "--block-s" in err and out == ""

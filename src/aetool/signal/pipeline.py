@@ -1408,14 +1408,14 @@ def process_store(
     results: list[ProcessResult] = []
     read_generation: dict[str, int] = {}
     batch = client is not None or scheduler is not None or (workers is not None and workers > 1)
+    if block_s is not None and not (math.isfinite(block_s) and block_s > 0):
+        raise InputError(f"--block-s {block_s!r}: expected a block length > 0 s")
     if batch:
         from aetool.campaign.batch import batch_client, process_batch
         from aetool.campaign.cluster import check_request
 
         if client is None:
             check_request(workers, scheduler)
-        if block_s is not None and not (math.isfinite(block_s) and block_s > 0):
-            raise InputError(f"--block-s {block_s!r}: expected a block length > 0 s")
         with open_store(store_path) as store:
             ids = list(rec_ids) if rec_ids else store.ids
             for rec_id in ids:
