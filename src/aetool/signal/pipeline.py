@@ -10,6 +10,10 @@ length. Before it: crank angle θ(t) from the encoder (also streamed). After it:
 crank-angle windows, the pressure and speed on the angle grid, and the combustion analysis of
 the pressure (:mod:`aetool.engine.combustion`: pegging, IMEP, heat release, CA10/50/90).
 
+The AE pass (:func:`ae_pass`) covers a :class:`Span` of samples: the whole recording here, or
+one time block of a long recording on a cluster (:mod:`aetool.signal.blocks`), whose partial
+products are merged and finished by the same :func:`finish_run`.
+
 A recording without an AE channel (encoder + pressure, as many test benches record) gets the
 crank angle, the speed per revolution, the pressure per cycle and the combustion analysis; the
 AE products are skipped with one line saying why (``ProcessResult.skipped``).
