@@ -274,11 +274,17 @@ class EnergyBinner:
     """Streaming consumer: sums of x² and sample counts per (cycle, angle bin).
 
     Feed ``(start, block)`` of a channel sampled at ``fs_hz`` from ``t0_s``; only complete
-    cycles of ``crank`` are kept.
+    cycles of ``crank`` are kept, or those of them in ``cycles = (first, stop)`` (a time
+    block's rows).
     """
 
     def __init__(
-        self, crank: Any, fs_hz: float, t0_s: float = 0.0, bin_deg: float = DEFAULT_BIN_DEG
+        self,
+        crank: Any,
+        fs_hz: float,
+        t0_s: float = 0.0,
+        bin_deg: float = DEFAULT_BIN_DEG,
+        cycles: tuple[int, int] | None = None,
     ):
         self.crank = crank
         self.fs = float(fs_hz)
@@ -287,11 +293,57 @@ class EnergyBinner:
         self.nb = bins_per_cycle(bin_deg)
         self.c0 = crank.first_cycle
         self.nc = crank.n_cycles
+        if cycles is not None:
+            # a time block's binner: only the rows of the cycles its samples reach (an hour of
+            # cycles × 7200 bins would be gigabytes per block otherwise)
+            end = min(self.c0 + self.nc, int(cycles[1]))
+            self.c0 = max(self.c0, int(cycles[0]))
+            self.nc = max(0, end - self.c0)
         self.sum = np.zeros((self.nc, self.nb))
         self.count = np.zeros((self.nc, self.nb), dtype=np.int64)
         self.masked = np.zeros((self.nc, self.nb), dtype=bool)
         self.theta_lo = 720.0 * self.c0
         self.theta_hi = 720.0 * (self.c0 + self.nc)
+        # flat (cycle, bin) range that add() has touched: a time block returns only that
+        self.f_lo = self.sum.size
+        self.f_hi = 0
+
+    def partial(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """The sums and counts added so far, over the bins they touch (a time block's share).
+
+        Returns
+        -------
+        f0 : int
+            Flat index (row-major cycle × bin, from the crank angle's first complete cycle)
+            of the first bin touched.
+        sums : ndarray
+            Sums of x² of the bins ``f0 …`` [unit²].
+        counts : ndarray of int64
+            Their sample counts.
+        """
+        lo, hi = (self.f_lo, self.f_hi) if self.f_hi > self.f_lo else (0, 0)
+        shift = (self.c0 - self.crank.first_cycle) * self.nb
+        sums, counts = self.sum.reshape(-1)[lo:hi].copy(), self.count.reshape(-1)[lo:hi].copy()
+        return lo + shift, sums, counts
+
+    def add_partial(self, f0: int, sums: np.ndarray, counts: np.ndarray) -> None:
+        """Add another binner's :meth:`partial` (the same crank angle, channel and bins).
+
+        Parameters
+        ----------
+        f0 : int
+            Flat index of the first bin.
+        sums : ndarray
+            Sums of x² [unit²].
+        counts : ndarray of int64
+            Sample counts.
+        """
+        if sums.size:
+            f0 -= (self.c0 - self.crank.first_cycle) * self.nb
+            self.sum.reshape(-1)[f0 : f0 + sums.size] += sums
+            self.count.reshape(-1)[f0 : f0 + counts.size] += counts
+            self.f_lo = min(self.f_lo, f0)
+            self.f_hi = max(self.f_hi, f0 + sums.size)
 
     def mask_samples(self, s0: int, s1: int) -> int:
         """Leave the bins that a run of samples falls in out of the result (NaN).
@@ -370,6 +422,8 @@ class EnergyBinner:
         f0 = g0 - self.c0 * self.nb
         self.sum.reshape(-1)[f0 : f0 + sums.size] += sums
         self.count.reshape(-1)[f0 : f0 + counts.size] += counts
+        self.f_lo = min(self.f_lo, f0)
+        self.f_hi = max(self.f_hi, f0 + sums.size)
 
     def result(self, quantity: str = "AE RMS", unit: str = "") -> CycleMatrix:
         """RMS per (cycle, bin) of everything added so far.

@@ -364,8 +364,39 @@ def block_margin(wavelet: str, level: int) -> int:
     return 2 * (pywt.Wavelet(wavelet).dec_len - 1) * (1 << level)
 
 
+def block_grid(n_total: int, settings: DenoiseSettings, core: int) -> tuple[int, int]:
+    """The block length and margin :func:`denoise_blocks` uses (both on the DWT's grid).
+
+    Parameters
+    ----------
+    n_total : int
+        Length of the whole signal, samples.
+    settings : DenoiseSettings
+        The settings (wavelet and level).
+    core : int
+        Requested block length, samples.
+
+    Returns
+    -------
+    core : int
+        Samples per block (``core`` rounded up to a multiple of 2^level).
+    margin : int
+        Overlap each side, samples (:func:`block_margin`, rounded up the same way).
+    """
+    w = pywt.Wavelet(settings.wavelet)
+    level = _levels(min(n_total, core), w, settings.level)
+    align = 1 << level
+    margin = block_margin(settings.wavelet, level)
+    return -(-core // align) * align, -(-margin // align) * align
+
+
 def denoise_blocks(
-    stream: BlockStream, n_total: int, settings: DenoiseSettings | None = None, core: int = 1 << 22
+    stream: BlockStream,
+    n_total: int,
+    settings: DenoiseSettings | None = None,
+    core: int = 1 << 22,
+    first: int = 0,
+    emit: tuple[int, int] | None = None,
 ) -> BlockStream:
     """Denoise a block stream in overlapping blocks (see the module notes).
 
@@ -379,6 +410,12 @@ def denoise_blocks(
         Settings (default :class:`DenoiseSettings`); the level is fixed once for all blocks.
     core : int
         Samples produced per block; each is transformed with :func:`block_margin` either side.
+    first : int
+        Sample index of the stream's first sample (a time block of a longer signal).
+    emit : (int, int) or None
+        Only the output within ``[emit[0], emit[1])`` is computed (default all): the blocks
+        the whole-signal run transforms there, from the same windows (see
+        :func:`aetool.signal._stream.overlap_map` for the samples the stream must cover).
 
     Returns
     -------
@@ -394,7 +431,9 @@ def denoise_blocks(
     def func(window: np.ndarray, a: int, n: int) -> np.ndarray:
         return wavelet_denoise(window, fixed)
 
-    return overlap_map(stream, n_total, func, core=core, margin=margin, align=1 << level)
+    return overlap_map(
+        stream, n_total, func, core=core, margin=margin, align=1 << level, first=first, emit=emit
+    )
 
 
 def denoise_array(

@@ -83,15 +83,26 @@ class StftStream:
     segment indices (centre sample ``p·hop``) and ``|S|²`` as ``(n_freq, len(p))`` float32
     (PSD, unit²/Hz). The segments and values are those of one ``sft.stft`` over the whole
     signal of ``n_total`` samples.
+
+    A time block of a longer signal asks for the segments ``p_range = (p0, p1)`` only and
+    feeds the samples from ``first`` (at or before segment ``p0``'s first sample, or 0) up to
+    segment ``p1 − 1``'s last one or the end: the segments and values are those of the
+    whole-signal transform.
     """
 
-    def __init__(self, sft: sps.ShortTimeFFT, n_total: int):
+    def __init__(
+        self,
+        sft: sps.ShortTimeFFT,
+        n_total: int,
+        p_range: tuple[int, int] | None = None,
+        first: int = 0,
+    ):
         self.sft = sft
         self.n_total = int(n_total)
-        self.p_next = sft.p_min
-        self.p_end = sft.p_max(self.n_total)
+        self.p_next = sft.p_min if p_range is None else int(p_range[0])
+        self.p_end = sft.p_max(self.n_total) if p_range is None else int(p_range[1])
         self.buf = np.empty(0)
-        self.b0 = 0
+        self.b0 = int(first)
 
     def _compute(self, p0: int, p1: int) -> tuple[np.ndarray, np.ndarray]:
         sft, h, m = self.sft, self.sft.hop, self.sft.m_num
@@ -112,7 +123,10 @@ class StftStream:
 
     def _stft_power(self, p0: int, p1: int) -> np.ndarray:
         h = self.sft.hop
-        s = self.sft.stft(self.buf, p0=p0 - self.b0 // h, p1=p1 - self.b0 // h)
+        buf, b0 = self.buf, self.b0
+        if b0 % h:  # a time block's stream off the hop grid: zeros before it put it on
+            buf, b0 = np.concatenate((np.zeros(b0 % h, dtype=buf.dtype), buf)), b0 - b0 % h
+        s = self.sft.stft(buf, p0=p0 - b0 // h, p1=p1 - b0 // h)
         power = np.empty(s.shape, dtype=np.float32)
         np.square(s.real, out=power, casting="same_kind")
         power += np.square(s.imag).astype(np.float32)
@@ -190,7 +204,16 @@ class StftStream:
         RuntimeError
             The blocks added do not sum to ``n_total`` samples.
         """
-        if self.b0 + self.buf.size != self.n_total:
+        end = self.b0 + self.buf.size
+        sft = self.sft
+        if end < self.n_total and (self.p_end - 1) * sft.hop - sft.m_num_mid + sft.m_num <= end:
+            # a time block: its last segment lies wholly before the signal's end
+            out = (np.empty(0, dtype=np.int64), np.empty((sft.f.size, 0), dtype=np.float32))
+            if self.p_end > self.p_next:
+                out = self._compute(self.p_next, self.p_end)
+                self.p_next = self.p_end
+            return out
+        if end != self.n_total:
             raise RuntimeError(
                 f"stft: stream gave {self.b0 + self.buf.size} samples, expected {self.n_total}"
             )
@@ -497,6 +520,9 @@ class AngleSpectrum:
         Angle bin, deg.
     bands_hz
         ``[(f_lo, f_hi), ...]`` bands whose energy is kept per cycle.
+    cycles
+        Cycles ``[first, stop)`` whose band energies are kept (a time block's rows); default
+        every complete cycle.
     """
 
     def __init__(
@@ -506,6 +532,7 @@ class AngleSpectrum:
         t0_s: float = 0.0,
         bin_deg: float = 1.0,
         bands_hz: Sequence[Sequence[float]] = (),
+        cycles: tuple[int, int] | None = None,
     ):
         self.crank = crank
         self.sft = sft
@@ -514,6 +541,10 @@ class AngleSpectrum:
         self.nb = bins_per_cycle(bin_deg)
         self.c0 = crank.first_cycle
         self.nc = crank.n_cycles
+        if cycles is not None:  # a time block's: the rows of the cycles it reaches only
+            end = min(self.c0 + self.nc, int(cycles[1]))
+            self.c0 = max(self.c0, int(cycles[0]))
+            self.nc = max(0, end - self.c0)
         nf = sft.f.size
         self.psd_sum = np.zeros((self.nb, nf))
         self.psd_count = np.zeros(self.nb, dtype=np.int64)
@@ -575,6 +606,49 @@ class AngleSpectrum:
             e = sums[:, sel].sum(axis=1) * self.df
             self.band_sum[b, uc, uk] += e
         self.band_count[uc, uk] += counts
+
+    def partial(self) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
+        """The sums added so far (a time block's share, for :meth:`add_partial`).
+
+        Returns
+        -------
+        tuple
+            PSD sums per bin ``(bins, freqs)`` [unit²/Hz], segments per bin, the row of the
+            first cycle kept (counted from the crank angle's first complete cycle),
+            band-energy sums ``(bands, cycles, bins)`` [unit²] and segments per (cycle, bin).
+        """
+        row = self.c0 - self.crank.first_cycle
+        return self.psd_sum, self.psd_count, row, self.band_sum, self.band_count
+
+    def add_partial(
+        self,
+        psd_sum: np.ndarray,
+        psd_count: np.ndarray,
+        row: int,
+        band_sum: np.ndarray,
+        band_count: np.ndarray,
+    ) -> None:
+        """Add another consumer's :meth:`partial` (same crank angle, transform and bins).
+
+        Parameters
+        ----------
+        psd_sum : ndarray
+            PSD sums per bin ``(bins, freqs)`` [unit²/Hz].
+        psd_count : ndarray of int64
+            Segments per bin.
+        row : int
+            Row of its first cycle, counted from the crank angle's first complete cycle.
+        band_sum : ndarray
+            Band-energy sums ``(bands, cycles, bins)`` [unit²].
+        band_count : ndarray of int64
+            Segments per (cycle, bin).
+        """
+        self.psd_sum += psd_sum
+        self.psd_count += psd_count
+        r0 = row - (self.c0 - self.crank.first_cycle)
+        rows = band_count.shape[0]
+        self.band_sum[:, r0 : r0 + rows] += band_sum
+        self.band_count[r0 : r0 + rows] += band_count
 
     def result(self, unit: str = "") -> dict[str, Any]:
         """The angle-domain spectrum of everything added so far.
