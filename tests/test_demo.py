@@ -62,6 +62,7 @@ def test_demo_runs_the_chain_and_finds_the_events(tmp_path, run_cli):
     assert second["validation"]["score"] == payload["validation"]["score"]
 
 
+@pytest.mark.slow  # the whole chain once more, for its text output (the test above checks the JSON)
 @pytest.mark.skipif(not any(SAMPLES.glob("qch1125_*.wav")), reason="bundled samples missing")
 def test_demo_prints_the_score_and_where_the_report_is(tmp_path, run_cli):
     code, out, err = run_cli("demo", "--out", tmp_path)

@@ -241,3 +241,33 @@ def test_stft_recording_angle_axis(processed):
     # the bursts carry 250 kHz: the band energy there peaks near 361°
     e = sp.band_energy(200e3, 300e3)
     assert np.mod(sp.angle_deg[np.argmax(e)], 720.0) == pytest.approx(361.0, abs=3.0)
+
+
+@pytest.mark.parametrize("rows", [1, 2, 3, 8, 119])
+def test_percentiles_per_bin_are_numpys(rows):
+    """The cycle statistics per bin equal numpy's nanpercentile / nanmedian (the reference),
+    with NaN bins (masked cycles) left out and all-NaN bins NaN, for odd and even counts."""
+    import warnings
+
+    from aetool.signal.angle import PERCENTILES, CycleMatrix, nan_percentiles
+
+    rng = np.random.default_rng(rows)
+    v = rng.gamma(2.0, 1.5, (rows, 720))
+    v[rng.random(v.shape) < 0.25] = np.nan
+    v[:, 7] = np.nan
+    v[:, 9] = 4.25  # ties
+    qs = (*PERCENTILES, 0.0, 50.0, 100.0, 12.5, 99.9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        expected = np.nanpercentile(v, qs, axis=0)
+        median = np.nanmedian(v, axis=0)
+    got = nan_percentiles(v, qs)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(expected))
+    np.testing.assert_allclose(got, expected, rtol=1e-15, atol=0)
+    m = CycleMatrix(v, np.arange(720) + 0.5, np.arange(rows), "AE RMS", "V", 1.0)
+    stats = m.stats()
+    np.testing.assert_allclose(stats["median"], median, rtol=1e-15, atol=0)
+    for q in PERCENTILES:
+        np.testing.assert_allclose(stats[f"p{q}"], expected[qs.index(q)], rtol=1e-15, atol=0)
+    with pytest.raises(InputError, match="p<q>"):
+        m.ensemble("p150")

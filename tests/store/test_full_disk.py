@@ -22,7 +22,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from storetree import copy_store, parts_of, store_digest
 
 CLI = "import sys; from aetool.cli import main; sys.exit(main(sys.argv[1:]))"
-SIZES_MB = (1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 15, 20, 25, 30)
+SIZES_MB = (1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 15, 20, 25, 30)  # the whole sweep: slow stage
+SIZES_QUICK_MB = SIZES_MB[::2]  # every other size (both outcomes still occur): default stage
 
 
 def aetool(*argv, timeout=300) -> subprocess.CompletedProcess:
@@ -89,11 +90,18 @@ def sources(tmp_path_factory) -> dict[str, Path]:
     return {"small": small, "big": big}
 
 
+@pytest.mark.parametrize(
+    "sizes",
+    [
+        pytest.param(SIZES_QUICK_MB, id="quick"),
+        pytest.param(SIZES_MB, id="sweep", marks=pytest.mark.slow),
+    ],
+)
 @pytest.mark.parametrize("layout", ["single-file", "linked"])
 @pytest.mark.parametrize("compression", ["none", "gzip"])
-def test_ingest_on_a_full_disk(tmpfs, sources, tmp_path, compression, layout):
+def test_ingest_on_a_full_disk(tmpfs, sources, tmp_path, compression, layout, sizes):
     outcomes = {0: 0, 2: 0}
-    for size in SIZES_MB:
+    for size in sizes:
         mnt = tmpfs(size)
         store = mnt / "s.h5"
         first = aetool("ingest", sources["small"], "-o", store, "--layout", layout)

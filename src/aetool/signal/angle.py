@@ -15,6 +15,7 @@ from __future__ import annotations
 import html
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,6 +30,50 @@ PERCENTILES = (5, 25, 75, 95)
 #: crank-angle windows marked on plots (deg): combustion TDC and the Li et al. 2017 window
 MARK_TDC_DEG = 360.0
 MARK_WINDOW_DEG = (375.0, 385.0)
+
+
+def nan_percentiles(values: np.ndarray, q: Sequence[float]) -> np.ndarray:
+    """Percentiles of each column, NaN left out: ``np.nanpercentile(values, q, axis=0)``.
+
+    The same numbers as numpy's (its default "linear" method, the same interpolation
+    formula), but vectorised: numpy runs a 1-D routine per column, ≈ 40–60 µs each, which for
+    a 7200-bin cycle matrix (0.1° bins) is ≈ 0.3–0.5 s per call, most of the time it takes to
+    process a short recording; this sorts the columns once.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n_rows, n_columns)
+        The samples of each column (e.g. one row per cycle), NaN where there is none.
+    q : sequence of float
+        Percentiles [%], each in 0…100.
+
+    Returns
+    -------
+    ndarray, shape (len(q), n_columns)
+        Row ``k`` holds the ``q[k]``-th percentile of each column, in the unit of ``values``;
+        NaN for a column without any value.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    fractions = np.asarray(q, dtype=np.float64) / 100.0
+    out = np.full((fractions.size, v.shape[1]), np.nan)
+    n = np.count_nonzero(~np.isnan(v), axis=0)
+    cols = np.flatnonzero(n)
+    if cols.size == 0:
+        return out
+    ordered = np.sort(v[:, cols], axis=0)  # NaN sorts last: a column's first n are its values
+    last = n[cols] - 1
+    at = np.arange(cols.size)
+    for k, fraction in enumerate(fractions):
+        h = last * fraction  # the "virtual index" between two order statistics
+        below = np.floor(h)
+        t = h - below
+        i = below.astype(np.intp)
+        a = ordered[i, at]
+        b = ordered[np.minimum(i + 1, last), at]
+        step = b - a
+        # numpy's lerp: from the nearer end, so that t = 1 gives b exactly
+        out[k, cols] = np.where(t >= 0.5, b - step * (1.0 - t), a + step * t)
+    return out
 
 
 def bins_per_cycle(bin_deg: float) -> int:
@@ -113,11 +158,17 @@ class CycleMatrix:
         if stat == "mean":
             return np.nanmean(v, axis=0)
         if stat == "median":
-            return np.nanmedian(v, axis=0)
+            return nan_percentiles(v, (50.0,))[0]
         if stat == "std":
             return np.nanstd(v, axis=0, ddof=1) if v.shape[0] > 1 else np.zeros(v.shape[1])
         if stat.startswith("p"):
-            return np.nanpercentile(v, float(stat[1:]), axis=0)
+            try:
+                q = float(stat[1:])
+            except ValueError:
+                q = math.nan
+            if not 0.0 <= q <= 100.0:
+                raise InputError(f"ensemble statistic {stat!r}: expected p<q> with q in 0…100")
+            return nan_percentiles(v, (q,))[0]
         raise InputError(f"ensemble statistic {stat!r}: expected mean, median, std or p<q>")
 
     def stats(self) -> dict[str, np.ndarray]:
@@ -135,9 +186,7 @@ class CycleMatrix:
             "std": self.ensemble("std"),
         }
         if self.n_cycles:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                pct = np.nanpercentile(self.values, PERCENTILES, axis=0)
+            pct = nan_percentiles(self.values, PERCENTILES)
             out.update({f"p{q}": row for q, row in zip(PERCENTILES, pct)})
         return out
 
