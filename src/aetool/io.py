@@ -373,10 +373,9 @@ def _write_recording(
     # the next blocks are read (and de-interleaved) on a thread of their own while this one
     # writes: one block waits in the queue, one is being read, one written, so a ring of three
     # arrays per channel is never overwritten while in use
-    chunks = threaded(
-        reader.iter_chunks(header, list(by_source), chunk_samples, scratch=_PREFETCH + 2),
-        maxsize=_PREFETCH,
-    )
+    chunks = reader.iter_chunks(header, list(by_source), chunk_samples, scratch=_PREFETCH + 2)
+    if not reader.reads_ahead:
+        chunks = threaded(chunks, maxsize=_PREFETCH)
     for chunk in chunks:
         rc, ds = by_source[chunk.channel]
         data = np.asarray(chunk.data)

@@ -36,6 +36,7 @@ _CLASS_KEYWORDS = {
     "writable",
     "single_rate",
     "reuses_buffer",
+    "reads_ahead",
 }
 #: end of a block iterator (``next``'s default: a block may be any value)
 _END: Any = object()
@@ -210,6 +211,9 @@ class FormatReader:
     single_rate: ClassVar[bool] = False
     #: whether the blocks of ``_frames`` live in one reused read buffer (chunks then copy)
     reuses_buffer: ClassVar[bool] = False
+    #: whether ``iter_chunks`` already works ahead of its consumer on threads of its own (the
+    #: text parser): ingest then adds no read-ahead thread (measured: it only costs)
+    reads_ahead: ClassVar[bool] = False
 
     def __init_subclass__(cls, **attrs: Any) -> None:
         # a reader's registration data given as class keywords (class Wav(FormatReader,

@@ -268,6 +268,7 @@ class TextReader(
     description="delimited text: comma, tab, semicolon or whitespace",
     writable=True,
     single_rate=True,
+    reads_ahead=True,
 ):
     """Delimited text (``.csv``, ``.txt``, ``.tsv``, ``.dat``), one row per sample."""
 
