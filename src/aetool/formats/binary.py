@@ -57,8 +57,10 @@ KEYS = (
     "start_time",
 )
 REQUIRED = ("dtype", "channels", "fs_hz")
-#: bytes read per block when streaming (all channels of a block together)
-BLOCK_BYTES = 32 << 20
+#: bytes read per block when streaming; 8 MiB rather than 32: ingest reads ahead on a thread,
+#: and smaller blocks let that overlap the writes sooner and more evenly (200 MB of 4 × int16:
+#: 0.24 s against 0.29 s). All channels of a block are read together.
+BLOCK_BYTES = 8 << 20
 
 
 def descriptor_paths(path: Path) -> list[Path]:

@@ -42,8 +42,10 @@ WAVE_FORMAT_EXTENSIBLE = 0xFFFE
 #: the GUID tail shared by the KSDATAFORMAT_SUBTYPE_* GUIDs (after the 2-byte format code)
 _GUID_TAIL = b"\x00\x00\x00\x00\x10\x00\x80\x00\x00\xaa\x00\x38\x9b\x71"
 _U32_MAX = 0xFFFFFFFF
-#: bytes read per block when streaming (all channels of a frame block together)
-BLOCK_BYTES = 32 << 20
+#: bytes read per block when streaming; 8 MiB rather than 32: ingest reads ahead on a thread,
+#: and smaller blocks let that overlap the writes sooner and more evenly (200 MB of 4 × int16:
+#: 0.24 s against 0.29 s). All channels of a frame block are read together.
+BLOCK_BYTES = 8 << 20
 #: private chunk with the channel names and start time of the file aetool wrote
 META_CHUNK = b"aetl"
 
