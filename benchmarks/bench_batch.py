@@ -52,13 +52,23 @@ def _cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _warm(store: str) -> float:
-    """Import aetool and load the kernels in this process (a worker): process one recording
-    of ``store`` without writing [s]."""
+def _warm(store: str, source: str | None = None) -> float:
+    """Import aetool and load the kernels in this process (a worker): ingest ``source`` into
+    a throw-away store (the text parser's kernels), then process one recording of ``store``
+    without writing [s]. Every process of a comparison is warmed alike, so that no side pays
+    a one-off kernel load (≈ 0.5 s a process) inside its timing."""
     t = time.perf_counter()
     from aetool.signal.pipeline import PipelineConfig, run
     from aetool.store import open_store
 
+    if source is not None:
+        import tempfile
+
+        from aetool.io import ingest
+
+        with tempfile.TemporaryDirectory() as d:
+            src = Path(source)
+            ingest([src], Path(d) / "warm.h5", channel_map=src.with_suffix(".channels.toml"))
     with open_store(store) as s:
         run(s.recording(s.ids[0]), PipelineConfig(), progress=False)
     return time.perf_counter() - t
@@ -84,7 +94,7 @@ def _pinned_child(job: str) -> int:
 
     spec = json.loads(job)
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    _warm(spec["warm"])  # kernels loaded, as in the parent's serial run
+    _warm(spec["warm"], spec["warm_source"])  # kernels loaded, as in the parent's serial run
     c0, t = _cpu_s(), time.perf_counter()
     _serial_batch([Path(p) for p in spec["inputs"]], Path(spec["store"]), spec["layout"])
     print(json.dumps({"wall_s": time.perf_counter() - t, "cpu_s": _cpu_s() - c0}))
@@ -103,6 +113,7 @@ def _serial_pinned(
             "inputs": [str(p) for p in inputs],
             "store": str(store),
             "warm": str(warm),
+            "warm_source": str(inputs[0]),
             "layout": layout,
         }
     )
@@ -194,7 +205,7 @@ def main() -> int:
         with client_for(workers=2) as client:
             client.wait_for_workers(2)
             t_up = time.perf_counter() - t
-            client.run(_warm, str(warm))
+            client.run(_warm, str(warm), str(inputs[0]))
             t_ready = time.perf_counter() - t
 
             serial_s, par_s, serial_cpu, worker_cpu, client_cpu = [], [], [], [], []
