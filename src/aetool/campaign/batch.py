@@ -22,7 +22,7 @@ import uuid
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -555,6 +555,40 @@ def _commit(
 # ----------------------------------------------------------------------------------- process
 
 
+_T = TypeVar("_T")
+
+
+def on_recording(
+    store_path: str, rec_id: str, work: Callable[[Any], _T]
+) -> tuple[_T, int, list[str]]:
+    """Run ``work`` on one recording of a store (a task's body, on a worker).
+
+    Parameters
+    ----------
+    store_path : str
+        The store, as an absolute path (read, never written).
+    rec_id : str
+        The recording.
+    work : callable
+        Called with the :class:`aetool.recording.Recording` while the store is open.
+
+    Returns
+    -------
+    tuple
+        What ``work`` returned, the recording's generation as it was read (the writer
+        compares it before committing) and the warnings raised meanwhile (one line each:
+        a worker's warnings would otherwise stay in its log).
+    """
+    from aetool.store import open_store
+
+    with open_store(store_path) as store:
+        generation = store.generation(rec_id)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            value = work(store.recording(rec_id))
+    return value, generation, [str(w.message) for w in caught]
+
+
 def process_task(
     store_path: str, rec_id: str, config: Any, staged: str | None = None
 ) -> tuple[Any, int, list[str], Any]:
@@ -582,20 +616,17 @@ def process_task(
         only links the file into the store, it neither receives the products nor writes them.
     """
     from aetool.signal.pipeline import run
-    from aetool.store import open_store
 
-    with open_store(store_path) as store:
-        generation = store.generation(rec_id)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            result = run(store.recording(rec_id), config, progress=False)
-        tree = result.to_tree()
+    result, generation, messages = on_recording(
+        store_path, rec_id, lambda rec: run(rec, config, progress=False)
+    )
+    tree = result.to_tree()
     if staged is not None:
         from aetool.store import stage_processed
 
         stage_processed(staged, tree)
-        return result, generation, [str(w.message) for w in caught], staged
-    return result, generation, [str(w.message) for w in caught], tree
+        return result, generation, messages, staged
+    return result, generation, messages, tree
 
 
 def process_batch(

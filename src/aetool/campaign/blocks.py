@@ -13,10 +13,10 @@ is an error, not a mixed result.
 from __future__ import annotations
 
 import uuid
-import warnings
 from collections.abc import Sequence
 from typing import Any
 
+from aetool.campaign.batch import on_recording
 from aetool.errors import StoreError
 
 
@@ -39,14 +39,8 @@ def crank_task(store_path: str, rec_id: str, config: Any) -> tuple[Any, int, lis
         the warnings raised (one line each).
     """
     from aetool.signal.blocks import decode_crank
-    from aetool.store import open_store
 
-    with open_store(store_path) as store:
-        generation = store.generation(rec_id)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            crank = decode_crank(store.recording(rec_id), config)
-    return crank, generation, [str(w.message) for w in caught]
+    return on_recording(store_path, rec_id, lambda rec: decode_crank(rec, config))
 
 
 def block_task(
@@ -76,14 +70,10 @@ def block_task(
         the warnings raised.
     """
     from aetool.signal.blocks import process_block
-    from aetool.store import open_store
 
-    with open_store(store_path) as store:
-        generation = store.generation(rec_id)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            part = process_block(store.recording(rec_id), config, crank[0], b0, b1)
-    return part, generation, [str(w.message) for w in caught]
+    return on_recording(
+        store_path, rec_id, lambda rec: process_block(rec, config, crank[0], b0, b1)
+    )
 
 
 def finish_task(
@@ -121,22 +111,26 @@ def finish_task(
         The recording was ingested again (or removed) while its tasks ran.
     """
     from aetool.signal.blocks import finish_blocks
-    from aetool.store import open_store
 
-    with open_store(store_path) as store:
-        generation = store.generation(rec_id)
-        seen = {crank[1], *(p[1] for p in parts)}
-        if seen != {generation}:
-            raise StoreError(
-                f"{store_path}: recording {rec_id!r} was ingested again while its time blocks "
-                "were processed; nothing written (run process again)"
-            )
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            result = finish_blocks(store.recording(rec_id), config, crank[0], [p[0] for p in parts])
-        tree = result.to_tree()
-    messages = [*crank[2], *(m for p in parts for m in p[2]), *(str(w.message) for w in caught)]
-    return result, generation, messages, tree
+    seen = {crank[1], *(p[1] for p in parts)}
+    if len(seen) > 1:
+        raise _reingested(store_path, rec_id)
+    result, generation, caught = on_recording(
+        store_path,
+        rec_id,
+        lambda rec: finish_blocks(rec, config, crank[0], [p[0] for p in parts]),
+    )
+    if seen != {generation}:  # ingested again after the blocks were read
+        raise _reingested(store_path, rec_id)
+    messages = [*crank[2], *(m for p in parts for m in p[2]), *caught]
+    return result, generation, messages, result.to_tree()
+
+
+def _reingested(store_path: str, rec_id: str) -> StoreError:
+    return StoreError(
+        f"{store_path}: recording {rec_id!r} was ingested again while its time blocks "
+        "were processed; nothing written (run process again)"
+    )
 
 
 def submit_blocks(
