@@ -2356,32 +2356,19 @@ def adopt_recording_part(w: StoreWriter, rec_id: str, staged: str | Path) -> boo
     if not isinstance(w, _LinkedWriter):
         return False
     check_name(rec_id, "recording id")
-    tmp = _temporary(w.target)
-    try:
-        os.rename(staged, tmp)  # beside the store: one file system, else copied by the caller
-    except OSError:
+    assert w.index is not None  # open for the whole transaction
+    # the generation this recording gets, taken from the index only once the file is ours
+    generation = int(w.index.attrs.get(_LAST_GENERATION_ATTR, 0)) + 1
+    name = w._adopt_part(Path(staged), rec_id, "rec", generation)
+    if name is None:  # another file system: copied by the caller
         return False
-    try:
-        part = h5py.File(tmp, "a")
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
     recs = w._recs()
     w.touched.add(rec_id)
     if rec_id in recs:
         del recs[rec_id]  # its parts are removed once the new index is durable
-    generation = next_generation(w.index)
+    next_generation(w.index)  # advances the index's counter to `generation`, taken above
     entry = recs.create_group(rec_id)
     entry.attrs[GENERATION_ATTR] = generation
-    name = _part_name(rec_id, "rec", generation)
-    w.pending[name] = (tmp, part, _WriteBehind(tmp, background=False))  # flushed by its task
-    if w.st is not None:
-        _keep_ownership(tmp, w.st)
-    part.attrs["aetool_part"] = "recording"
-    part.attrs["recording_id"] = rec_id
-    part.attrs[GENERATION_ATTR] = generation
-    part.attrs["aetool_version"] = __version__
-    part["recording"].attrs[GENERATION_ATTR] = generation
+    w.pending[name][1]["recording"].attrs[GENERATION_ATTR] = generation
     w._link(entry, "channels", name)
     return True
