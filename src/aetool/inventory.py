@@ -310,21 +310,14 @@ def campaign_index(path: str | Path, skipped: list[dict[str, str]] | None = None
     rows: list[dict[str, Any]] = []
     if path.is_dir():
         stores, sweeps = find_stores(path)
-        for store in stores:
+        found = [(store_rows, p) for p in stores] + [(sweep_rows, p) for p in sweeps]
+        for rows_of, found_path in found:
             try:
-                rows += store_rows(store)
+                rows += rows_of(found_path)
             except InputError as exc:
                 if skipped is None:
                     raise
-                skipped.append({"path": str(store), "reason": str(exc)})
-                print(f"aetool: skipped {exc}", file=sys.stderr)
-        for sweep in sweeps:
-            try:
-                rows += sweep_rows(sweep)
-            except InputError as exc:
-                if skipped is None:
-                    raise
-                skipped.append({"path": str(sweep), "reason": str(exc)})
+                skipped.append({"path": str(found_path), "reason": str(exc)})
                 print(f"aetool: skipped {exc}", file=sys.stderr)
     else:
         rows = store_rows(path)

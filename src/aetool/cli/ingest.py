@@ -138,35 +138,28 @@ def run(args: argparse.Namespace) -> int:
     batch = args.resume or args.scheduler is not None or (args.workers or 1) > 1
     with warnings.catch_warnings(record=True) as caught:  # readers' warnings: one line each
         warnings.simplefilter("always", UserWarning)
+        options = dict(
+            fmt=args.format,
+            channel_map=channel_map,
+            rec_id=args.rec_id,
+            force=args.force,
+            compression=args.compression,
+            wait_s=args.wait,
+            layout=args.layout,
+        )
         if batch:
             from aetool.campaign.batch import ingest_batch
 
             result = ingest_batch(
                 args.inputs,
                 args.output,
-                fmt=args.format,
-                channel_map=channel_map,
-                rec_id=args.rec_id,
-                force=args.force,
-                compression=args.compression,
-                wait_s=args.wait,
-                layout=args.layout,
+                **options,
                 workers=args.workers,
                 scheduler=args.scheduler,
                 resume=args.resume,
             )
         else:
-            result = ingest(
-                args.inputs,
-                args.output,
-                fmt=args.format,
-                channel_map=channel_map,
-                rec_id=args.rec_id,
-                force=args.force,
-                compression=args.compression,
-                wait_s=args.wait,
-                layout=args.layout,
-            )
+            result = ingest(args.inputs, args.output, **options)
     for w in caught:
         print(f"aetool: warning: {' '.join(str(w.message).split())}", file=sys.stderr)
     for rec in result["recordings"]:

@@ -153,32 +153,22 @@ def run(args: argparse.Namespace) -> int:
         check_report_dir(args.report, args.force)
     margin_deg = DEFAULT_MARGIN_DEG if args.margin is None else args.margin
     workers, scheduler = args.workers, args.scheduler
+    options = dict(
+        rec_id=args.rec_id,
+        model=args.model,
+        windows=windows,
+        margin_deg=margin_deg,
+        fail_under=threshold,
+        force=args.force,
+    )
     if scheduler is not None or (workers or 1) > 1:
         from aetool.campaign.batch import validate_batch
 
         result = validate_batch(
-            args.store,
-            run_paths(args.runs),
-            rec_id=args.rec_id,
-            model=args.model,
-            windows=windows,
-            margin_deg=margin_deg,
-            fail_under=threshold,
-            force=args.force,
-            workers=workers,
-            scheduler=scheduler,
+            args.store, run_paths(args.runs), **options, workers=workers, scheduler=scheduler
         )
     else:
-        result = validate_pairs(
-            args.store,
-            run_paths(args.runs),
-            rec_id=args.rec_id,
-            model=args.model,
-            windows=windows,
-            margin_deg=margin_deg,
-            fail_under=threshold,
-            force=args.force,
-        )
+        result = validate_pairs(args.store, run_paths(args.runs), **options)
     payload = result.to_json()
     if args.report:
         payload["report"] = str(write_report(result, args.report, force=args.force))

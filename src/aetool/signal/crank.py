@@ -495,14 +495,7 @@ def _from_encoder(
             "marker channel, and there is none"
         )
     marker = rec.channel("tdc")
-    tm, _ = find_edges(
-        marker,
-        "rising",
-        "auto",
-        0.5 * 60.0 / cfg.rpm_max,
-        cfg.chunk_samples,
-        min_pulse_s=_marker_glitch_s(cfg),
-    )
+    tm = _marker_times(marker, cfg, 1)
     tm = tm[(tm > edges[0]) & (tm < edges[-1])]
     if tm.size < 2:
         raise InputError(
@@ -1001,6 +994,21 @@ def _marker_glitch_s(cfg: CrankSettings) -> float:
     return 0.3 / (6.0 * cfg.rpm_max)
 
 
+def _marker_times(marker: Any, cfg: CrankSettings, revolutions: int) -> np.ndarray:
+    """Rising-edge times [s] of a once-per-``revolutions`` marker (TDC: 1, cam: 2): edges
+    closer than half that period at ``rpm_max`` and pulses narrower than the glitch width are
+    dropped."""
+    times, _ = find_edges(
+        marker,
+        "rising",
+        "auto",
+        0.5 * 60.0 * revolutions / cfg.rpm_max,
+        cfg.chunk_samples,
+        min_pulse_s=_marker_glitch_s(cfg),
+    )
+    return times
+
+
 def _extra_tooth(r: np.ndarray, lo: int, hi: int) -> int | None:
     """The period ``i`` in ``[lo, hi - 1)`` such that periods ``i`` and ``i+1`` are the two
     halves of one tooth split by a spurious edge (ratios summing to ≈ 1, both short) while every
@@ -1112,14 +1120,7 @@ def _from_speed(
     diag["warnings"].append("crank angle integrated from the speed channel: lower accuracy")
     if rec.has_role("tdc"):
         marker = rec.channel("tdc")
-        tm, _ = find_edges(
-            marker,
-            "rising",
-            "auto",
-            0.5 * 60.0 / cfg.rpm_max,
-            cfg.chunk_samples,
-            min_pulse_s=_marker_glitch_s(cfg),
-        )
+        tm = _marker_times(marker, cfg, 1)
         tm = tm[(tm >= t[0]) & (tm <= t[-1])]
         if tm.size >= 2:
             # re-anchor each revolution at the marker: removes the drift of integration
@@ -1184,14 +1185,7 @@ def _resolve_phase(
     interp = PchipInterpolator(t, theta_p, extrapolate=False)
     if cfg.phase == "cam":
         cam = rec.channel("cam")
-        tc, _ = find_edges(
-            cam,
-            "rising",
-            "auto",
-            0.5 * 120.0 / cfg.rpm_max,
-            cfg.chunk_samples,
-            min_pulse_s=_marker_glitch_s(cfg),
-        )
+        tc = _marker_times(cam, cfg, 2)
         ac = interp(tc[(tc >= t[0]) & (tc <= t[-1])])
         if ac.size == 0:
             raise InputError(f"cam channel {cam.name!r}: no cam edge within the encoder's span")
