@@ -29,8 +29,6 @@ modulation and a glitch pulse per revolution, 20 rpm/s ramp) at four operating p
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import os
 import resource
 import sys
@@ -38,8 +36,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import scheduler_overhead
+
 ROOT = Path(__file__).resolve().parents[1]
-POINTS = ((1800, 40), (1800, 10), (1000, 40), (1000, 10))
 
 
 def _identity(x: int) -> int:
@@ -128,15 +127,6 @@ def _serial_pinned(
     return figures["wall_s"], figures["cpu_s"]
 
 
-def _cli(*argv: object) -> None:
-    from aetool.cli import main
-
-    with contextlib.redirect_stdout(io.StringIO()):
-        code = main([str(a) for a in argv])
-    if code != 0:
-        raise SystemExit(f"aetool {' '.join(map(str, argv))}: exit {code}")
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--recordings", type=int, default=8)
@@ -156,7 +146,7 @@ def main() -> int:
         return _pinned_child(args.pinned_child)
     sys.path.insert(0, str(ROOT / "tests" / "campaign"))
 
-    from batch_support import same_stores
+    from batch_support import make_recordings, same_stores
 
     from aetool.campaign import client_for
     from aetool.campaign.batch import ingest_batch
@@ -170,30 +160,8 @@ def main() -> int:
     )
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        inputs = []
-        for i in range(args.recordings):
-            rpm, torque = POINTS[i % len(POINTS)]
-            path = root / f"rec{i}.csv"
-            _cli(
-                "synth",
-                "-o",
-                path,
-                "--cycles",
-                args.cycles,
-                "--seed",
-                i,
-                "--rpm",
-                rpm,
-                "--torque",
-                torque,
-                "--tooth-modulation",
-                "0.1",
-                "--glitches-per-rev",
-                "1",
-                "--ramp",
-                "20",
-            )
-            inputs.append(path)
+        # the impaired recordings the cluster tests use (tooth modulation, glitches, a ramp)
+        inputs = make_recordings(root, args.recordings, args.cycles)
         maps = [p.with_suffix(".channels.toml") for p in inputs]
         mb = sum(p.stat().st_size for p in inputs) / 1e6
         print(f"inputs: {mb:.1f} MB of CSV")
@@ -247,15 +215,7 @@ def main() -> int:
                     f"load {os.getloadavg()[0]:.2f}"
                 )
 
-            client.gather(client.map(_identity, range(20), pure=False))  # warm the path
-            t = time.perf_counter()
-            client.gather(client.map(_identity, range(args.tasks), pure=False))
-            t_map = time.perf_counter() - t
-            n_rt = 50
-            t = time.perf_counter()
-            for i in range(n_rt):
-                client.submit(_identity, i, pure=False).result()
-            t_rt = time.perf_counter() - t
+            overhead = scheduler_overhead(client, _identity, args.tasks)
 
     best_serial, best_par, best_pinned = min(serial_s), min(par_s), min(pinned_s)
     cpu_limit = min(
@@ -283,11 +243,7 @@ def main() -> int:
         f"cluster start {t_up:.2f} s + worker warm-up (import, cached JIT) "
         f"{t_ready - t_up:.2f} s; speed-up including them {best_serial / (best_par + t_ready):.2f}x"
     )
-    print(
-        f"scheduler overhead: {args.tasks} trivial tasks mapped+gathered in {t_map:.3f} s "
-        f"= {t_map / args.tasks * 1e3:.2f} ms/task; submit-and-wait round trip "
-        f"{t_rt / n_rt * 1e3:.2f} ms/task"
-    )
+    print(overhead)
     print(f"load average after: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
     return 0
 

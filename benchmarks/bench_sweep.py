@@ -27,6 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import scheduler_overhead
+
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "simulations" / "qch1125_1800rpm_40Nm.toml"
 
@@ -116,16 +118,7 @@ def main() -> int:
                     f"{serial_s[-1] / par_s[-1]:.2f}x; load {os.getloadavg()[0]:.2f}"
                 )
 
-            # scheduler overhead: many trivial tasks at once, then one at a time
-            client.gather(client.map(_identity, range(20), pure=False))  # warm the path
-            t = time.perf_counter()
-            client.gather(client.map(_identity, range(args.tasks), pure=False))
-            t_map = time.perf_counter() - t
-            n_rt = 50
-            t = time.perf_counter()
-            for i in range(n_rt):
-                client.submit(_identity, i, pure=False).result()
-            t_rt = time.perf_counter() - t
+            overhead = scheduler_overhead(client, _identity, args.tasks)
 
     best_serial, best_par = min(serial_s), min(par_s)
     cpu_limit = min(s / max(w) for s, w in zip(serial_cpu, worker_cpu, strict=True))
@@ -138,11 +131,7 @@ def main() -> int:
         f"cluster start {t_up:.2f} s + worker warm-up (import, cached JIT) "
         f"{t_ready - t_up:.2f} s; speed-up including them {best_serial / (best_par + t_ready):.2f}x"
     )
-    print(
-        f"scheduler overhead: {args.tasks} trivial tasks mapped+gathered in {t_map:.3f} s "
-        f"= {t_map / args.tasks * 1e3:.2f} ms/task; submit-and-wait round trip "
-        f"{t_rt / n_rt * 1e3:.2f} ms/task"
-    )
+    print(overhead)
     print(f"load average after: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
     return 0
 
