@@ -54,6 +54,7 @@ def run_tasks(
     name: str,
     retries: int = 2,
     on_task: TaskCallback | None = None,
+    costs: Sequence[float] | None = None,
 ) -> Iterator[tuple[int, Any]]:
     """Run ``fn(*args)`` for every argument tuple and yield the outcomes as they complete.
 
@@ -71,6 +72,9 @@ def run_tasks(
         Times the scheduler runs a task again after it raised.
     on_task : callable, optional
         Called on the client after each task as ``on_task(tasks_done, client)``.
+    costs : sequence of float, optional
+        Each task's expected cost (any unit: bytes, samples); a cluster starts the costly
+        ones first (see :func:`largest_first`).
 
     Yields
     ------
@@ -93,11 +97,18 @@ def run_tasks(
     from distributed import as_completed
 
     token = uuid.uuid4().hex[:8]
-    futures = [
-        client.submit(fn, *args, key=f"aetool-{name}-{i}-{token}", retries=retries, pure=False)
-        for i, args in enumerate(arguments)
-    ]
-    index = {fut.key: i for i, fut in enumerate(futures)}
+    priority = largest_first(costs if costs is not None else [0.0] * len(arguments))
+    # submitted in priority order as well: the first tasks go to idle workers as they arrive
+    index: dict[str, int] = {}  # task key -> index in arguments
+    futures = []
+    for i in sorted(range(len(arguments)), key=lambda i: -priority[i]):
+        key = f"aetool-{name}-{i}-{token}"
+        futures.append(
+            client.submit(
+                fn, *arguments[i], key=key, retries=retries, pure=False, priority=priority[i]
+            )
+        )
+        index[key] = i
     try:
         for fut in as_completed(futures):
             try:
@@ -110,6 +121,32 @@ def run_tasks(
             yield index[fut.key], outcome
     finally:
         client.cancel([f for f in futures if not f.done()])
+
+
+def largest_first(costs: Sequence[float]) -> list[int]:
+    """Scheduler priorities that start the costliest tasks first.
+
+    A batch's recordings differ in length (the same duration at other speeds, other
+    durations); run in input order, a long one started last keeps one worker busy while the
+    others have nothing left. Longest first (Graham's LPT rule) leaves the short ones to
+    fill in at the end, within 4/3 of the best possible finish.
+
+    Parameters
+    ----------
+    costs : sequence of float
+        Each task's expected cost, in any one unit.
+
+    Returns
+    -------
+    list of int
+        Each task's ``priority`` for ``Client.submit``: higher runs first; equal costs keep
+        their input order.
+    """
+    order = sorted(range(len(costs)), key=lambda i: (-costs[i], i))
+    priority = [0] * len(costs)
+    for rank, i in enumerate(order):
+        priority[i] = len(costs) - rank
+    return priority
 
 
 def scheduler_label(client: Any, workers: int | None, scheduler: str | None) -> str:
@@ -443,6 +480,14 @@ def ingest_batch(
     return result
 
 
+def _file_bytes(path: Path) -> float:
+    """A source's size [bytes] (0 when it cannot be read: the task reports that)."""
+    try:
+        return float(path.stat().st_size)
+    except OSError:
+        return 0.0
+
+
 def _ingest_tasks(
     client: Any,
     arguments: list[tuple[Any, ...]],
@@ -484,7 +529,9 @@ def _ingest_tasks(
         interval = max(COMMIT_INTERVAL_S, COMMIT_SPACING * (last_commit - t))
 
     with progress(total=len(arguments), desc="ingest", unit="file", enabled=show_progress) as bar:
-        for n, outcome in run_tasks(client, stage_task, arguments, "ingest", retries, on_task):
+        sizes = [_file_bytes(checked[i].path) for i in todo]
+        outcomes = run_tasks(client, stage_task, arguments, "ingest", retries, on_task, sizes)
+        for n, outcome in outcomes:
             bar.update(1)
             if isinstance(outcome, BaseException):
                 result["failed"][str(checked[todo[n]].path)] = _one_line(outcome)
@@ -684,7 +731,7 @@ def process_batch(
     from aetool.campaign.blocks import run_blocks_here, submit_blocks
 
     path = str(Path(store_path).resolve())
-    plans = _block_plans(path, rec_ids, config, block_s)
+    plans, sizes = _block_plans(path, rec_ids, config, block_s)
     outcomes: dict[int, Any] = {}
     with progress(total=len(rec_ids), desc="process", unit="rec", enabled=show_progress) as bar:
         whole = [i for i in range(len(rec_ids)) if i not in plans]
@@ -715,15 +762,18 @@ def process_batch(
             from distributed import as_completed
 
             token = uuid.uuid4().hex[:8]
+            priority = largest_first([sizes[i] for i in whole])
+            # submitted in priority order: the first tasks go to idle workers as they arrive
             futures = {
-                i: client.submit(
+                whole[j]: client.submit(
                     process_task,
                     *arguments[j],
-                    key=f"aetool-process-{i}-{token}",
+                    key=f"aetool-process-{whole[j]}-{token}",
                     retries=retries,
                     pure=False,
+                    priority=priority[j],
                 )
-                for j, i in enumerate(whole)
+                for j in sorted(range(len(whole)), key=lambda j: -priority[j])
             }
             for i, blocks in plans.items():
                 futures[i] = submit_blocks(
@@ -757,22 +807,24 @@ def process_batch(
 
 def _block_plans(
     path: str, rec_ids: Sequence[str], config: Any, block_s: float | None
-) -> dict[int, list[tuple[int, int]]]:
-    """The time blocks of the recordings longer than ``block_s`` (by index in ``rec_ids``)."""
-    if block_s is None:
-        return {}
+) -> tuple[dict[int, list[tuple[int, int]]], list[float]]:
+    """The time blocks of the recordings longer than ``block_s`` (by index in ``rec_ids``),
+    and each recording's size [samples of its longest channel], the cost its task is
+    scheduled by."""
     from aetool.signal.blocks import needs_blocks, plan_blocks
     from aetool.signal.pipeline import ae_channel
     from aetool.store import open_store
 
     plans: dict[int, list[tuple[int, int]]] = {}
+    sizes: list[float] = []
     with open_store(path) as store:
         for i, rid in enumerate(rec_ids):
             rec = store.recording(rid)
-            if needs_blocks(rec, config, block_s):
+            sizes.append(float(max((ch.n_samples for ch in rec.channels.values()), default=0)))
+            if block_s is not None and needs_blocks(rec, config, block_s):
                 ae = ae_channel(rec, config)
                 plans[i] = plan_blocks(ae.n_samples, ae.fs_hz, config, block_s)
-    return plans
+    return plans, sizes
 
 
 # ---------------------------------------------------------------------------------- validate

@@ -2,7 +2,19 @@
 
 The numba kernels are CPU-bound and single-threaded per call, so a local cluster runs one
 process per worker with one thread each, and each worker's numba pool is pinned to one thread
-(``NUMBA_NUM_THREADS=1`` in its environment) so that N workers use N cores, not N².
+(``NUMBA_NUM_THREADS=1`` in its environment) so that N workers use N cores, not N². aetool's
+own helper threads are sized for that one core too (``AETOOL_THREADS=1``, see
+:mod:`aetool._cores`): beside N-1 busy workers they would only take turns with their task.
+
+The workers keep glibc's own allocator tuning. dask's nanny sets ``MALLOC_TRIM_THRESHOLD_``
+before it spawns a worker (``distributed.nanny.pre-spawn-environ``) so that freed memory goes
+back to the operating system at once; but setting any malloc threshold also switches off
+glibc's adaptive mmap threshold, so every array above 128 kB is then mapped fresh and
+zero-filled on first touch. The signal path allocates many blocks of 0.1-30 MB, and with that
+setting a worker took 7x the page faults and 35-40 % more CPU time than this process for the
+same recordings (``benchmarks/bench_batch.py``). Without it, glibc raises its threshold to
+at most 32 MB and reuses freed blocks, as it does in-process; larger arrays are still
+returned on free. A value the user exported keeps precedence.
 dask.distributed is the optional ``scale`` extra: without it, asking for a cluster is an
 :class:`InputError` that says how to install it.
 """
@@ -17,13 +29,19 @@ from typing import Any
 
 from aetool.errors import InputError
 
-# environment of every local worker process: one thread for numba and the BLAS libraries
+# environment of every local worker process: one thread for numba and the BLAS libraries, and
+# aetool's own helper threads (text parsing, the signal path's stages) sized for one core
 WORKER_ENV = {
+    "AETOOL_THREADS": "1",
     "NUMBA_NUM_THREADS": "1",
     "OMP_NUM_THREADS": "1",
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
 }
+
+
+# dask configuration a local cluster is started with: ``None`` unsets dask's default
+NANNY_PRE_SPAWN = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 def have_distributed() -> bool:
@@ -102,6 +120,7 @@ def client_for(
     if scheduler is None and (workers is None or workers <= 1):
         yield None
         return
+    import dask
     from distributed import Client, LocalCluster
 
     # the scheduler's and nanny's INFO lines (worker started, dashboard) are not ours to print
@@ -117,7 +136,7 @@ def client_for(
         finally:
             client.close()
         return
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), dask.config.set(NANNY_PRE_SPAWN):
         # the scheduler's HTTP port moves on when another cluster holds 8787: nothing to report
         warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
         cluster = LocalCluster(
@@ -135,4 +154,4 @@ def client_for(
         cluster.close()
 
 
-__all__ = ["WORKER_ENV", "check_request", "client_for", "have_distributed"]
+__all__ = ["NANNY_PRE_SPAWN", "WORKER_ENV", "check_request", "client_for", "have_distributed"]

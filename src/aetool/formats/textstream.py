@@ -14,7 +14,6 @@ kernel takes over again.
 
 from __future__ import annotations
 
-import os
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -23,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aetool._cores import usable_cores
 from aetool.errors import FormatError
 
 #: bytes per parsed block (about 65 000 rows of four columns). Small enough that a block's
@@ -113,7 +113,7 @@ def count_newlines(path: Path) -> int:
         Line ends in the file.
     """
     size = path.stat().st_size
-    threads = min(2, os.cpu_count() or 1) if size > 4 * BLOCK_BYTES else 1
+    threads = min(2, usable_cores()) if size > 4 * BLOCK_BYTES else 1
     bounds = [size * k // threads for k in range(threads + 1)]
     if threads == 1:
         return _count_range(path, 0, size)
@@ -189,7 +189,8 @@ def iter_blocks(
     block_bytes : int or None
         Read size [bytes] (default :data:`BLOCK_BYTES`; smaller for a few rows).
     threads : int or None
-        Parsing threads (default: up to two; 0 parses in the calling thread, one block at a
+        Parsing threads (default: up to two, no more than the cores this process may use,
+        :func:`aetool._cores.usable_cores`; 0 parses in the calling thread, one block at a
         time, for a few rows).
 
     Yields
@@ -249,7 +250,7 @@ def iter_blocks(
         return _Block(row, out)
 
     if threads is None:
-        threads = min(2, os.cpu_count() or 1)
+        threads = min(2, usable_cores())
     in_flight = IN_FLIGHT if threads else 1
     pending: deque[tuple[Future[_Block], np.ndarray]] = deque()
     free: list[np.ndarray] = []  # byte buffers no task holds any more

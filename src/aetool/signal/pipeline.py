@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from aetool._cores import usable_cores
 from aetool.config import OMIT, Checked, Document, Key, Table, check_keys, read_text, setting_error
 from aetool.errors import InputError, StoreError
 from aetool.progress import progress as progress_bar
@@ -295,7 +296,8 @@ class PipelineConfig:
     dtype : str
         ``"float32"`` or ``"float64"`` after the high-pass.
     threads : bool
-        Run the stages on their own threads.
+        Run the stages on their own threads, where this process may use more than one core
+        (:func:`aetool._cores.usable_cores`; a local cluster's workers may use one each).
     crank : Mapping
         Overrides of the recording's ``[crank]`` table (:class:`CrankSettings` fields).
     highpass, denoise, angle, stft, events, clipping
@@ -812,14 +814,30 @@ def run(
 
     # the crank angle is decoded on a thread of its own while the AE blocks start through the
     # filters: only the binning and the STFT's angle axis need it
-    pool = ThreadPoolExecutor(1, thread_name_prefix="aetool-crank")
-    crank_future = pool.submit(crank_angle, recording, **{**cfg.crank, "chunk_samples": chunk})
+    pool = ThreadPoolExecutor(1, thread_name_prefix="aetool-crank") if _threaded(cfg) else None
+    crank_args = {**cfg.crank, "chunk_samples": chunk}
+    crank_future: Future[CrankAngle]
+    if pool is not None:
+        crank_future = pool.submit(crank_angle, recording, **crank_args)
+    else:
+        crank_future = Future()
+        try:
+            crank_future.set_result(crank_angle(recording, **crank_args))
+        except Exception as exc:  # raised where the threaded run raises it: at .result()
+            crank_future.set_exception(exc)
     try:
         return _run_with_crank(
             recording, cfg, crank_future, progress, versions, history, warn, chunk
         )
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _threaded(cfg: PipelineConfig) -> bool:
+    """Whether the stages run on threads of their own: asked for, and a core free for them
+    (not in a local cluster's worker, nor where this process may use one core)."""
+    return cfg.threads and usable_cores() > 1
 
 
 def _mask_gaps(
@@ -1020,13 +1038,14 @@ def ae_pass(
         # after the recursive filter (kept in float64), the wavelet transform and the STFT run in
         # float32: its 24-bit mantissa is finer than a 16-bit ADC's steps, and halves their cost
         stream = ((s, b.astype(np.float32)) for s, b in stream)
-    if cfg.threads:
+    stage_threads = _threaded(cfg)
+    if stage_threads:
         stream = threaded(stream)
     if cfg.denoise.enabled:
         stream = denoise_blocks(
             stream, n, dn_settings, core=chunk, first=span.denoise[0], emit=span.out
         )
-        if cfg.threads:
+        if stage_threads:
             stream = threaded(stream)
     first = next(stream, None)  # starts the filter threads; they run ahead while the crank decodes
     try:
