@@ -1,29 +1,32 @@
 """Batch benchmark: ingest + process of simulated recordings in this process versus 2 workers.
 
-Run: ``python benchmarks/bench_batch.py [--recordings 8] [--cycles 4] [--repeat 2]``.
-Prints
+Run: ``python benchmarks/bench_batch.py [--recordings 8] [--cycles 48] [--repeat 3]``.
+Each repeat runs, one after the other (so that a change in the machine's load hits all):
 
-- the serial batch (``aetool.io.ingest`` then ``process_store``, in this process, kernels
-  loaded beforehand) and the same batch on a local dask cluster of 2 single-threaded workers
-  (``ingest_batch`` and ``process_store(client=...)``; the cluster started and warmed up
-  beforehand), wall-clock, alternated ``--repeat`` times so that a change in the machine's
-  load hits both, and the speed-up of the best runs; whether the stores are identical;
-- the CPU time each side used (this process; each worker; the client's own share in the
-  batch, which copies the staged recordings into the store and writes the products) and the
-  speed-up that CPU time allows, serial CPU / (busiest worker's CPU + the client's): what an
-  otherwise idle machine would show, less the scheduling overhead;
-- the same serial batch in a child process pinned to one core (``os.sched_setaffinity``,
-  set before aetool is imported, so that every thread it starts shares that core), and the
-  speed-up against it: the like-for-like figure. The as-shipped serial run is not
-  single-core (the source's sha256 on a second thread, the CSV parser's threads, the
-  pipeline's), so on 2 cores 2 workers can reach at most 2 / (the cores it keeps busy) of it,
-  less the overheads;
-- the cluster's start-up and warm-up time;
-- the scheduler's overhead per task: N trivial tasks mapped and gathered (throughput), and
-  sequential submit-and-wait round trips (latency).
+- the serial batch as shipped: ``aetool.io.ingest`` then ``process_store``, in this process,
+  kernels loaded beforehand;
+- the same serial batch in a child process pinned to one core (``os.sched_setaffinity``, set
+  before aetool is imported, so that every thread it starts shares that core): the work of
+  one single-threaded worker;
+- the machine's ceiling: the batch split in two halves (longest first), each half's serial
+  batch in its own child pinned to its own core, both started at once: what two workers
+  could do with no scheduler, no client and no staging;
+- the batch on a local dask cluster of 2 single-threaded workers (``ingest_batch`` and
+  ``process_store(client=...)``; the cluster started and warmed up beforehand).
+
+It prints each repeat, then the speed-ups of the best (and the median) runs, whether the
+stores are identical, the CPU time each side used, the cluster's start-up and warm-up time
+and the scheduler's overhead per task.
+
+Three speed-ups, because the as-shipped serial run is not single-core (the source's sha256
+on a second thread, the CSV parser's two threads, the signal path's stage threads): it keeps
+about 1.3 cores busy, so on 2 cores no scheduler can make 2 workers more than 2 / 1.3 times
+faster than it. The like-for-like figure is against the pinned serial run (each worker
+does its work on one core); the ceiling says how much of that the machine allows.
 
 The recordings are ``aetool synth`` CSV files (1 MHz AE, 60-2 wheel with ±10 % tooth
-modulation and a glitch pulse per revolution, 20 rpm/s ramp) at four operating points.
+modulation and a glitch pulse per revolution, 20 rpm/s ramp) at four operating points; at
+the default 48 cycles each is 135 MB of CSV, 1.1 GB in all.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import statistics
 import sys
 import tempfile
 import time
@@ -87,51 +91,85 @@ def _pinned_child(job: str) -> int:
     """Run the serial batch pinned to one core and print its wall and CPU time as JSON.
 
     The affinity is set before aetool (numba, BLAS, the hash and parser threads) is
-    imported, so every thread the batch starts inherits the one core.
+    imported, so every thread the batch starts inherits the one core. With a ``go`` file
+    named, the child says ``ready`` once warmed up and waits for that file to appear, so
+    that two children start their batches together.
     """
     import json
 
     spec = json.loads(job)
-    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    os.sched_setaffinity(0, {spec["core"]})
     _warm(spec["warm"], spec["warm_source"])  # kernels loaded, as in the parent's serial run
+    if spec["go"]:
+        print("ready", flush=True)
+        while not os.path.exists(spec["go"]):
+            time.sleep(0.002)
     c0, t = _cpu_s(), time.perf_counter()
     _serial_batch([Path(p) for p in spec["inputs"]], Path(spec["store"]), spec["layout"])
-    print(json.dumps({"wall_s": time.perf_counter() - t, "cpu_s": _cpu_s() - c0}))
+    print(json.dumps({"wall_s": time.perf_counter() - t, "cpu_s": _cpu_s() - c0}), flush=True)
     return 0
 
 
-def _serial_pinned(
-    inputs: list[Path], store: Path, warm: Path, layout: str | None
-) -> tuple[float, float]:
-    """Wall and CPU time of the serial batch in a child process pinned to one core [s]."""
+def _pinned_children(
+    parts: list[list[Path]], stores: list[Path], warm: Path, layout: str | None, go: Path | None
+) -> list[tuple[float, float]]:
+    """Wall and CPU time [s] of each part's serial batch, each in a child process pinned to a
+    core of its own; with ``go``, the children are warmed up first and started together."""
     import json
     import subprocess
 
-    job = json.dumps(
-        {
-            "inputs": [str(p) for p in inputs],
+    cores = sorted(os.sched_getaffinity(0))
+    children = []
+    for k, (part, store) in enumerate(zip(parts, stores, strict=True)):
+        job = {
+            "inputs": [str(p) for p in part],
             "store": str(store),
             "warm": str(warm),
-            "warm_source": str(inputs[0]),
+            "warm_source": str(part[0]),
             "layout": layout,
+            "core": cores[k % len(cores)],
+            "go": None if go is None else str(go),
         }
-    )
-    out = subprocess.run(
-        [sys.executable, __file__, "--pinned-child", job],
-        check=True,
-        capture_output=True,
-        text=True,
-        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
-    ).stdout
-    figures = json.loads(out.strip().splitlines()[-1])
-    return figures["wall_s"], figures["cpu_s"]
+        children.append(
+            subprocess.Popen(
+                [sys.executable, __file__, "--pinned-child", json.dumps(job)],
+                stdout=subprocess.PIPE,
+                text=True,
+                env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+            )
+        )
+    if go is not None:
+        for child in children:
+            assert child.stdout is not None and child.stdout.readline().strip() == "ready"
+        go.touch()
+    figures = []
+    for child in children:
+        out, _ = child.communicate()
+        if child.returncode != 0:
+            raise RuntimeError(f"pinned serial batch failed (exit {child.returncode})")
+        f = json.loads(out.strip().splitlines()[-1])
+        figures.append((f["wall_s"], f["cpu_s"]))
+    if go is not None:
+        go.unlink()
+    return figures
+
+
+def _halves(inputs: list[Path]) -> list[list[Path]]:
+    """The inputs in two parts of about equal bytes: longest first, each to the lighter part."""
+    parts: list[list[Path]] = [[], []]
+    size = [0, 0]
+    for p in sorted(inputs, key=lambda p: -p.stat().st_size):
+        k = size.index(min(size))
+        parts[k].append(p)
+        size[k] += p.stat().st_size
+    return parts
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--recordings", type=int, default=8)
-    ap.add_argument("--cycles", type=int, default=4)
-    ap.add_argument("--repeat", type=int, default=2, help="alternated serial/parallel runs")
+    ap.add_argument("--cycles", type=int, default=48)
+    ap.add_argument("--repeat", type=int, default=3, help="alternated serial/parallel runs")
     ap.add_argument("--tasks", type=int, default=400, help="trivial tasks for the overhead")
     ap.add_argument(
         "--layout",
@@ -177,7 +215,8 @@ def main() -> int:
             t_ready = time.perf_counter() - t
 
             serial_s, par_s, serial_cpu, worker_cpu, client_cpu = [], [], [], [], []
-            pinned_s, pinned_cpu = [], []
+            pinned_s, pinned_cpu, ceiling_s = [], [], []
+            halves = _halves(inputs)
             same = True
             for i in range(args.repeat):
                 s_store, p_store = root / f"serial{i}.h5", root / f"par{i}.h5"
@@ -185,10 +224,21 @@ def main() -> int:
                 _serial_batch(inputs, s_store, args.layout)
                 serial_s.append(time.perf_counter() - t)
                 serial_cpu.append(_cpu_s() - c0)
-                one_s, one_cpu = _serial_pinned(inputs, root / f"one{i}.h5", warm, args.layout)
+
+                ((one_s, one_cpu),) = _pinned_children(
+                    [inputs], [root / f"one{i}.h5"], warm, args.layout, None
+                )
                 pinned_s.append(one_s)
                 pinned_cpu.append(one_cpu)
                 same &= same_stores(s_store, root / f"one{i}.h5") is None
+                halves_run = _pinned_children(
+                    halves,
+                    [root / f"half{i}a.h5", root / f"half{i}b.h5"],
+                    warm,
+                    args.layout,
+                    root / "go",
+                )
+                ceiling_s.append(max(w for w, _ in halves_run))
 
                 before = client.run(_cpu_s)
                 c0, t = _cpu_s(), time.perf_counter()
@@ -209,39 +259,52 @@ def main() -> int:
                 print(
                     f"run {i + 1}: serial {serial_s[-1]:6.2f} s (CPU {serial_cpu[-1]:.2f} s), "
                     f"serial on one core {pinned_s[-1]:6.2f} s (CPU {pinned_cpu[-1]:.2f} s), "
+                    f"halves on two cores {ceiling_s[-1]:6.2f} s, "
                     f"2 workers {par_s[-1]:6.2f} s (CPU workers "
                     f"{', '.join(f'{c:.2f}' for c in worker_cpu[-1])} s, client "
-                    f"{client_cpu[-1]:.2f} s) -> {serial_s[-1] / par_s[-1]:.2f}x; "
+                    f"{client_cpu[-1]:.2f} s) -> {serial_s[-1] / par_s[-1]:.2f}x, "
+                    f"{pinned_s[-1] / par_s[-1]:.2f}x on one core; "
                     f"load {os.getloadavg()[0]:.2f}"
                 )
 
             overhead = scheduler_overhead(client, _identity, args.tasks)
 
-    best_serial, best_par, best_pinned = min(serial_s), min(par_s), min(pinned_s)
+    def ratios(base: list[float], runs: list[float]) -> str:
+        best = min(base) / min(runs)
+        median = statistics.median(base) / statistics.median(runs)
+        return f"{best:.2f}x (medians: {median:.2f}x)"
+
     cpu_limit = min(
         s / (max(w) + c) for s, w, c in zip(serial_cpu, worker_cpu, client_cpu, strict=True)
     )
+    # the in-process run is not one thread: the hash thread of the ingest, the text parser's
+    # and the signal path's stage threads; this is how many cores it kept busy on average
+    cores = [c / s for c, s in zip(serial_cpu, serial_s, strict=True)]
     print(
-        f"best serial {best_serial:.2f} s, best 2 workers {best_par:.2f} s -> speed-up "
-        f"{best_serial / best_par:.2f}x (target >= 1.7x); stores identical: {same}"
+        f"best serial {min(serial_s):.2f} s, best 2 workers {min(par_s):.2f} s -> speed-up "
+        f"{ratios(serial_s, par_s)} (target >= 1.7x); stores identical: {same}"
+    )
+    print(
+        f"  the serial run kept {min(cores):.2f}-{max(cores):.2f} cores busy (its CPU / wall), "
+        f"so 2 workers on 2 cores can reach at most {2 / max(cores):.2f}x of it"
+    )
+    print(
+        f"like-for-like: against the serial run pinned to one core (best {min(pinned_s):.2f} s) "
+        f"-> {ratios(pinned_s, par_s)} (target >= 1.7x)"
+    )
+    print(
+        f"the machine's ceiling: the two halves pinned to a core each (best "
+        f"{min(ceiling_s):.2f} s) -> {ratios(pinned_s, ceiling_s)} against one core; "
+        f"2 workers reach {min(ceiling_s) / min(par_s):.0%} of the ceiling's speed"
     )
     print(
         "speed-up the CPU time allows (serial CPU / (busiest worker CPU + client CPU)): "
         f"{cpu_limit:.2f}x"
     )
-    # the in-process run is not one thread: the hash thread of the ingest, numba's and the
-    # BLAS pools; this is how many cores it kept busy on average
-    cores = [c / s for c, s in zip(serial_cpu, serial_s, strict=True)]
-    print(f"cores the serial run used (its CPU / wall): {min(cores):.2f}-{max(cores):.2f}")
-    print(
-        f"speed-up against the serial run pinned to one core (best {best_pinned:.2f} s): "
-        f"{best_pinned / best_par:.2f}x -- the like-for-like figure: the as-shipped serial "
-        f"run keeps {max(cores):.2f} cores busy, so 2 workers on 2 cores can reach at most "
-        f"{2 / max(cores):.2f}x of it, less the client's share and the scheduling"
-    )
     print(
         f"cluster start {t_up:.2f} s + worker warm-up (import, cached JIT) "
-        f"{t_ready - t_up:.2f} s; speed-up including them {best_serial / (best_par + t_ready):.2f}x"
+        f"{t_ready - t_up:.2f} s; speed-up including them "
+        f"{min(serial_s) / (min(par_s) + t_ready):.2f}x"
     )
     print(overhead)
     print(f"load average after: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")

@@ -138,3 +138,19 @@ def _same_processed(a: h5py.Group, b: h5py.Group, where: str) -> str | None:
                 if str(_no_time(x.attrs[key])) != str(_no_time(y.attrs.get(key))):
                     return f"{where}/{name}: attribute {key} differs"
     return None
+
+
+def started_at(seconds: float) -> float:
+    """A task that notes when it started (wall-clock time [s]) and then works ``seconds``."""
+    import time
+
+    start = time.time()
+    time.sleep(seconds)
+    return start
+
+
+def worker_environment(names: tuple[str, ...]) -> dict[str, str | None]:
+    """The values of environment variables in the process it runs in."""
+    import os
+
+    return {name: os.environ.get(name) for name in names}

@@ -11,7 +11,14 @@ import signal
 
 import h5py
 import pytest
-from batch_support import POINTS, cli, make_recordings, same_stores
+from batch_support import (
+    POINTS,
+    cli,
+    make_recordings,
+    same_stores,
+    started_at,
+    worker_environment,
+)
 
 pytest.importorskip("distributed")
 
@@ -141,6 +148,36 @@ def test_a_killed_worker_loses_and_duplicates_nothing(recordings, client, tmp_pa
     assert same_stores(serial, store) is None
     with h5py.File(store, "r") as f:
         assert sorted(f["recordings"]) == sorted(p.stem for p in inputs)
+
+
+def test_workers_keep_the_allocator_tuning_and_one_core_of_helper_threads(client):
+    # dask's nanny would set MALLOC_TRIM_THRESHOLD_, which turns off glibc's adaptive mmap
+    # threshold: every large array then costs fresh page faults (35-40 % more CPU time)
+    names = ("MALLOC_TRIM_THRESHOLD_", "AETOOL_THREADS", "NUMBA_NUM_THREADS")
+    envs = client.run(worker_environment, names)
+    assert len(envs) == 2
+    for env in envs.values():
+        assert env == {
+            "MALLOC_TRIM_THRESHOLD_": None,
+            "AETOOL_THREADS": "1",
+            "NUMBA_NUM_THREADS": "1",
+        }
+    # and this process's environment is left as it was (the nanny writes its variables here)
+    assert os.environ.get("MALLOC_TRIM_THRESHOLD_") is None
+
+
+def test_the_costliest_tasks_start_first(client):
+    from aetool.campaign.batch import largest_first, run_tasks
+
+    assert largest_first([1.0, 4.0, 2.0, 4.0]) == [1, 4, 2, 3]  # ties keep the input order
+    costs = [1.0, 5.0, 2.0, 4.0, 3.0]
+    arguments = [(0.3,)] * len(costs)
+    starts = dict(run_tasks(client, started_at, arguments, "order", costs=costs))
+    order = sorted(starts, key=starts.get)
+    # two workers take the two costliest at once; the cheapest waits for a free worker
+    assert set(order[:2]) == {1, 3}
+    assert order[-1] == 0
+    assert starts[0] - min(starts.values()) > 0.25
 
 
 def test_validate_on_workers_gives_the_same_scores(recordings, client, tmp_path):
