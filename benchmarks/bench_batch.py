@@ -286,7 +286,8 @@ def main() -> int:
     )
     print(
         f"  the serial run kept {min(cores):.2f}-{max(cores):.2f} cores busy (its CPU / wall), "
-        f"so 2 workers on 2 cores can reach at most {2 / max(cores):.2f}x of it"
+        f"so 2 workers on 2 cores can be at most about {2 / max(cores):.2f}x faster than the "
+        "same run (best and best above may come from different runs)"
     )
     print(
         f"like-for-like: against the serial run pinned to one core (best {min(pinned_s):.2f} s) "
