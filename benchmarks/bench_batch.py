@@ -140,7 +140,8 @@ def _pinned_children(
         )
     if go is not None:
         for child in children:
-            assert child.stdout is not None and child.stdout.readline().strip() == "ready"
+            if child.stdout is None or child.stdout.readline().strip() != "ready":
+                raise RuntimeError(f"pinned serial batch failed to warm up (exit {child.wait()})")
         go.touch()
     figures = []
     for child in children:

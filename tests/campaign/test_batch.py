@@ -41,15 +41,6 @@ def recordings(tmp_path_factory):
     return inputs, store
 
 
-@pytest.fixture(scope="module")
-def client():
-    """A LocalCluster of two single-threaded worker processes, shared by the tests here."""
-    from aetool.campaign import client_for
-
-    with client_for(2) as c:
-        yield c
-
-
 def _maps(inputs):
     return [p.with_suffix(".channels.toml") for p in inputs]
 

@@ -28,14 +28,6 @@ def recordings(tmp_path_factory):
     return inputs, store
 
 
-@pytest.fixture(scope="module")
-def client():
-    from aetool.campaign import client_for
-
-    with client_for(2) as c:
-        yield c
-
-
 @pytest.mark.parametrize("layout", ["linked", "single-file"])
 def test_products_are_written_by_the_tasks_and_linked_by_the_client(
     recordings, client, tmp_path, monkeypatch, layout

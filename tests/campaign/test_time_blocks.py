@@ -224,16 +224,6 @@ def test_blocks_in_this_process_equal_one_run(bench, text):
     assert blocks.crank.rpm_mean == pytest.approx(truth["rpm_mean"], rel=0.01)
 
 
-@pytest.fixture(scope="module")
-def client():
-    """A local cluster of two single-threaded worker processes."""
-    pytest.importorskip("distributed")
-    from aetool.campaign import client_for
-
-    with client_for(2) as c:  # LocalCluster(n_workers=2, threads_per_worker=1, processes=True)
-        yield c
-
-
 def _same_processed(a: h5py.Group, b: h5py.Group, where: str) -> None:
     """Datasets allclose (float32 ones to their rounding), attributes equal but times."""
     assert sorted(a) == sorted(b), where

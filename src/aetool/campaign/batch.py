@@ -97,18 +97,9 @@ def run_tasks(
     from distributed import as_completed
 
     token = uuid.uuid4().hex[:8]
-    priority = largest_first(costs if costs is not None else [0.0] * len(arguments))
-    # submitted in priority order as well: the first tasks go to idle workers as they arrive
-    index: dict[str, int] = {}  # task key -> index in arguments
-    futures = []
-    for i in sorted(range(len(arguments)), key=lambda i: -priority[i]):
-        key = f"aetool-{name}-{i}-{token}"
-        futures.append(
-            client.submit(
-                fn, *arguments[i], key=key, retries=retries, pure=False, priority=priority[i]
-            )
-        )
-        index[key] = i
+    keys = [f"aetool-{name}-{i}-{token}" for i in range(len(arguments))]
+    futures = submit_largest_first(client, fn, arguments, keys, costs, retries)
+    index = {key: i for i, key in enumerate(keys)}
     try:
         for fut in as_completed(futures):
             try:
@@ -147,6 +138,47 @@ def largest_first(costs: Sequence[float]) -> list[int]:
     for rank, i in enumerate(order):
         priority[i] = len(costs) - rank
     return priority
+
+
+def submit_largest_first(
+    client: Any,
+    fn: Callable[..., Any],
+    arguments: Sequence[tuple[Any, ...]],
+    keys: Sequence[str],
+    costs: Sequence[float] | None,
+    retries: int,
+) -> list[Any]:
+    """Submit ``fn(*args)`` for every argument tuple, the costliest first.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        Where the tasks run.
+    fn : callable
+        A module-level function (workers import it by name).
+    arguments : sequence of tuple
+        One argument tuple per task.
+    keys : sequence of str
+        Each task's key.
+    costs : sequence of float or None
+        Each task's expected cost (:func:`largest_first`); ``None``: all alike.
+    retries : int
+        Times the scheduler runs a task again after it raised.
+
+    Returns
+    -------
+    list of distributed.Future
+        The tasks' futures, in the order of ``arguments``.
+    """
+    priority = largest_first(costs if costs is not None else [0.0] * len(arguments))
+    futures: list[Any] = [None] * len(arguments)
+    # submitted in priority order as well: the first tasks go to idle workers as they arrive,
+    # before the scheduler has seen the priorities of the later ones
+    for i in sorted(range(len(arguments)), key=lambda i: -priority[i]):
+        futures[i] = client.submit(
+            fn, *arguments[i], key=keys[i], retries=retries, pure=False, priority=priority[i]
+        )
+    return futures
 
 
 def scheduler_label(client: Any, workers: int | None, scheduler: str | None) -> str:
@@ -762,19 +794,10 @@ def process_batch(
             from distributed import as_completed
 
             token = uuid.uuid4().hex[:8]
-            priority = largest_first([sizes[i] for i in whole])
-            # submitted in priority order: the first tasks go to idle workers as they arrive
-            futures = {
-                whole[j]: client.submit(
-                    process_task,
-                    *arguments[j],
-                    key=f"aetool-process-{whole[j]}-{token}",
-                    retries=retries,
-                    pure=False,
-                    priority=priority[j],
-                )
-                for j in sorted(range(len(whole)), key=lambda j: -priority[j])
-            }
+            keys = [f"aetool-process-{i}-{token}" for i in whole]
+            costs = [sizes[i] for i in whole]
+            submitted = submit_largest_first(client, process_task, arguments, keys, costs, retries)
+            futures = dict(zip(whole, submitted, strict=True))
             for i, blocks in plans.items():
                 futures[i] = submit_blocks(
                     client, path, rec_ids[i], config, blocks, retries, f"aetool-process-{i}"
